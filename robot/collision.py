@@ -1,0 +1,251 @@
+"""Collision model with python-fcl: link capsules, the brush, and the cell's obstacles.
+
+Distances are exact for the shapes (fcl's GJK, ~1e-7 m). Each query returns, per pair,
+the distance, the witness points (base frame) and the unit normal from object ``a`` to
+object ``b``, so that the planner can build velocity dampers
+``d_dot = n^T (J_b(p_b) - J_a(p_a)) qd``.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import fcl
+import numpy as np
+
+from robot import irb120
+from robot.cell import Cell
+from robot.kinematics import fk_all
+from robot.model import RobotModel
+
+
+@dataclass(frozen=True)
+class PairDistance:
+    """Distance between two collision objects at one configuration.
+
+    Attributes:
+        a, b: object names (links like ``link_3``, ``brush``, or cell objects like ``pot_0``).
+        distance: signed distance [m]; negative when the shapes overlap.
+        point_a, point_b: witness points in the base frame [m].
+        normal: unit vector from ``a`` toward ``b`` (base frame); the direction in which
+            the distance grows when ``b`` moves.
+    """
+
+    a: str
+    b: str
+    distance: float
+    point_a: np.ndarray
+    point_b: np.ndarray
+    normal: np.ndarray
+
+
+def _z_to(direction: np.ndarray) -> np.ndarray:
+    """A rotation matrix whose z axis is the unit vector ``direction``."""
+    z = direction / np.linalg.norm(direction)
+    helper = np.array([1.0, 0.0, 0.0]) if abs(z[0]) < 0.9 else np.array([0.0, 1.0, 0.0])
+    x = np.cross(helper, z)
+    x /= np.linalg.norm(x)
+    return np.column_stack([x, np.cross(z, x), z])
+
+
+def _capsule_shape(radius: float, p0: np.ndarray, p1: np.ndarray) -> tuple[fcl.Capsule, np.ndarray]:
+    """An fcl capsule (along its local z, centred) and its pose in the carrying frame."""
+    axis = p1 - p0
+    T = np.eye(4)
+    T[:3, :3] = _z_to(axis)
+    T[:3, 3] = (p0 + p1) / 2
+    return fcl.Capsule(radius, float(np.linalg.norm(axis))), T
+
+
+@dataclass
+class _Body:
+    name: str
+    frame_id: int  # pinocchio frame carrying the shape (-1: fixed in the base frame)
+    frame_T_shape: np.ndarray
+    obj: fcl.CollisionObject
+
+
+#: Pairs of the SRDF list that the conservative capsules cannot check: link 2's and link 4's
+#: capsules overlap over the whole q3 >= 0 half of the datasheet range, the calibration pose
+#: included, where the real arm is free (the joint-3 range keeps the real forearm off the
+#: upper arm). A test shows the overlap at q = 0.
+EXCLUDED_PAIRS: tuple[tuple[str, str], ...] = (("link_2", "link_4"),)
+
+
+class CollisionModel:
+    """Collision objects of the arm and cell, and the pairs that are checked.
+
+    Pairs: the self pairs of ``irb120.SELF_COLLISION_PAIRS``, the brush against links
+    base..4, and every moving part (links 2..6, brush) against every cell object (table,
+    canvas board, pots, obstacles). Link 1's capsule lies on axis 1, so its distance to
+    anything fixed is constant: those pairs (and the base's) are computed once and still
+    reported. The base stands on the table, so that pair is left out.
+    """
+
+    def __init__(self, robot: RobotModel, cell: Cell) -> None:
+        self.robot = robot
+        self.cell = cell
+        self._request = fcl.DistanceRequest(enable_nearest_points=True, enable_signed_distance=True)
+        model = robot.model
+        moving: list[_Body] = []
+        for name in irb120.LINK_NAMES[1:6]:
+            cap = irb120.LINK_CAPSULES[name]
+            shape, T = _capsule_shape(cap.radius, np.array(cap.p0, float), np.array(cap.p1, float))
+            moving.append(_Body(name, model.getFrameId(name), T, fcl.CollisionObject(shape)))
+        # Link 6: a disc at the flange, axis along link_6 x, from the flange face inward.
+        T6 = np.eye(4)
+        T6[:3, :3] = _z_to(np.array([1.0, 0.0, 0.0]))
+        T6[:3, 3] = [-irb120.FLANGE_DISC_THICKNESS / 2, 0.0, 0.0]
+        disc = fcl.Cylinder(irb120.FLANGE_DISC_RADIUS, irb120.FLANGE_DISC_THICKNESS)
+        moving.append(_Body("link_6", model.getFrameId("link_6"), T6, fcl.CollisionObject(disc)))
+        b0, b1 = cell.brush.capsule_segment
+        shape, T = _capsule_shape(cell.brush.radius, b0, b1)
+        moving.append(_Body("brush", model.getFrameId("flange"), T, fcl.CollisionObject(shape)))
+        self.moving = moving
+
+        base_cap = irb120.LINK_CAPSULES["base"]
+        shape, T = _capsule_shape(base_cap.radius, np.array(base_cap.p0, float), np.array(base_cap.p1, float))
+        self.base = _Body("base", -1, T, fcl.CollisionObject(shape, _transform(T)))
+        self.environment = [_static_body(n, s, T) for n, s, T in _cell_shapes(cell)]
+
+        by_name = {b.name: b for b in self.moving}
+        by_name["base"] = self.base
+        self._bodies = by_name
+        pairs: list[tuple[str, str]] = [p for p in irb120.SELF_COLLISION_PAIRS if p not in EXCLUDED_PAIRS]
+        pairs += [(link, "brush") for link in irb120.TOOL_COLLISION_LINKS]
+        self.self_pairs = pairs
+        self.env_pairs = [(b.name, e.name) for b in self.moving[1:] for e in self.environment]
+        # Constant pairs: link_1 (on axis 1) and the fixed base against the cell.
+        self._constant: list[PairDistance] = []
+        link1 = by_name["link_1"]
+        pin_fk = fk_all(robot, np.zeros(robot.nq), [link1.frame_id])[0]
+        link1.obj.setTransform(_transform(pin_fk @ link1.frame_T_shape))
+        for e in self.environment:
+            self._constant.append(self._distance(link1.obj, "link_1", e.obj, e.name))
+            if e.name != "table":
+                self._constant.append(self._distance(self.base.obj, "base", e.obj, e.name))
+        self._frame_ids = [b.frame_id for b in self.moving]
+        env_by_name = {e.name: e for e in self.environment}
+        self._self_objs = [(by_name[a].obj, by_name[b].obj) for a, b in self.self_pairs]
+        self._env_objs = [(by_name[a].obj, env_by_name[b].obj) for a, b in self.env_pairs]
+
+    @property
+    def pair_names(self) -> list[tuple[str, str]]:
+        """Every checked pair, in the order :meth:`distances` reports them."""
+        return self.self_pairs + self.env_pairs + [(d.a, d.b) for d in self._constant]
+
+    def object_frame(self, name: str) -> int:
+        """Pinocchio frame id carrying object ``name`` (-1 for anything fixed)."""
+        body = self._bodies.get(name)
+        return body.frame_id if body is not None else -1
+
+    def update(self, q: np.ndarray) -> None:
+        """Move the arm's objects to configuration ``q`` (one kinematics pass)."""
+        poses = fk_all(self.robot, q, self._frame_ids)
+        for body, T in zip(self.moving, poses, strict=True):
+            body.obj.setTransform(_transform(T @ body.frame_T_shape))
+
+    def query(self, q: np.ndarray, self_collision: bool = True, environment: bool = True) -> Distances:
+        """Distances of every checked pair at ``q``, as arrays (see :class:`Distances`)."""
+        self.update(q)
+        pairs = (self._self_objs if self_collision else []) + (self._env_objs if environment else [])
+        n = len(pairs)
+        nc = len(self._constant) if environment else 0
+        d = np.empty(n + nc)
+        pa = np.empty((n + nc, 3))
+        pb = np.empty((n + nc, 3))
+        request = self._request
+        distance = fcl.distance
+        for k, (oa, ob) in enumerate(pairs):
+            result = fcl.DistanceResult()
+            d[k] = distance(oa, ob, request, result)
+            pa[k], pb[k] = result.nearest_points
+        names = (self.self_pairs if self_collision else []) + (self.env_pairs if environment else [])
+        if nc:
+            d[n:] = [c.distance for c in self._constant]
+            pa[n:] = [c.point_a for c in self._constant]
+            pb[n:] = [c.point_b for c in self._constant]
+            names = names + [(c.a, c.b) for c in self._constant]
+        return Distances(names, d, pa, pb, _normals(d, pa, pb))
+
+    def distances(self, q: np.ndarray, self_collision: bool = True, environment: bool = True) -> list[PairDistance]:
+        """Distances of every checked pair at ``q``, one record per pair."""
+        return self.query(q, self_collision, environment).pairs()
+
+    def min_distance(self, q: np.ndarray) -> PairDistance:
+        """The closest pair at ``q``."""
+        res = self.query(q)
+        return res.pair(int(np.argmin(res.distance)))
+
+    def collisions(self, q: np.ndarray, margin: float = 0.0) -> list[PairDistance]:
+        """Pairs closer than ``margin`` [m] at ``q`` (overlapping ones for ``margin = 0``)."""
+        res = self.query(q)
+        return [res.pair(int(k)) for k in np.flatnonzero(res.distance <= margin)]
+
+    def _distance(self, oa: fcl.CollisionObject, a: str, ob: fcl.CollisionObject, b: str) -> PairDistance:
+        result = fcl.DistanceResult()
+        d = np.array([fcl.distance(oa, ob, self._request, result)])
+        pa = np.asarray(result.nearest_points[0], dtype=float)[None]
+        pb = np.asarray(result.nearest_points[1], dtype=float)[None]
+        return PairDistance(a, b, float(d[0]), pa[0], pb[0], _normals(d, pa, pb)[0])
+
+
+@dataclass(frozen=True)
+class Distances:
+    """One distance query: per pair ``k``, ``names[k] = (a, b)``, ``distance[k]`` [m],
+    witness points ``point_a[k]``, ``point_b[k]`` and unit ``normal[k]`` (a -> b), base frame."""
+
+    names: list[tuple[str, str]]
+    distance: np.ndarray
+    point_a: np.ndarray
+    point_b: np.ndarray
+    normal: np.ndarray
+
+    def pair(self, k: int) -> PairDistance:
+        a, b = self.names[k]
+        return PairDistance(a, b, float(self.distance[k]), self.point_a[k], self.point_b[k], self.normal[k])
+
+    def pairs(self) -> list[PairDistance]:
+        return [self.pair(k) for k in range(len(self.names))]
+
+
+def _normals(d: np.ndarray, pa: np.ndarray, pb: np.ndarray) -> np.ndarray:
+    """Unit normals a -> b from witness points; overlapping pairs' points have crossed."""
+    diff = pb - pa
+    norm = np.linalg.norm(diff, axis=1)
+    sign = np.where(d >= 0, 1.0, -1.0)
+    n = diff * (sign / np.maximum(norm, 1e-12))[:, None]
+    # Touching pairs (coincident witness points) get no direction: left as zeros.
+    n[norm <= 1e-9] = 0.0
+    return n
+
+
+def _transform(T: np.ndarray) -> fcl.Transform:
+    return fcl.Transform(np.ascontiguousarray(T[:3, :3]), np.ascontiguousarray(T[:3, 3]))
+
+
+def _static_body(name: str, shape: fcl.CollisionGeometry, T: np.ndarray) -> _Body:
+    return _Body(name, -1, T, fcl.CollisionObject(shape, _transform(T)))
+
+
+def _cell_shapes(cell: Cell) -> list[tuple[str, fcl.CollisionGeometry, np.ndarray]]:
+    """The cell's fixed objects as (name, fcl shape, base_T_shape)."""
+    shapes: list[tuple[str, fcl.CollisionGeometry, np.ndarray]] = []
+    t = cell.table
+    T = np.eye(4)
+    T[:3, 3] = t.center
+    shapes.append(("table", fcl.Box(*t.size), T))
+    c = cell.canvas
+    # The board: the canvas rectangle, ``board_thickness`` deep behind the painted surface.
+    canvas_T_board = np.eye(4)
+    canvas_T_board[:3, 3] = [c.width / 2, c.height / 2, -c.board_thickness / 2]
+    shapes.append(("canvas", fcl.Box(c.width, c.height, c.board_thickness), c.base_T_canvas @ canvas_T_board))
+    for i, pot in enumerate(cell.pots):
+        T = np.eye(4)
+        T[:3, 3] = [pot.base[0], pot.base[1], pot.base[2] + pot.height / 2]
+        shapes.append((f"pot_{i}", fcl.Cylinder(pot.radius, pot.height), T))
+    for o in cell.obstacles:
+        T = np.eye(4)
+        T[:3, 3] = o.center
+        shapes.append((o.name, fcl.Box(*o.size), T))
+    return shapes

@@ -1,0 +1,44 @@
+"""The brush: its frame on the flange, mass and collision capsule."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+
+@dataclass(frozen=True)
+class Brush:
+    """A straight brush mounted along the flange z axis.
+
+    Attributes:
+        length: flange face to bristle tip along flange z [m].
+        mass: brush and holder mass [kg], lumped at ``com_fraction * length`` on the axis.
+        radius: radius of the capsule enclosing the brush and holder [m].
+        com_fraction: position of the centre of mass along the brush, 0 = flange.
+        bristle_length: free bristle length at the tip [m]; the collision capsule stops this
+            far short of the tip so pressing the bristles on the canvas is not a collision.
+        holder_length: length at the flange end [m] that the link 5/6 shapes already cover
+            (the capsule starts here, so the wrist's own housing is not a brush collision).
+    """
+
+    length: float = 0.120
+    mass: float = 0.20
+    radius: float = 0.012
+    com_fraction: float = 0.35
+    bristle_length: float = 0.020
+    holder_length: float = 0.030
+
+    @property
+    def flange_T_tcp(self) -> np.ndarray:
+        """Homogeneous transform flange -> TCP (brush tip), 4x4: a pure offset along z."""
+        T = np.eye(4)
+        T[2, 3] = self.length
+        return T
+
+    @property
+    def capsule_segment(self) -> tuple[np.ndarray, np.ndarray]:
+        """End points of the brush collision capsule's segment in the flange frame [m]."""
+        z0 = self.holder_length
+        z1 = max(self.length - self.bristle_length - self.radius, z0)
+        return np.array([0.0, 0.0, z0]), np.array([0.0, 0.0, z1])
