@@ -1,0 +1,204 @@
+"""The :mod:`strokes` entry points: pictures and SVGs to a :class:`~strokes.types.Drawing`."""
+
+from __future__ import annotations
+
+import logging
+import math
+import time
+from collections.abc import Mapping
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+
+from .errors import InputError, ModeError, NothingToDrawError
+from .geometry import GeometryOptions, postprocess
+from .modes import LINE_MODES, MODES, RASTER_MODES, ModeParams, get_mode
+from .modes.base import DEFAULT_MARGIN
+from .picture import MAX_SIDE, Picture, picture_from_array, read_picture
+from .svg import SvgDocument, read_svg
+from .types import Drawing
+
+__all__ = ["load", "vectorize", "default_mode", "metric_for", "A4_LANDSCAPE"]
+
+log = logging.getLogger(__name__)
+
+#: default canvas: A4 landscape (width, height) [m]
+A4_LANDSCAPE = (0.297, 0.210)
+
+_SVG_SUFFIXES = (".svg",)
+
+
+def _is_svg(path: Path) -> bool:
+    if path.suffix.lower() in _SVG_SUFFIXES:
+        return True
+    try:
+        with path.open("rb") as handle:
+            head = handle.read(512).lstrip()
+    except OSError:
+        return False
+    return head.startswith(b"<?xml") or head.startswith(b"<svg")
+
+
+def default_mode(path: str | Path) -> str:
+    """``svg`` for SVG files, ``outline`` for every raster picture."""
+    return "svg" if _is_svg(Path(path)) else "outline"
+
+
+def metric_for(mode: str) -> str:
+    """Similarity metric suited to a mode: ``edges`` for line modes, else ``tone``."""
+    return "edges" if mode in LINE_MODES else "tone"
+
+
+def vectorize(
+    source: Picture | SvgDocument | NDArray[np.generic],
+    mode: str,
+    params: ModeParams,
+    geometry: GeometryOptions,
+) -> Drawing:
+    """Run one mode on a decoded source, clean the strokes up, return the drawing.
+
+    Raises:
+        ModeError: the mode does not take this kind of source.
+        NothingToDrawError: no stroke survives.
+    """
+    run = get_mode(mode)
+    if isinstance(source, np.ndarray):
+        source = picture_from_array(source)
+    if isinstance(source, SvgDocument) and mode != "svg":
+        raise ModeError(f"mode {mode!r} needs a raster picture; use mode 'svg' for SVG input")
+    if isinstance(source, Picture) and mode not in RASTER_MODES:
+        raise ModeError(f"mode {mode!r} needs an SVG; raster modes are {', '.join(RASTER_MODES)}")
+    if isinstance(source, Picture) and source.contrast < 2.0 / 255.0:
+        raise NothingToDrawError("picture is blank (no contrast)", source.path)
+    t0 = time.perf_counter()
+    raw = run(source, params)
+    t1 = time.perf_counter()
+    strokes = postprocess(raw, geometry)
+    if not strokes:
+        raise NothingToDrawError(
+            f"mode {mode!r} found only strokes shorter than {geometry.min_length * 1e3:.1f} mm",
+            getattr(source, "path", None),
+        )
+    lo = params.margin
+    hi = (params.canvas[0] - params.margin, params.canvas[1] - params.margin)
+    if params.fit or mode != "svg":
+        # guard against round-off at the margin: the placement keeps everything inside
+        strokes = [
+            s.with_points(np.clip(s.points, [lo, lo], hi))
+            if (s.points.min() < lo or np.any(s.points > hi))
+            else s
+            for s in strokes
+        ]
+    t2 = time.perf_counter()
+    log.info(
+        "%s: %d raw strokes -> %d (mode %.2f s, geometry %.2f s)",
+        mode,
+        len(raw),
+        len(strokes),
+        t1 - t0,
+        t2 - t1,
+    )
+    return Drawing(params.canvas[0], params.canvas[1], tuple(strokes))
+
+
+def load(
+    path: str | Path,
+    mode: str | None = None,
+    *,
+    canvas: tuple[float, float] = A4_LANDSCAPE,
+    margin: float = DEFAULT_MARGIN,
+    width: float | None = None,
+    spacing: float | None = None,
+    angle: float = math.pi / 4,
+    colors: int = 4,
+    threshold: float | None = None,
+    fit: bool = True,
+    seed: int = 0,
+    step: float = 1e-3,
+    simplify: float = 0.1e-3,
+    merge: float = 0.5e-3,
+    min_length: float = 2e-3,
+    max_length: float | None = 0.25,
+    max_side: int = MAX_SIDE,
+    options: Mapping[str, Any] | None = None,
+) -> Drawing:
+    """Read a picture (PNG, JPEG, BMP, TIFF) or an SVG and turn it into brush strokes.
+
+    All lengths are in metres and angles in radians.
+
+    Args:
+        path: input file.
+        mode: ``outline``, ``centerline``, ``hatch``, ``paint`` or ``svg``; ``None`` picks
+            ``svg`` for SVG files and ``outline`` otherwise.
+        canvas: (width, height) of the canvas [m].
+        margin: free border kept on every side [m].
+        width: brush width [m]; ``None`` is 2 mm (SVG: its own stroke widths).
+        spacing: hatch spacing at full darkness [m]; ``None`` is twice the width.
+        angle: hatch angle from canvas +x, counter-clockwise [rad].
+        colors: number of colours K for ``paint``.
+        threshold: ink grey level in (0, 1) for line modes; ``None`` is Otsu's.
+        fit: fit the source into the margins (``False`` keeps an SVG's physical size).
+        seed: random seed (``paint``).
+        step: resampling spacing along strokes [m]; 0 keeps the simplified vertices.
+        simplify: Ramer-Douglas-Peucker tolerance [m].
+        merge: join strokes whose ends are closer than this [m].
+        min_length: drop strokes shorter than this [m].
+        max_length: split strokes longer than this, the paint of one dip [m]; ``None``
+            never splits.
+        max_side: longest side of the raster working copy [px].
+        options: mode-specific extras (``outline``: ``method``; ``hatch``: ``cross``;
+            ``paint``: ``widths``).
+
+    Raises:
+        InputError: unreadable, unsafe, too large or blank input.
+        ModeError: unknown mode, or a mode that does not take this kind of file.
+    """
+    path = Path(path)
+    mode = default_mode(path) if mode is None else mode
+    if mode not in MODES:
+        get_mode(mode)
+    if not path.exists():
+        raise InputError("no such file", path)
+    source: Picture | SvgDocument
+    if _is_svg(path):
+        source = read_svg(path)
+    else:
+        source = read_picture(path, max_side=max_side)
+    if colors < 1:
+        raise ModeError(f"colors must be at least 1, got {colors}")
+    checks: tuple[tuple[str, float], ...] = (
+        ("margin", margin),
+        ("step", step),
+        ("simplify", simplify),
+        ("merge", merge),
+    )
+    for name, value in checks:
+        if value < 0:
+            raise ModeError(f"{name} must not be negative, got {value}")
+    for name, optional in (("width", width), ("spacing", spacing)):
+        if optional is not None and optional <= 0:
+            raise ModeError(f"{name} must be positive, got {optional}")
+    if 2 * margin >= min(canvas):
+        raise ModeError(f"margin {margin * 1e3:.1f} mm leaves no room on the canvas")
+    params = ModeParams(
+        canvas=(float(canvas[0]), float(canvas[1])),
+        margin=margin,
+        width=width,
+        spacing=spacing,
+        angle=angle,
+        colors=colors,
+        threshold=threshold,
+        fit=fit,
+        seed=seed,
+        options=tuple(sorted((options or {}).items())),
+    )
+    geometry = GeometryOptions(
+        merge_tolerance=merge,
+        simplify_tolerance=simplify,
+        step=step,
+        min_length=min_length,
+        max_length=max_length,
+    )
+    return vectorize(source, mode, params, geometry)

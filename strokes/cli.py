@@ -1,0 +1,149 @@
+"""``paintplan strokes``: a picture or SVG to ``strokes.json``.
+
+The main ``paintplan`` CLI registers this subcommand with :func:`add_parser`. Units are
+parsed here and only here (see :mod:`strokes.units`). User mistakes print one line
+``paintplan: error: <message>`` to stderr and return exit code 2, with nothing written.
+"""
+
+from __future__ import annotations
+
+import argparse
+import logging
+import math
+import sys
+import time
+from pathlib import Path
+
+from .api import default_mode, load
+from .errors import StrokesError
+from .io import write_strokes_json
+from .modes import MODES
+from .order import order
+from .render import save_png
+from .units import parse_angle, parse_canvas, parse_length
+
+__all__ = ["add_parser", "run", "main", "EXIT_USAGE"]
+
+log = logging.getLogger(__name__)
+
+#: exit code of a user mistake (as argparse uses)
+EXIT_USAGE = 2
+
+_EPILOG = """\
+default mode: 'svg' for .svg input, else 'outline'.
+lengths take a unit: mm, cm, m, in, pt (e.g. 10mm, 0.5cm); angles deg or rad.
+canvas: A3, A4, A5 (landscape; A4P for portrait) or WxH, e.g. 297x210mm, 0.3x0.2m.
+"""
+
+
+def add_parser(subparsers: argparse._SubParsersAction) -> None:  # type: ignore[type-arg, unused-ignore]
+    """Register the ``strokes`` subcommand on ``subparsers`` (from ``add_subparsers()``)."""
+    p = subparsers.add_parser(
+        "strokes",
+        help="turn a picture or SVG into brush strokes (strokes.json)",
+        description="Turn a picture (PNG, JPEG, BMP, TIFF) or an SVG into brush strokes.",
+        epilog=_EPILOG,
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+    )
+    p.add_argument("input", metavar="INPUT", help="picture or SVG file")
+    p.add_argument("-o", "--output", required=True, metavar="FILE", help="strokes.json to write")
+    p.add_argument("--mode", choices=sorted(MODES), default=None, help="stroke mode")
+    p.add_argument("--canvas", default="A4", help="canvas size (default A4 landscape)")
+    p.add_argument("--margin", default="10mm", help="free border on each side (default 10mm)")
+    p.add_argument("--colors", type=int, default=4, metavar="K", help="paint colours (default 4)")
+    p.add_argument(
+        "--spacing", default=None, help="hatch spacing at full darkness (default 2x width)"
+    )
+    p.add_argument("--width", default=None, help="brush width (default 2mm; svg: its own)")
+    p.add_argument("--angle", default="45deg", help="hatch angle (default 45deg)")
+    p.add_argument("--step", default="1mm", help="resampling step along strokes (default 1mm)")
+    p.add_argument("--max-length", default="250mm", help="longest stroke per paint dip, or 'none'")
+    p.add_argument("--no-fit", action="store_true", help="keep an SVG's physical size")
+    p.add_argument("--no-order", action="store_true", help="keep the mode's stroke order")
+    p.add_argument("--seed", type=int, default=0, help="random seed (paint mode)")
+    p.add_argument("--preview", default=None, metavar="PNG", help="also write a rendering")
+    p.set_defaults(func=run)
+
+
+def _error(message: str) -> int:
+    print(f"paintplan: error: {message}", file=sys.stderr)
+    return EXIT_USAGE
+
+
+def run(args: argparse.Namespace) -> int:
+    """Run ``paintplan strokes``; returns the exit code (0, or 2 on a user mistake)."""
+    try:
+        t0 = time.perf_counter()
+        canvas = parse_canvas(args.canvas)
+        margin = parse_length(args.margin)
+        width = None if args.width is None else parse_length(args.width)
+        spacing = None if args.spacing is None else parse_length(args.spacing)
+        angle = parse_angle(args.angle)
+        step = parse_length(args.step)
+        max_length = (
+            None if str(args.max_length).lower() == "none" else parse_length(args.max_length)
+        )
+        if not math.isfinite(margin) or margin < 0:
+            return _error(f"margin must not be negative: {args.margin}")
+        output = Path(args.output)
+        if not output.parent.is_dir():
+            return _error(f"output folder does not exist: {output.parent}")
+        preview = None if args.preview is None else Path(args.preview)
+        if preview is not None and not preview.parent.is_dir():
+            return _error(f"preview folder does not exist: {preview.parent}")
+        mode = args.mode or default_mode(args.input)
+        drawing = load(
+            args.input,
+            mode,
+            canvas=canvas,
+            margin=margin,
+            width=width,
+            spacing=spacing,
+            angle=angle,
+            colors=args.colors,
+            fit=not args.no_fit,
+            seed=args.seed,
+            step=step,
+            max_length=max_length,
+        )
+        t1 = time.perf_counter()
+        if not args.no_order:
+            drawing, report = order(drawing)
+            log.info("travel %.3f m -> %.3f m", report.travel_before, report.travel_after)
+        t2 = time.perf_counter()
+        write_strokes_json(drawing, output)
+        if preview is not None:
+            save_png(drawing, preview)
+        log.info(
+            "%s: %d strokes (%s), load %.2f s, order %.2f s, write %.2f s",
+            output,
+            len(drawing),
+            mode,
+            t1 - t0,
+            t2 - t1,
+            time.perf_counter() - t2,
+        )
+    except StrokesError as error:
+        return _error(str(error))
+    except OSError as error:  # e.g. output not writable
+        return _error(
+            f"{getattr(error, 'filename', '') or ''}: {error.strerror or error}".lstrip(": ")
+        )
+    return 0
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Stand-alone entry point (``python -m strokes.cli``) for use without ``paintplan``."""
+    parser = argparse.ArgumentParser(prog="paintplan")
+    parser.add_argument("-v", "--verbose", action="store_true", help="log per-stage timing")
+    sub = parser.add_subparsers(dest="command", required=True)
+    add_parser(sub)
+    args = parser.parse_args(argv)
+    logging.basicConfig(
+        level=logging.INFO if args.verbose else logging.WARNING, format="%(message)s"
+    )
+    return int(args.func(args))
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,56 @@
+"""Read and write ``strokes.json`` files; writes are atomic."""
+
+from __future__ import annotations
+
+import logging
+import os
+import tempfile
+from pathlib import Path
+
+from .errors import FormatError, InputError
+from .types import Drawing
+
+__all__ = ["read_strokes_json", "write_strokes_json", "atomic_write_bytes"]
+
+log = logging.getLogger(__name__)
+
+
+def atomic_write_bytes(path: str | Path, data: bytes) -> Path:
+    """Write ``data`` to ``path`` through a temporary file in the same folder and
+    :func:`os.replace`, so that readers never see a partial file."""
+    target = Path(path)
+    fd, tmp = tempfile.mkstemp(prefix=f".{target.name}.", suffix=".tmp", dir=target.parent or ".")
+    try:
+        with os.fdopen(fd, "wb") as handle:
+            handle.write(data)
+            handle.flush()
+            os.fsync(handle.fileno())
+        os.replace(tmp, target)
+    except BaseException:
+        Path(tmp).unlink(missing_ok=True)
+        raise
+    return target
+
+
+def write_strokes_json(drawing: Drawing, path: str | Path, indent: int | None = None) -> Path:
+    """Write ``drawing`` as ``paintplan.strokes/1`` to ``path`` atomically."""
+    target = atomic_write_bytes(path, drawing.to_json(indent=indent).encode("utf-8"))
+    log.info("wrote %d strokes to %s", len(drawing), target)
+    return target
+
+
+def read_strokes_json(path: str | Path) -> Drawing:
+    """Read a ``paintplan.strokes/1`` file.
+
+    Raises:
+        InputError: the file cannot be read.
+        FormatError: it is not a valid strokes document.
+    """
+    try:
+        data = Path(path).read_bytes()
+    except OSError as error:
+        raise InputError(f"cannot read: {error.strerror or error}", path) from error
+    try:
+        return Drawing.from_json(data)
+    except FormatError as error:
+        raise FormatError(str(error), path) from error

@@ -1,0 +1,80 @@
+r"""``outline``: the edges of the picture as linked polylines.
+
+Two methods, chosen automatically (``options={"method": ...}`` overrides):
+
+- ``threshold`` (line art, i.e. few mid-tones): the ink mask is split by thickness.
+  With the Euclidean distance transform :math:`d(p)` of the mask and
+  :math:`r = \max(2, 0.75\,w + 0.5, 0.005\,n + 0.5)` px (w the brush width, n the
+  longer side of the picture), the *thick* part is the core
+  :math:`\{d > r\}` grown back by r (a morphological opening); its region boundaries
+  are traced as closed contours (marching squares). The remaining *thin* part is drawn
+  by its centre line, so a thin line gives one stroke, not two around it.
+- ``canny`` (photos): Canny edges of the grey picture at scale
+  :math:`\sigma = \max(1, w/2)` px, traced as a graph into polylines.
+"""
+
+from __future__ import annotations
+
+import logging
+
+import numpy as np
+from scipy import ndimage
+from skimage import feature
+
+from ..errors import ModeError, NothingToDrawError
+from ..picture import Picture
+from ..trace import contour_polylines, trace_skeleton
+from ..types import Stroke
+from ._raster import ink_mask, is_line_art, remove_small
+from .base import ModeParams, place, to_strokes
+from .centerline import centerlines_px
+
+__all__ = ["run"]
+
+log = logging.getLogger(__name__)
+
+
+def _threshold_outline(picture: Picture, params: ModeParams, brush_px: float) -> list[np.ndarray]:
+    mask = ink_mask(picture, params.threshold, min_area=max(4.0, 0.25 * brush_px**2))
+    if not mask.any():
+        return []
+    # EDT at the middle of a line t px thick is about (t + 1) / 2
+    r = max(2.0, 0.75 * brush_px + 0.5, 0.005 * max(mask.shape) + 0.5)
+    dist = ndimage.distance_transform_edt(mask)
+    core = dist > r
+    if core.any():
+        thick = mask & (ndimage.distance_transform_edt(~core) <= r + 1.0)
+        thick = remove_small(thick, np.pi * r * r)
+    else:
+        thick = np.zeros_like(mask)
+    # thin remainder; the band along thick borders is part of the contour already
+    near_thick = ndimage.distance_transform_edt(~thick) <= 1.5 if thick.any() else thick
+    thin = remove_small(mask & ~thick & ~near_thick, max(4.0, 2.0 * r * r))
+    lines = contour_polylines(thick) if thick.any() else []
+    lines += centerlines_px(thin, brush_px)
+    log.debug("outline: %d contour pieces, thin part %d px", len(lines), int(thin.sum()))
+    return lines
+
+
+def _canny_outline(picture: Picture, brush_px: float) -> list[np.ndarray]:
+    sigma = max(1.0, 0.5 * brush_px)
+    edges = feature.canny(np.asarray(picture.grey, dtype=np.float64), sigma=sigma)
+    return [p for p in trace_skeleton(edges, spur_length=2.0) if len(p) >= 3]
+
+
+def run(picture: Picture, params: ModeParams) -> list[Stroke]:
+    """Outline strokes of the picture, in canvas metres."""
+    placement = place(picture.box, params)
+    brush_px = placement.length_to_source(params.brush)
+    method = params.option("method", "auto")
+    if method == "auto":
+        method = "threshold" if is_line_art(picture) else "canny"
+    if method == "threshold":
+        lines = _threshold_outline(picture, params, brush_px)
+    elif method == "canny":
+        lines = _canny_outline(picture, brush_px)
+    else:
+        raise ModeError(f"outline method must be auto, threshold or canny, got {method!r}")
+    if not lines:
+        raise NothingToDrawError("no edges found in the picture", picture.path)
+    return to_strokes(lines, placement, params.brush, smoothing=2)
