@@ -76,9 +76,7 @@ class Cell:
 
     name: str = "table"
     canvas: Canvas = field(default_factory=Canvas)
-    table: Box = field(
-        default_factory=lambda: Box("table", (0.25, 0.0, -0.02), (1.0, 1.0, 0.04))
-    )
+    table: Box = field(default_factory=lambda: Box("table", (0.25, 0.0, -0.02), (1.0, 1.0, 0.04)))
     pots: tuple[Pot, ...] = ()
     obstacles: tuple[Box, ...] = ()
     brush: Brush = field(default_factory=Brush)
@@ -101,7 +99,11 @@ class Cell:
             "table_top_z": self.table.center[2] + self.table.size[2] / 2,
             "pots": [p.color for p in self.pots],
             "obstacles": [o.name for o in self.obstacles],
-            "brush": {"length": self.brush.length, "mass": self.brush.mass, "radius": self.brush.radius},
+            "brush": {
+                "length": self.brush.length,
+                "mass": self.brush.mass,
+                "radius": self.brush.radius,
+            },
             "payload_mass": self.payload_mass,
             "clearance": self.clearance,
         }
@@ -136,7 +138,10 @@ PRESETS = {"table": default_cell, "easel": easel_cell}
 def _check_keys(section: str, data: dict[str, Any], allowed: set[str]) -> None:
     for key in data:
         if key not in allowed:
-            raise ConfigError(f"{section}.{key}" if section else key, f"unknown key (allowed: {', '.join(sorted(allowed))})")
+            raise ConfigError(
+                f"{section}.{key}" if section else key,
+                f"unknown key (allowed: {', '.join(sorted(allowed))})",
+            )
 
 
 def _number(key: str, value: Any, positive: bool = False) -> float:
@@ -167,10 +172,20 @@ def _parse_dataclass(section: str, cls: type, data: Any, base: Any) -> Any:
         key = f"{section}.{f.name}"
         value = data[f.name]
         current = getattr(base, f.name)
-        if isinstance(current, tuple) and len(current) == 3 and all(isinstance(c, float | int) for c in current):
+        if (
+            isinstance(current, tuple)
+            and len(current) == 3
+            and all(isinstance(c, float | int) for c in current)
+        ):
             updates[f.name] = _vec3(key, value)
         elif isinstance(current, float | int) and not isinstance(current, bool):
-            positive = f.name in {"width", "height", "radius", "length", "board_thickness", "height"}
+            positive = f.name in {
+                "width",
+                "height",
+                "radius",
+                "length",
+                "board_thickness",
+            }
             updates[f.name] = _number(key, value, positive=positive)
         elif isinstance(current, str):
             if not isinstance(value, str):
@@ -186,7 +201,7 @@ def _parse_box(key: str, data: Any, default: Box | None = None) -> Box:
     box = _parse_dataclass(key, Box, data, base)
     if any(s <= 0 for s in box.size):
         raise ConfigError(f"{key}.size", f"every size must be positive, got {list(box.size)}")
-    return box  # type: ignore[no-any-return]
+    return box
 
 
 def _parse_color(key: str, value: str) -> str:
@@ -200,7 +215,21 @@ def _parse_color(key: str, value: str) -> str:
 
 def cell_from_dict(data: dict[str, Any], check_reach: bool = True) -> Cell:
     """Build a :class:`Cell` from a parsed TOML document; errors name the key at fault."""
-    _check_keys("", data, {"preset", "name", "canvas", "table", "pots", "obstacles", "brush", "payload_mass", "clearance"})
+    _check_keys(
+        "",
+        data,
+        {
+            "preset",
+            "name",
+            "canvas",
+            "table",
+            "pots",
+            "obstacles",
+            "brush",
+            "payload_mass",
+            "clearance",
+        },
+    )
     preset = data.get("preset", "table")
     if preset not in PRESETS:
         raise ConfigError("preset", f"unknown preset {preset!r} (known: {', '.join(PRESETS)})")
@@ -213,7 +242,13 @@ def cell_from_dict(data: dict[str, Any], check_reach: bool = True) -> Cell:
     if "canvas" in data:
         updates["canvas"] = _parse_dataclass("canvas", Canvas, data["canvas"], cell.canvas)
     if "table" in data:
-        updates["table"] = _parse_box("table", {"name": "table", **data["table"]} if isinstance(data["table"], dict) else data["table"], cell.table)
+        updates["table"] = _parse_box(
+            "table",
+            {"name": "table", **data["table"]}
+            if isinstance(data["table"], dict)
+            else data["table"],
+            cell.table,
+        )
     if "brush" in data:
         updates["brush"] = _parse_dataclass("brush", Brush, data["brush"], cell.brush)
     for key in ("payload_mass", "clearance"):
@@ -237,7 +272,9 @@ def cell_from_dict(data: dict[str, Any], check_reach: bool = True) -> Cell:
         obs_data = data["obstacles"]
         if not isinstance(obs_data, list):
             raise ConfigError("obstacles", "expected an array of tables ([[obstacles]])")
-        updates["obstacles"] = tuple(_parse_box(f"obstacles[{i}]", o) for i, o in enumerate(obs_data))
+        updates["obstacles"] = tuple(
+            _parse_box(f"obstacles[{i}]", o) for i, o in enumerate(obs_data)
+        )
     cell = replace(cell, **updates)
     if check_reach:
         from robot.reach import check_cell_reachable
@@ -246,7 +283,9 @@ def cell_from_dict(data: dict[str, Any], check_reach: bool = True) -> Cell:
     return cell
 
 
-def load_cell(path: str | Path | None = None, preset: str | None = None, check_reach: bool = True) -> Cell:
+def load_cell(
+    path: str | Path | None = None, preset: str | None = None, check_reach: bool = True
+) -> Cell:
     """Load a cell from a TOML file (or the named preset / built-in default when ``None``)."""
     if path is None:
         name = preset or "table"

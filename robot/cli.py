@@ -16,7 +16,7 @@ from robot.kinematics import fk, manipulability
 from robot.model import RobotModel
 
 
-def add_parser(subparsers: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
+def add_parser(subparsers: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
     """Register ``robot info|fk|ik|urdf`` on the main parser's subcommands."""
     p = subparsers.add_parser("robot", help="the IRB120 model: info, fk, ik, urdf")
     sub = p.add_subparsers(dest="robot_command", required=True, metavar="{info,fk,ik,urdf}")
@@ -27,7 +27,9 @@ def add_parser(subparsers: argparse._SubParsersAction) -> None:  # type: ignore[
     info.set_defaults(func=_info)
 
     f = sub.add_parser("fk", help="TCP pose in the base frame for joint angles Q1..Q6")
-    f.add_argument("q", nargs=6, type=float, metavar="Q", help="joint angles [rad, or deg with --deg]")
+    f.add_argument(
+        "q", nargs=6, type=float, metavar="Q", help="joint angles [rad, or deg with --deg]"
+    )
     f.add_argument("--deg", action="store_true", help="joint angles in degrees")
     f.add_argument("--frame", default="tcp", choices=["tcp", "flange"], help="frame (default tcp)")
     f.add_argument("--json", action="store_true", help='print {"matrix": [[...4x4...]]}')
@@ -36,7 +38,9 @@ def add_parser(subparsers: argparse._SubParsersAction) -> None:  # type: ignore[
 
     i = sub.add_parser("ik", help="all joint solutions for a TCP pose X Y Z [m] QW QX QY QZ")
     i.add_argument("pose", nargs=7, type=float, metavar="V", help="X Y Z QW QX QY QZ")
-    i.add_argument("--seed", nargs=6, type=float, metavar="Q", help="order by distance to this q [rad]")
+    i.add_argument(
+        "--seed", nargs=6, type=float, metavar="Q", help="order by distance to this q [rad]"
+    )
     i.add_argument("--frame", default="tcp", choices=["tcp", "flange"], help="frame (default tcp)")
     i.add_argument("--deg", action="store_true", help="print solutions in degrees")
     i.add_argument("--json", action="store_true", help='print {"solutions": [[q1..q6], ...]}')
@@ -76,21 +80,26 @@ def _info(args: argparse.Namespace) -> int:
     if args.json:
         print(json.dumps(info, indent=2))
         return 0
-    print(f"{irb120.NAME}  (reach {irb120.REACH_WRIST_CENTRE:.3f} m to the wrist centre, payload {irb120.RATED_PAYLOAD:g} kg)")
-    print(f"{'axis':<8}{'range [deg]':>18}{'speed [deg/s]':>15}{'accel [deg/s2]':>16}{'torque [N m]*':>15}")
+    reach, payload = irb120.REACH_WRIST_CENTRE, irb120.RATED_PAYLOAD
+    print(f"{irb120.NAME}  (reach {reach:.3f} m to the wrist centre, payload {payload:g} kg)")
+    head = f"{'axis':<8}{'range [deg]':>18}{'speed [deg/s]':>15}"
+    print(f"{head}{'accel [deg/s2]':>16}{'torque [N m]*':>15}")
     for k in range(6):
         lo, hi = deg(irb120.POSITION_LIMITS[k])
+        speed, acc = deg(irb120.VELOCITY_LIMITS[k]), deg(irb120.ACCELERATION_LIMITS[k])
         print(
-            f"{irb120.JOINT_NAMES[k]:<8}{lo:>8.0f} .. {hi:<6.0f}{deg(irb120.VELOCITY_LIMITS[k]):>15.0f}"
-            f"{deg(irb120.ACCELERATION_LIMITS[k]):>16.0f}{irb120.TORQUE_LIMITS[k]:>15.1f}"
+            f"{irb120.JOINT_NAMES[k]:<8}{lo:>8.0f} .. {hi:<6.0f}{speed:>15.0f}"
+            f"{acc:>16.0f}{irb120.TORQUE_LIMITS[k]:>15.1f}"
         )
     print("* acceleration and torque limits are estimates derived from the dynamic model")
     s = cell.summary()  # type: ignore[attr-defined]
     c = s["canvas"]
     o = cell.canvas.origin  # type: ignore[attr-defined]
-    print(f"cell '{s['name']}': canvas {c['width'] * 1000:.0f} x {c['height'] * 1000:.0f} mm at "
-          f"({o[0]:.3f}, {o[1]:.3f}, {o[2]:.3f}) m, pots {', '.join(s['pots']) or 'none'}, "
-          f"brush {s['brush']['length'] * 1000:.0f} mm, clearance {s['clearance'] * 1000:.0f} mm")
+    print(
+        f"cell '{s['name']}': canvas {c['width'] * 1000:.0f} x {c['height'] * 1000:.0f} mm at "
+        f"({o[0]:.3f}, {o[1]:.3f}, {o[2]:.3f}) m, pots {', '.join(s['pots']) or 'none'}, "
+        f"brush {s['brush']['length'] * 1000:.0f} mm, clearance {s['clearance'] * 1000:.0f} mm"
+    )
     return 0
 
 
@@ -123,8 +132,8 @@ def _ik(args: argparse.Namespace) -> int:
     out = [np.rad2deg(s) if args.deg else s for s in sols]
     if args.json:
         print(json.dumps({"solutions": [s.tolist() for s in out]}))
-        return 0 if sols else 1
-    if not sols:
+        return 0 if len(sols) else 1
+    if len(sols) == 0:
         print("paintplan: pose out of reach: no solution within the joint limits", file=sys.stderr)
         return 1
     for s in out:

@@ -1,6 +1,7 @@
 """Collision model with python-fcl: link capsules, the brush, and the cell's obstacles.
 
-Distances are exact for the shapes (fcl's GJK, ~1e-7 m). Each query returns, per pair,
+Capsule-capsule distances are exact (fcl's closed form); capsule-box and -cylinder ones come
+from GJK (micrometres). Each query returns, per pair,
 the distance, the witness points (base frame) and the unit normal from object ``a`` to
 object ``b``, so that the planner can build velocity dampers
 ``d_dot = n^T (J_b(p_b) - J_a(p_a)) qd``.
@@ -9,14 +10,19 @@ object ``b``, so that the planner can build velocity dampers
 from __future__ import annotations
 
 from dataclasses import dataclass
+from functools import cached_property
 
 import fcl
 import numpy as np
+import pinocchio as pin
 
 from robot import irb120
 from robot.cell import Cell
 from robot.kinematics import fk_all
 from robot.model import RobotModel
+
+#: What fcl's unsigned distance returns for overlapping shapes it has no closed form for.
+_OVERLAP_SENTINEL = -1.0
 
 
 @dataclass(frozen=True)
@@ -85,7 +91,11 @@ class CollisionModel:
     def __init__(self, robot: RobotModel, cell: Cell) -> None:
         self.robot = robot
         self.cell = cell
-        self._request = fcl.DistanceRequest(enable_nearest_points=True, enable_signed_distance=True)
+        # Unsigned requests take fcl's closed-form capsule-capsule path (exact); GJK with
+        # signed distance errs by up to ~7e-5 m there. The unsigned query returns the sentinel
+        # -1 for overlapping pairs without a closed form: those are re-queried signed.
+        self._request = fcl.DistanceRequest(enable_nearest_points=True)
+        self._signed = fcl.DistanceRequest(enable_nearest_points=True, enable_signed_distance=True)
         model = robot.model
         moving: list[_Body] = []
         for name in irb120.LINK_NAMES[1:6]:
@@ -104,14 +114,18 @@ class CollisionModel:
         self.moving = moving
 
         base_cap = irb120.LINK_CAPSULES["base"]
-        shape, T = _capsule_shape(base_cap.radius, np.array(base_cap.p0, float), np.array(base_cap.p1, float))
+        shape, T = _capsule_shape(
+            base_cap.radius, np.array(base_cap.p0, float), np.array(base_cap.p1, float)
+        )
         self.base = _Body("base", -1, T, fcl.CollisionObject(shape, _transform(T)))
         self.environment = [_static_body(n, s, T) for n, s, T in _cell_shapes(cell)]
 
         by_name = {b.name: b for b in self.moving}
         by_name["base"] = self.base
         self._bodies = by_name
-        pairs: list[tuple[str, str]] = [p for p in irb120.SELF_COLLISION_PAIRS if p not in EXCLUDED_PAIRS]
+        pairs: list[tuple[str, str]] = [
+            p for p in irb120.SELF_COLLISION_PAIRS if p not in EXCLUDED_PAIRS
+        ]
         pairs += [(link, "brush") for link in irb120.TOOL_COLLISION_LINKS]
         self.self_pairs = pairs
         self.env_pairs = [(b.name, e.name) for b in self.moving[1:] for e in self.environment]
@@ -124,7 +138,7 @@ class CollisionModel:
             self._constant.append(self._distance(link1.obj, "link_1", e.obj, e.name))
             if e.name != "table":
                 self._constant.append(self._distance(self.base.obj, "base", e.obj, e.name))
-        self._frame_ids = [b.frame_id for b in self.moving]
+        self._frame_M_shape = [pin.SE3(b.frame_T_shape) for b in self.moving]
         env_by_name = {e.name: e for e in self.environment}
         self._self_objs = [(by_name[a].obj, by_name[b].obj) for a, b in self.self_pairs]
         self._env_objs = [(by_name[a].obj, env_by_name[b].obj) for a, b in self.env_pairs]
@@ -141,34 +155,48 @@ class CollisionModel:
 
     def update(self, q: np.ndarray) -> None:
         """Move the arm's objects to configuration ``q`` (one kinematics pass)."""
-        poses = fk_all(self.robot, q, self._frame_ids)
-        for body, T in zip(self.moving, poses, strict=True):
-            body.obj.setTransform(_transform(T @ body.frame_T_shape))
+        model, data = self.robot.model, self.robot.data
+        pin.forwardKinematics(model, data, q)
+        for body, frame_M_shape in zip(self.moving, self._frame_M_shape, strict=True):
+            M = pin.updateFramePlacement(model, data, body.frame_id) * frame_M_shape
+            body.obj.setTransform(fcl.Transform(M.rotation, M.translation))
 
-    def query(self, q: np.ndarray, self_collision: bool = True, environment: bool = True) -> Distances:
+    def query(
+        self, q: np.ndarray, self_collision: bool = True, environment: bool = True
+    ) -> Distances:
         """Distances of every checked pair at ``q``, as arrays (see :class:`Distances`)."""
         self.update(q)
-        pairs = (self._self_objs if self_collision else []) + (self._env_objs if environment else [])
-        n = len(pairs)
-        nc = len(self._constant) if environment else 0
-        d = np.empty(n + nc)
-        pa = np.empty((n + nc, 3))
-        pb = np.empty((n + nc, 3))
-        request = self._request
-        distance = fcl.distance
-        for k, (oa, ob) in enumerate(pairs):
-            result = fcl.DistanceResult()
-            d[k] = distance(oa, ob, request, result)
-            pa[k], pb[k] = result.nearest_points
-        names = (self.self_pairs if self_collision else []) + (self.env_pairs if environment else [])
-        if nc:
-            d[n:] = [c.distance for c in self._constant]
-            pa[n:] = [c.point_a for c in self._constant]
-            pb[n:] = [c.point_b for c in self._constant]
+        pairs = (self._self_objs if self_collision else []) + (
+            self._env_objs if environment else []
+        )
+        names = (self.self_pairs if self_collision else []) + (
+            self.env_pairs if environment else []
+        )
+        request, signed, distance, Result = (
+            self._request,
+            self._signed,
+            fcl.distance,
+            fcl.DistanceResult,
+        )
+        dists: list[float] = []
+        points: list[list[np.ndarray]] = []
+        for oa, ob in pairs:
+            result = Result()
+            dk = distance(oa, ob, request, result)
+            if dk == _OVERLAP_SENTINEL:
+                result = Result()
+                dk = distance(oa, ob, signed, result)
+            dists.append(dk)
+            points.append(result.nearest_points)
+        if environment and self._constant:
             names = names + [(c.a, c.b) for c in self._constant]
-        return Distances(names, d, pa, pb, _normals(d, pa, pb))
+            dists += [c.distance for c in self._constant]
+            points += [[c.point_a, c.point_b] for c in self._constant]
+        return Distances(names, np.array(dists), points)
 
-    def distances(self, q: np.ndarray, self_collision: bool = True, environment: bool = True) -> list[PairDistance]:
+    def distances(
+        self, q: np.ndarray, self_collision: bool = True, environment: bool = True
+    ) -> list[PairDistance]:
         """Distances of every checked pair at ``q``, one record per pair."""
         return self.query(q, self_collision, environment).pairs()
 
@@ -182,28 +210,52 @@ class CollisionModel:
         res = self.query(q)
         return [res.pair(int(k)) for k in np.flatnonzero(res.distance <= margin)]
 
-    def _distance(self, oa: fcl.CollisionObject, a: str, ob: fcl.CollisionObject, b: str) -> PairDistance:
+    def _distance(
+        self, oa: fcl.CollisionObject, a: str, ob: fcl.CollisionObject, b: str
+    ) -> PairDistance:
         result = fcl.DistanceResult()
         d = np.array([fcl.distance(oa, ob, self._request, result)])
+        if d[0] == _OVERLAP_SENTINEL:
+            result = fcl.DistanceResult()
+            d[0] = fcl.distance(oa, ob, self._signed, result)
         pa = np.asarray(result.nearest_points[0], dtype=float)[None]
         pb = np.asarray(result.nearest_points[1], dtype=float)[None]
         return PairDistance(a, b, float(d[0]), pa[0], pb[0], _normals(d, pa, pb)[0])
 
 
-@dataclass(frozen=True)
 class Distances:
-    """One distance query: per pair ``k``, ``names[k] = (a, b)``, ``distance[k]`` [m],
-    witness points ``point_a[k]``, ``point_b[k]`` and unit ``normal[k]`` (a -> b), base frame."""
+    """One distance query: per pair ``k``, ``names[k] = (a, b)``, ``distance[k]`` [m], and
+    (computed on first use) witness points ``point_a[k]``, ``point_b[k]`` and the unit
+    ``normal[k]`` from a to b, all in the base frame."""
 
-    names: list[tuple[str, str]]
-    distance: np.ndarray
-    point_a: np.ndarray
-    point_b: np.ndarray
-    normal: np.ndarray
+    def __init__(
+        self, names: list[tuple[str, str]], distance: np.ndarray, points: list[list[np.ndarray]]
+    ) -> None:
+        self.names = names
+        self.distance = distance
+        self._points = points
+
+    @cached_property
+    def _witness(self) -> np.ndarray:
+        return np.array(self._points, dtype=float).reshape(len(self.names), 2, 3)
+
+    @property
+    def point_a(self) -> np.ndarray:
+        return self._witness[:, 0]
+
+    @property
+    def point_b(self) -> np.ndarray:
+        return self._witness[:, 1]
+
+    @cached_property
+    def normal(self) -> np.ndarray:
+        return _normals(self.distance, self.point_a, self.point_b)
 
     def pair(self, k: int) -> PairDistance:
         a, b = self.names[k]
-        return PairDistance(a, b, float(self.distance[k]), self.point_a[k], self.point_b[k], self.normal[k])
+        return PairDistance(
+            a, b, float(self.distance[k]), self.point_a[k], self.point_b[k], self.normal[k]
+        )
 
     def pairs(self) -> list[PairDistance]:
         return [self.pair(k) for k in range(len(self.names))]
@@ -239,7 +291,9 @@ def _cell_shapes(cell: Cell) -> list[tuple[str, fcl.CollisionGeometry, np.ndarra
     # The board: the canvas rectangle, ``board_thickness`` deep behind the painted surface.
     canvas_T_board = np.eye(4)
     canvas_T_board[:3, 3] = [c.width / 2, c.height / 2, -c.board_thickness / 2]
-    shapes.append(("canvas", fcl.Box(c.width, c.height, c.board_thickness), c.base_T_canvas @ canvas_T_board))
+    shapes.append(
+        ("canvas", fcl.Box(c.width, c.height, c.board_thickness), c.base_T_canvas @ canvas_T_board)
+    )
     for i, pot in enumerate(cell.pots):
         T = np.eye(4)
         T[:3, 3] = [pot.base[0], pot.base[1], pot.base[2] + pot.height / 2]

@@ -31,7 +31,9 @@ def gravity(robot: RobotModel, q: np.ndarray) -> np.ndarray:
     return np.array(pin.computeGeneralizedGravity(robot.model, robot.data, q))
 
 
-def forward_dynamics(robot: RobotModel, q: np.ndarray, qd: np.ndarray, tau: np.ndarray) -> np.ndarray:
+def forward_dynamics(
+    robot: RobotModel, q: np.ndarray, qd: np.ndarray, tau: np.ndarray
+) -> np.ndarray:
     """Joint accelerations ``qdd = M^-1 (tau - C qd - g)`` (ABA) [rad/s^2]."""
     return np.array(pin.aba(robot.model, robot.data, q, qd, tau))
 
@@ -49,10 +51,10 @@ def derive_torque_limits(
 
     with ``T = speed_ramp_time``, the rated payload at the tool tip, ``J_i`` the product
     spec's wrist-load inertia limits (J5 <= 0.175, J6 <= 0.085 kg m^2, zero elsewhere), and
-    the maxima over seeded random poses within the joint limits: maxima over seeded random poses within the joint
-    limits: every axis holds the payload anywhere with a margin, and on top can bring itself
-    to the datasheet speed in ``speed_ramp_time``. ABB publishes no torque limits; these are
-    estimates, rounded up to 0.5 N m.
+    the maxima over seeded random poses within the joint limits: every axis holds the
+    payload anywhere with a margin, and on top can bring itself to the datasheet speed in
+    ``speed_ramp_time``. ABB publishes no torque limits; these are estimates, rounded up to
+    0.5 N m.
     """
     robot = RobotModel(brush=Brush(), payload_mass=payload_mass)
     rng = np.random.default_rng(seed)

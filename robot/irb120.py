@@ -31,9 +31,12 @@ DH_ALPHA = np.array([-np.pi / 2, 0.0, -np.pi / 2, np.pi / 2, -np.pi / 2, 0.0])
 
 _DEG = np.pi / 180.0
 # Datasheet joint ranges [rad] and speeds [rad/s].
-POSITION_LIMITS = np.array(
-    [[-165, 165], [-110, 110], [-110, 70], [-160, 160], [-120, 120], [-400, 400]], dtype=float
-) * _DEG
+POSITION_LIMITS = (
+    np.array(
+        [[-165, 165], [-110, 110], [-110, 70], [-160, 160], [-120, 120], [-400, 400]], dtype=float
+    )
+    * _DEG
+)
 VELOCITY_LIMITS = np.array([250, 250, 250, 320, 320, 420], dtype=float) * _DEG
 
 # Estimate: reach the datasheet speed from rest in 0.15 s (a brisk but plausible ramp for a
@@ -78,27 +81,33 @@ class LinkInertia:
 # ROS-I URDF inertials (link frames parallel to the base at q = 0). Estimates.
 LINK_INERTIAS: dict[str, LinkInertia] = {
     "base": LinkInertia(
-        6.215, (-0.04204, 8.01e-5, 0.07964),
+        6.215,
+        (-0.04204, 8.01e-5, 0.07964),
         (0.0247272, 0.0491285, 0.0472376, -8.0784e-5, 0.00130902, -8.0419e-6),
     ),
     "link_1": LinkInertia(
-        3.067, (9.77e-5, -0.00012, 0.23841),
+        3.067,
+        (9.77e-5, -0.00012, 0.23841),
         (0.0142175, 0.0144041, 0.0104533, -1.28579e-5, -2.31364e-5, 1.93404e-5),
     ),
     "link_2": LinkInertia(
-        3.909, (0.00078, -0.00212, 0.10124),
+        3.909,
+        (0.00078, -0.00212, 0.10124),
         (0.0603111, 0.041569, 0.0259548, 9.83431e-6, 5.72407e-5, -0.00050497),
     ),
     "link_3": LinkInertia(
-        2.944, (0.02281, 0.00106, 0.05791),
+        2.944,
+        (0.02281, 0.00106, 0.05791),
         (0.00835606, 0.016713, 0.0126984, -8.01545e-5, 0.00142884, -0.000182227),
     ),
     "link_4": LinkInertia(
-        1.328, (0.2247, 0.00015, 0.00041),
+        1.328,
+        (0.2247, 0.00015, 0.00041),
         (0.00284661, 0.00401346, 0.0052535, -2.12765e-5, -1.6435e-5, 1.31336e-5),
     ),
     "link_5": LinkInertia(
-        0.546, (-0.00109, 3.68e-5, 6.22e-5),
+        0.546,
+        (-0.00109, 3.68e-5, 6.22e-5),
         (0.000404891, 0.000892825, 0.000815468, 1.61943e-6, 8.46805e-7, -1.51792e-8),
     ),
     # Inertia of link 6 is the URDF's placeholder 0.001 kg m^2.
@@ -141,8 +150,14 @@ FLANGE_DISC_THICKNESS = 0.014
 
 # Self-collision pairs worth checking (ROS-I SRDF disables adjacent / never-colliding ones).
 SELF_COLLISION_PAIRS: tuple[tuple[str, str], ...] = (
-    ("base", "link_3"), ("base", "link_4"), ("base", "link_5"), ("base", "link_6"),
-    ("link_1", "link_3"), ("link_1", "link_4"), ("link_1", "link_5"), ("link_1", "link_6"),
+    ("base", "link_3"),
+    ("base", "link_4"),
+    ("base", "link_5"),
+    ("base", "link_6"),
+    ("link_1", "link_3"),
+    ("link_1", "link_4"),
+    ("link_1", "link_5"),
+    ("link_1", "link_6"),
     ("link_2", "link_4"),
 )
 # The brush is checked against every link except 5 and 6 (which carry it).
@@ -150,6 +165,12 @@ TOOL_COLLISION_LINKS = ("base", "link_1", "link_2", "link_3", "link_4")
 
 # Closed-form IK parameters ("OPW", Brandstoetter et al. 2014), from rs-opw-kinematics.
 OPW = {
-    "a1": 0.0, "a2": -0.070, "b": 0.0, "c1": 0.290, "c2": 0.270, "c3": 0.302, "c4": 0.072,
+    "a1": 0.0,
+    "a2": -0.070,
+    "b": 0.0,
+    "c1": 0.290,
+    "c2": 0.270,
+    "c3": 0.302,
+    "c4": 0.072,
 }
 OPW_OFFSETS = np.array([0.0, 0.0, -np.pi / 2, 0.0, 0.0, 0.0])

@@ -82,7 +82,7 @@ Q = np.array(
 #: The thesis' gravity row ``g^T = [g_x, g_y, g_z, 0]`` in the base frame [m/s^2].
 GRAVITY = np.array([0.0, 0.0, -9.81, 0.0])
 #: Axial inertia of the brush rod about its own axis [kg m^2]; the value robot.model uses.
-BRUSH_AXIAL_INERTIA = 1e-7
+BRUSH_AXIAL_INERTIA = 1e-7  # must equal Brush.inertia_about_com (tests compare)
 
 _N = 6
 
@@ -217,7 +217,7 @@ def link_pseudo_inertias(brush: Brush | None = None, payload_mass: float = 0.0) 
         R, p = X[:3, :3], X[:3, 3]
         out.append(pseudo_inertia(li.mass, R @ np.array(li.com) + p, R @ I_link @ R.T))
     L, m = brush.length, brush.mass
-    rod = np.diag([m * L**2 / 12, m * L**2 / 12, BRUSH_AXIAL_INERTIA])
+    rod = brush.inertia_about_com
     out[5] = out[5] + pseudo_inertia(m, (0.0, 0.0, brush.com_fraction * L), rod)
     if payload_mass > 0.0:
         out[5] = out[5] + pseudo_inertia(payload_mass, (0.0, 0.0, L), np.zeros((3, 3)))

@@ -38,8 +38,7 @@ def dh_chain(q: np.ndarray) -> list[np.ndarray]:
     """The six DH factors ``A_i`` at joint angles ``q`` (ABB axis angles) [4x4 each]."""
     theta = np.asarray(q, dtype=float) + irb120.DH_THETA_OFFSET
     return [
-        dh_transform(irb120.DH_D[i], theta[i], irb120.DH_A[i], irb120.DH_ALPHA[i])
-        for i in range(6)
+        dh_transform(irb120.DH_D[i], theta[i], irb120.DH_A[i], irb120.DH_ALPHA[i]) for i in range(6)
     ]
 
 
@@ -125,6 +124,7 @@ def build_model(brush: Brush | None = None, payload_mass: float = 0.0) -> pin.Mo
     model.name = "irb120"
     base_T_joint = base_T_joint_frames_at_zero()
     parent = 0
+    parent_frame_id = 0  # the universe frame
     placement = _rz(irb120.DH_THETA_OFFSET[0])
     for i in range(6):
         jid = model.addJoint(
@@ -137,34 +137,35 @@ def build_model(brush: Brush | None = None, payload_mass: float = 0.0) -> pin.Mo
             np.array([irb120.POSITION_LIMITS[i, 0]]),
             np.array([irb120.POSITION_LIMITS[i, 1]]),
         )
+        jframe = model.addJointFrame(jid, parent_frame_id)
         link = irb120.LINK_NAMES[i + 1]
         base_T_link = np.eye(4)
         base_T_link[:3, 3] = irb120.LINK_ORIGINS_AT_ZERO[link]
         joint_T_link = np.linalg.inv(base_T_joint[i]) @ base_T_link
-        model.appendBodyToJoint(jid, link_inertia_in_joint_frame(i + 1, joint_T_link), pin.SE3.Identity())
-        model.addFrame(pin.Frame(link, jid, parent_frame(model, jid), _se3(joint_T_link), pin.FrameType.BODY))
-        model.addFrame(pin.Frame(f"dh_{i + 1}", jid, parent_frame(model, jid), _se3(_dh_tail(i)), pin.FrameType.OP_FRAME))
-        parent = jid
+        inertia = link_inertia_in_joint_frame(i + 1, joint_T_link)
+        model.appendBodyToJoint(jid, inertia, pin.SE3.Identity())
+        model.addFrame(pin.Frame(link, jid, jframe, _se3(joint_T_link), pin.FrameType.BODY))
+        model.addFrame(
+            pin.Frame(f"dh_{i + 1}", jid, jframe, _se3(_dh_tail(i)), pin.FrameType.OP_FRAME)
+        )
+        parent, parent_frame_id = jid, jframe
         if i < 5:
             placement = _dh_tail(i) @ _rz(irb120.DH_THETA_OFFSET[i + 1])
 
     joint6_T_flange = _dh_tail(5)
     flange_T_tcp = brush.flange_T_tcp
-    model.addFrame(pin.Frame("flange", parent, parent_frame(model, parent), _se3(joint6_T_flange), pin.FrameType.OP_FRAME))
     model.addFrame(
-        pin.Frame("tcp", parent, parent_frame(model, parent), _se3(joint6_T_flange @ flange_T_tcp), pin.FrameType.OP_FRAME)
+        pin.Frame("flange", parent, parent_frame_id, _se3(joint6_T_flange), pin.FrameType.OP_FRAME)
     )
+    tcp_placement = _se3(joint6_T_flange @ flange_T_tcp)
+    model.addFrame(pin.Frame("tcp", parent, parent_frame_id, tcp_placement, pin.FrameType.OP_FRAME))
     # Brush: a thin rod of its mass along the flange z axis, COM at com_fraction * length.
-    L, m = brush.length, brush.mass
-    rod = pin.Inertia(m, np.array([0.0, 0.0, brush.com_fraction * L]), np.diag([m * L**2 / 12, m * L**2 / 12, 1e-7]))
+    rod = pin.Inertia(
+        brush.mass, np.array([0.0, 0.0, brush.com_fraction * brush.length]), brush.inertia_about_com
+    )
     model.appendBodyToJoint(parent, _se3(joint6_T_flange).act(rod), pin.SE3.Identity())
     if payload_mass > 0.0:
-        point = pin.Inertia(payload_mass, np.array([0.0, 0.0, L]), np.zeros((3, 3)))
+        point = pin.Inertia(payload_mass, np.array([0.0, 0.0, brush.length]), np.zeros((3, 3)))
         model.appendBodyToJoint(parent, _se3(joint6_T_flange).act(point), pin.SE3.Identity())
     model.addFrame(pin.Frame("base", 0, 0, pin.SE3.Identity(), pin.FrameType.BODY))
     return model
-
-
-def parent_frame(model: pin.Model, joint_id: int) -> int:
-    """Id of the frame attached to joint ``joint_id`` (the parent of frames on it)."""
-    return int(model.getFrameId(model.names[joint_id], pin.FrameType.JOINT))

@@ -15,7 +15,9 @@ LIMIT_MARGIN = np.deg2rad(5.0)
 SPINS = np.deg2rad(np.arange(0.0, 360.0, 30.0))
 
 
-def tool_down_poses(base_T_surface: np.ndarray, point: np.ndarray, height: float) -> list[np.ndarray]:
+def tool_down_poses(
+    base_T_surface: np.ndarray, point: np.ndarray, height: float
+) -> list[np.ndarray]:
     """TCP poses at ``point`` (surface frame, [m]) lifted by ``height`` along the surface
     normal, tool z along the surface's -z, for each spin in :data:`SPINS`."""
     poses = []
@@ -25,7 +27,9 @@ def tool_down_poses(base_T_surface: np.ndarray, point: np.ndarray, height: float
         surface_R_tcp = np.array([[c, -s, 0.0], [-s, -c, 0.0], [0.0, 0.0, -1.0]])
         T = np.eye(4)
         T[:3, :3] = base_T_surface[:3, :3] @ surface_R_tcp
-        T[:3, 3] = base_T_surface[:3, :3] @ np.array([point[0], point[1], height]) + base_T_surface[:3, 3]
+        T[:3, 3] = (
+            base_T_surface[:3, :3] @ np.array([point[0], point[1], height]) + base_T_surface[:3, 3]
+        )
         poses.append(T)
     return poses
 
@@ -68,7 +72,12 @@ def check_cell_reachable(cell: Cell, grid: int = 7, hover: float = 0.03) -> None
         for v in np.linspace(0.0, 1.0, grid):
             point = np.array([u * c.width, v * c.height])
             for h in (0.0, hover):
-                if reachable_configuration(robot, c.base_T_canvas, point, h, coll, cell.clearance * 0.5) is None:
+                if (
+                    reachable_configuration(
+                        robot, c.base_T_canvas, point, h, coll, cell.clearance * 0.5
+                    )
+                    is None
+                ):
                     raise ConfigError(
                         "canvas",
                         f"canvas point ({point[0]:.3f}, {point[1]:.3f}) m at height {h:.3f} m "
@@ -78,4 +87,6 @@ def check_cell_reachable(cell: Cell, grid: int = 7, hover: float = 0.03) -> None
         T = np.eye(4)
         T[:3, 3] = pot.rim_center
         if reachable_configuration(robot, T, np.zeros(2), hover) is None:
-            raise ConfigError(f"pots[{i}].base", f"pot {pot.color} at {list(pot.base)} is out of reach")
+            raise ConfigError(
+                f"pots[{i}].base", f"pot {pot.color} at {list(pot.base)} is out of reach"
+            )

@@ -37,6 +37,13 @@ class Brush:
         return T
 
     @property
+    def inertia_about_com(self) -> np.ndarray:
+        """Thin-rod inertia about the COM in flange axes: ``m L^2 / 12`` across the axis
+        (a tiny axial term keeps it positive definite) [kg m^2]."""
+        across = self.mass * self.length**2 / 12.0
+        return np.diag([across, across, 1e-7])
+
+    @property
     def capsule_segment(self) -> tuple[np.ndarray, np.ndarray]:
         """End points of the brush collision capsule's segment in the flange frame [m]."""
         z0 = self.holder_length

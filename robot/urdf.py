@@ -143,8 +143,10 @@ def urdf_element(
             " effort limits are derived estimates, not ABB figures. "
         )
     )
-    children = {j: [c for c in range(1, model.njoints) if model.parents[c] == j]
-                for j in range(model.njoints)}
+    children = {
+        j: [c for c in range(1, model.njoints) if model.parents[c] == j]
+        for j in range(model.njoints)
+    }
     # Per joint: the link's name and joint_T_link (identity, or the flange on the axis).
     link_names = ["base"]
     anchors = [pin.SE3.Identity()]
@@ -156,8 +158,11 @@ def urdf_element(
         anchor, lname = pin.SE3.Identity(), _link_name(model.names[j])
         if flange_id is not None:
             fr = model.frames[flange_id]
-            if (fr.parentJoint == j and not children[j]
-                    and _preserves_axis(fr.placement, _AXES[kind])):
+            if (
+                fr.parentJoint == j
+                and not children[j]
+                and _preserves_axis(fr.placement, _AXES[kind])
+            ):
                 anchor, lname = fr.placement, flange
         link_names.append(lname)
         anchors.append(anchor)

@@ -18,7 +18,7 @@ def test_round_trip_and_seed_among_solutions(robot: RobotModel, rng: np.random.G
     for q in rng.uniform(lo, hi, size=(10_000, 6)):
         T = fk(robot, q, "tcp")
         sols = ik(T, robot.brush.flange_T_tcp, seed=q)
-        assert sols, f"no solution for reachable q={q}"
+        assert len(sols), f"no solution for reachable q={q}"
         for s in sols:
             assert np.all(s >= lo - 1e-12) and np.all(s <= hi + 1e-12)
             worst = max(worst, float(np.abs(fk(robot, s, "tcp") - T).max()))
@@ -39,7 +39,8 @@ def test_up_to_eight_branches_plus_axis6_turns(robot: RobotModel) -> None:
     # Filtered to the limits; each kept branch's q6 also shifted by +-2 pi within +-400 deg.
     for s in sols:
         assert any(
-            np.allclose(s[:5], b[:5], atol=1e-12) and abs((s[5] - b[5]) / (2 * np.pi) - round((s[5] - b[5]) / (2 * np.pi))) < 1e-12
+            np.allclose(s[:5], b[:5], atol=1e-12)
+            and abs((s[5] - b[5]) / (2 * np.pi) - round((s[5] - b[5]) / (2 * np.pi))) < 1e-12
             for b in branches
         )
     q6s = sorted(s[5] for s in sols if np.allclose(s[:5], q[:5], atol=1e-9))
@@ -61,7 +62,7 @@ def test_wrist_singularity_keeps_seed_q4(robot: RobotModel) -> None:
     T = fk(robot, q, "flange")
     seed = np.array([0.3, 0.2, -0.4, 0.9, 0.0, 0.0])
     sols = ik_flange(T, seed)
-    assert sols
+    assert len(sols)
     best = sols[0]
     assert best[3] == pytest.approx(0.9)
     assert best[3] + best[5] == pytest.approx(q[3] + q[5])
@@ -71,6 +72,6 @@ def test_wrist_singularity_keeps_seed_q4(robot: RobotModel) -> None:
 def test_out_of_reach_is_a_clear_result(robot: RobotModel) -> None:
     T = np.eye(4)
     T[:3, 3] = [1.5, 0.0, 0.5]
-    assert ik(T, robot.brush.flange_T_tcp) == []
+    assert ik(T, robot.brush.flange_T_tcp).shape == (0, 6)
     with pytest.raises(UnreachableError, match="no IK solution"):
         ik_nearest(T, robot.brush.flange_T_tcp)

@@ -59,7 +59,11 @@ def _urdf_chain(q: np.ndarray) -> tuple[list[np.ndarray], np.ndarray]:
     for axis, off, qi in zip(axes, offsets, q, strict=True):
         J = np.eye(4)
         J[:3, 3] = off
-        J[:3, :3] = {"x": pin.utils.rotate("x", qi), "y": pin.utils.rotate("y", qi), "z": pin.utils.rotate("z", qi)}[axis]
+        J[:3, :3] = {
+            "x": pin.utils.rotate("x", qi),
+            "y": pin.utils.rotate("y", qi),
+            "z": pin.utils.rotate("z", qi),
+        }[axis]
         T = T @ J
         links.append(T.copy())
     tool0 = T.copy()
@@ -67,7 +71,9 @@ def _urdf_chain(q: np.ndarray) -> tuple[list[np.ndarray], np.ndarray]:
     return links, tool0
 
 
-def test_link_frames_and_flange_match_the_rosi_urdf_chain(robot: RobotModel, rng: np.random.Generator) -> None:
+def test_link_frames_and_flange_match_the_rosi_urdf_chain(
+    robot: RobotModel, rng: np.random.Generator
+) -> None:
     for q in random_q(rng, robot, 300):
         links, tool0 = _urdf_chain(q)
         np.testing.assert_allclose(fk(robot, q, "flange"), tool0, atol=1e-12)
@@ -91,7 +97,9 @@ def test_tcp_is_brush_length_along_flange_z(robot: RobotModel, rng: np.random.Ge
 
 
 @pytest.mark.parametrize("frame", ["tcp", "flange", "link_4"])
-def test_jacobian_matches_finite_differences(robot: RobotModel, rng: np.random.Generator, frame: str) -> None:
+def test_jacobian_matches_finite_differences(
+    robot: RobotModel, rng: np.random.Generator, frame: str
+) -> None:
     eps = 1e-6
     for q in random_q(rng, robot, 20):
         J = jacobian(robot, q, frame)
@@ -108,7 +116,9 @@ def test_jacobian_matches_finite_differences(robot: RobotModel, rng: np.random.G
         np.testing.assert_allclose(J, Jfd, atol=1e-7)
 
 
-def test_fk_jacobian_returns_the_pose_of_the_same_pass(robot: RobotModel, rng: np.random.Generator) -> None:
+def test_fk_jacobian_returns_the_pose_of_the_same_pass(
+    robot: RobotModel, rng: np.random.Generator
+) -> None:
     q = random_q(rng, robot)
     T, J = fk_jacobian(robot, q, robot.tcp_id)
     np.testing.assert_allclose(T, fk(robot, q, "tcp"), atol=1e-14)
