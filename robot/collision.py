@@ -139,6 +139,7 @@ class CollisionModel:
             if e.name != "table":
                 self._constant.append(self._distance(self.base.obj, "base", e.obj, e.name))
         self._frame_M_shape = [pin.SE3(b.frame_T_shape) for b in self.moving]
+        self._moving_index = {b.name: i for i, b in enumerate(self.moving)}
         env_by_name = {e.name: e for e in self.environment}
         self._self_objs = [(by_name[a].obj, by_name[b].obj) for a, b in self.self_pairs]
         self._env_objs = [(by_name[a].obj, env_by_name[b].obj) for a, b in self.env_pairs]
@@ -147,6 +148,33 @@ class CollisionModel:
     def pair_names(self) -> list[tuple[str, str]]:
         """Every checked pair, in the order :meth:`distances` reports them."""
         return self.self_pairs + self.env_pairs + [(d.a, d.b) for d in self._constant]
+
+    @property
+    def live_pair_names(self) -> list[tuple[str, str]]:
+        """The pairs whose distance changes with ``q`` (indices for :meth:`query_pairs`)."""
+        return self.self_pairs + self.env_pairs
+
+    def joint_count(self, name: str) -> int:
+        """How many joints carry object ``name`` (0 for the base and the cell)."""
+        if name.startswith("link_"):
+            return int(name[5:])
+        return 6 if name == "brush" else 0
+
+    def query_pairs(self, q: np.ndarray, indices: np.ndarray) -> Distances:
+        """Distances of the live pairs ``indices`` (into :attr:`live_pair_names`) at ``q``,
+        moving only the objects those pairs involve."""
+        live = self._self_objs + self._env_objs
+        names = self.live_pair_names
+        index = self._moving_index
+        needed = {index[n] for k in indices for n in names[k] if n in index}
+        if needed:
+            model, data = self.robot.model, self.robot.data
+            pin.forwardKinematics(model, data, q)
+            for i in needed:
+                body = self.moving[i]
+                M = pin.updateFramePlacement(model, data, body.frame_id) * self._frame_M_shape[i]
+                body.obj.setTransform(fcl.Transform(M.rotation, M.translation))
+        return self._run([live[k] for k in indices], [names[k] for k in indices], False)
 
     def object_frame(self, name: str) -> int:
         """Pinocchio frame id carrying object ``name`` (-1 for anything fixed)."""
@@ -166,29 +194,30 @@ class CollisionModel:
     ) -> Distances:
         """Distances of every checked pair at ``q``, as arrays (see :class:`Distances`)."""
         self.update(q)
-        pairs = (self._self_objs if self_collision else []) + (
-            self._env_objs if environment else []
-        )
-        names = (self.self_pairs if self_collision else []) + (
-            self.env_pairs if environment else []
-        )
-        request, signed, distance, Result = (
-            self._request,
-            self._signed,
-            fcl.distance,
-            fcl.DistanceResult,
-        )
+        pairs = self._self_objs if self_collision else []
+        names = self.self_pairs if self_collision else []
+        if environment:
+            pairs, names = pairs + self._env_objs, names + self.env_pairs
+        return self._run(pairs, names, environment)
+
+    def _run(
+        self,
+        pairs: list[tuple[fcl.CollisionObject, fcl.CollisionObject]],
+        names: list[tuple[str, str]],
+        with_constant: bool,
+    ) -> Distances:
+        request, signed, distance = self._request, self._signed, fcl.distance
         dists: list[float] = []
         points: list[list[np.ndarray]] = []
         for oa, ob in pairs:
-            result = Result()
+            result = fcl.DistanceResult()
             dk = distance(oa, ob, request, result)
             if dk == _OVERLAP_SENTINEL:
-                result = Result()
+                result = fcl.DistanceResult()
                 dk = distance(oa, ob, signed, result)
             dists.append(dk)
             points.append(result.nearest_points)
-        if environment and self._constant:
+        if with_constant and self._constant:
             names = names + [(c.a, c.b) for c in self._constant]
             dists += [c.distance for c in self._constant]
             points += [[c.point_a, c.point_b] for c in self._constant]

@@ -1,0 +1,50 @@
+"""Kinematics computed once per QP step, read by every task and limit (pink's idea)."""
+
+from __future__ import annotations
+
+import numpy as np
+import pinocchio as pin
+
+from robot.model import RobotModel
+
+_WORLD = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
+
+
+class Configuration:
+    """The arm at one joint configuration ``q`` with its TCP pose and Jacobian.
+
+    Attributes:
+        q: joint angles [rad] (a read-only copy).
+        base_T_tcp: TCP pose in the base frame (4x4).
+        J_tcp: TCP geometric Jacobian (6 x 6), ``[v; w]`` in base axes.
+    """
+
+    def __init__(self, robot: RobotModel, q: np.ndarray) -> None:
+        self.robot = robot
+        self.q = np.array(q, dtype=float)
+        self.q.setflags(write=False)
+        model, data = robot.model, robot.data
+        # One pass: joint placements and joint Jacobians, then frames read from them.
+        pin.computeJointJacobians(model, data, self.q)
+        self.base_T_tcp = pin.updateFramePlacement(model, data, robot.tcp_id).homogeneous
+        self.J_tcp = pin.getFrameJacobian(model, data, robot.tcp_id, _WORLD)
+
+    @property
+    def tcp_position(self) -> np.ndarray:
+        return self.base_T_tcp[:3, 3]
+
+    @property
+    def tool_axis(self) -> np.ndarray:
+        """The TCP z axis (brush direction) in the base frame."""
+        return self.base_T_tcp[:3, 2]
+
+    def point_jacobian(self, frame_id: int, point: np.ndarray) -> np.ndarray:
+        """Jacobian (3 x 6) of the velocity of a point fixed to a frame [m/rad].
+
+        ``v_p = v_o + w x (p - o) = (J_v - [p - o]_x J_w) qd``.
+        """
+        model, data = self.robot.model, self.robot.data
+        J = pin.getFrameJacobian(model, data, frame_id, _WORLD)
+        r = point - pin.updateFramePlacement(model, data, frame_id).translation
+        # [r]_x J_w computed row by row: r x (column of J_w).
+        return J[:3] - np.cross(r, J[3:].T).T

@@ -1,0 +1,73 @@
+"""Planner settings: the brush's width model and every tolerance, frozen dataclasses."""
+
+from __future__ import annotations
+
+import math
+from dataclasses import asdict, dataclass, field
+from typing import Any
+
+from planner.errors import SettingsError
+
+
+@dataclass(frozen=True)
+class BrushModel:
+    """Stroke width as a function of press depth: ``w(d) = tip_width + slope * d``.
+
+    Attributes:
+        tip_width: width of the mark when the bristles just touch [m].
+        slope: width gained per metre of press depth [m/m].
+        max_depth: deepest press the brush allows [m].
+    """
+
+    tip_width: float = 0.001
+    slope: float = 1.0
+    max_depth: float = 0.006
+
+    def depth_for_width(self, width: float) -> float:
+        """Press depth that paints ``width`` [m], clipped to ``[0, max_depth]``."""
+        return min(max((width - self.tip_width) / self.slope, 0.0), self.max_depth)
+
+    def width_at_depth(self, depth: float) -> float:
+        return self.tip_width + self.slope * min(max(depth, 0.0), self.max_depth)
+
+
+@dataclass(frozen=True)
+class PlanSettings:
+    """What the planner aims for and how hard it tries.
+
+    Lengths in metres, angles in radians.
+    """
+
+    tracking_tolerance: float = 1e-4  #: TCP distance to the stroke between samples [m]
+    tilt_tolerance: float = math.radians(5.0)  #: tool axis vs canvas -z [rad]
+    waypoint_spacing: float = 0.002  #: nominal spacing of tracked waypoints [m]
+    hover_height: float = 0.015  #: brush tip above the canvas before pressing [m]
+    travel_height: float = 0.04  #: lift for moves between strokes [m]
+    joint_margin: float = math.radians(2.0)  #: kept from the joint limits [rad]
+    influence_distance: float = 0.04  #: collision pairs closer than this get a damper [m]
+    damper_gain: float = 0.5  #: velocity-damper gain (fraction of the gap closed per step)
+    paint_load: float = 0.6  #: stroke length painted per dip [m]
+    dip_depth: float = 0.010  #: tip below the pot rim when dipping [m]
+    nominal_speed: float = 0.05  #: TCP speed used to size per-step joint motion [m/s]
+    qp_backend: str = "daqp"  #: "daqp" (fast) or "cvxpy" (reference)
+    refine: bool = False  #: also try the casadi/ipopt NLP refinement per stroke
+    posture_weight: float = 1e-6  #: pull toward the stroke's start posture (tiny: null space)
+    damping: float = 1e-6  #: Levenberg-Marquardt damping on dq
+    max_iterations: int = 8  #: QP iterations per waypoint
+    brush: BrushModel = field(default_factory=BrushModel)
+
+    def __post_init__(self) -> None:
+        for name in (
+            "tracking_tolerance", "tilt_tolerance", "waypoint_spacing", "hover_height",
+            "travel_height", "influence_distance", "paint_load", "nominal_speed",
+        ):  # fmt: skip
+            value = getattr(self, name)
+            if not (isinstance(value, int | float) and math.isfinite(value) and value > 0):
+                raise SettingsError(f"{name} must be a positive number, got {value!r}")
+        if self.qp_backend not in ("daqp", "cvxpy"):
+            raise SettingsError(f"qp_backend must be 'daqp' or 'cvxpy', got {self.qp_backend!r}")
+        if self.travel_height < self.hover_height:
+            raise SettingsError("travel_height must not be below hover_height")
+
+    def to_dict(self) -> dict[str, Any]:
+        return asdict(self)

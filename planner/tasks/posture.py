@@ -1,0 +1,22 @@
+"""A weak pull toward a reference posture: keeps the null space (spin, elbow) tidy."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from planner.configuration import Configuration
+from planner.tasks.task import Task
+
+
+class PostureTask(Task):
+    """Error ``e = q - q_ref`` [rad]; Jacobian: identity."""
+
+    def __init__(self, q_ref: np.ndarray, weight: float = 1e-3, gain: float = 0.1) -> None:
+        super().__init__(weight, gain)
+        self.q_ref = np.array(q_ref, dtype=float)
+
+    def compute_error(self, configuration: Configuration) -> np.ndarray:
+        return configuration.q - self.q_ref
+
+    def compute_jacobian(self, configuration: Configuration) -> np.ndarray:
+        return np.eye(len(self.q_ref))

@@ -1,0 +1,32 @@
+"""Keep the brush axis along a direction, leaving the spin about it free."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from planner.configuration import Configuration
+from planner.tasks.task import Task
+
+
+class ToolAxisTask(Task):
+    r"""Align the tool z axis ``z(q)`` with ``z_d``: two error components, spin free.
+
+    With ``x, y`` the TCP's other axes, the error is
+    :math:`e = [x^T (z_d \times z),\ y^T (z_d \times z)]` (for small angles, the rotation
+    that takes ``z_d`` to ``z`` expressed about ``x`` and ``y``), and since
+    :math:`\dot z = \omega \times z`, :math:`\dot e \approx [x^T; y^T] J_\omega \dot q` near
+    alignment. The z component (spin) is not constrained.
+    """
+
+    def __init__(self, axis: np.ndarray, weight: float = 1.0, gain: float = 1.0) -> None:
+        super().__init__(weight, gain)
+        self.axis = np.asarray(axis, dtype=float) / np.linalg.norm(axis)
+
+    def compute_error(self, configuration: Configuration) -> np.ndarray:
+        R = configuration.base_T_tcp[:3, :3]
+        w = np.cross(self.axis, R[:, 2])
+        return np.array([R[:, 0] @ w, R[:, 1] @ w])
+
+    def compute_jacobian(self, configuration: Configuration) -> np.ndarray:
+        R = configuration.base_T_tcp[:3, :3]
+        return R[:, :2].T @ configuration.J_tcp[3:]

@@ -1,0 +1,191 @@
+"""Track a Cartesian path with the differential-IK QP, subdividing where needed.
+
+At each target the QP is iterated from the previous configuration until the TCP is within
+``converge`` of it (usually one or two steps for 2 mm spacing). Between consecutive
+targets the joint path is linear; its midpoint is checked by FK, and the step is split
+in two (recursively) while the TCP midpoint strays from the straight Cartesian segment by
+more than half the tracking tolerance, so the whole joint polyline stays on the stroke.
+"""
+
+from __future__ import annotations
+
+import logging
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from planner.configuration import Configuration
+from planner.errors import PlannerError
+from planner.limits import CollisionDamper, JointPositionLimit, JointVelocityLimit
+from planner.qp import build_qp, solve_qp
+from planner.settings import PlanSettings
+from planner.tasks import PostureTask, TcpPositionTask, ToolAxisTask
+from robot import irb120
+from robot.collision import CollisionModel
+from robot.kinematics import fk
+from robot.model import RobotModel
+
+log = logging.getLogger(__name__)
+
+#: Deepest recursive halving of one step before the step is declared untrackable.
+MAX_SUBDIVISION = 6
+
+
+@dataclass
+class TrackResult:
+    """Outcome of tracking targets ``0..n-1`` from a configuration at target 0.
+
+    Attributes:
+        q: (m, 6) configurations, one per reached target (subdivision points included).
+        tcp: (m, 3) the Cartesian reference of each row of ``q`` [m].
+        reached: index of the last input target reached.
+        failure: why tracking stopped early ("joint limit", "collision", "singular",
+            "tracking"), or None when every target was reached.
+        steps: QP solves performed.
+    """
+
+    q: np.ndarray
+    tcp: np.ndarray
+    reached: int
+    failure: str | None = None
+    steps: int = 0
+    stats: dict[str, float] = field(default_factory=dict)
+
+
+def segment_distance(p: np.ndarray, a: np.ndarray, b: np.ndarray) -> float:
+    """Distance of point ``p`` to the segment ``ab`` [m]."""
+    ab = b - a
+    denom = float(ab @ ab)
+    t = 0.0 if denom < 1e-18 else min(max(float((p - a) @ ab) / denom, 0.0), 1.0)
+    return float(np.linalg.norm(p - (a + t * ab)))
+
+
+class Tracker:
+    """Differential-IK tracking of TCP targets with a fixed tool-axis direction."""
+
+    def __init__(
+        self, robot: RobotModel, collision: CollisionModel, settings: PlanSettings
+    ) -> None:
+        self.robot = robot
+        self.settings = settings
+        self.position_limit = JointPositionLimit(robot.q_min, robot.q_max, settings.joint_margin)
+        self.damper = CollisionDamper(
+            collision, collision.cell.clearance, settings.influence_distance, settings.damper_gain
+        )
+        self.converge = 0.1 * settings.tracking_tolerance
+        self.steps = 0
+
+    def solve_step(
+        self,
+        conf: Configuration,
+        target: np.ndarray,
+        axis: np.ndarray,
+        q_ref: np.ndarray,
+        dt: float,
+    ) -> np.ndarray:
+        """One QP step ``dq`` toward ``target`` from the configuration ``conf``."""
+        s = self.settings
+        tasks = [
+            TcpPositionTask(target, weight=1.0, gain=1.0),
+            ToolAxisTask(axis, weight=1e-2, gain=1.0),
+            PostureTask(q_ref, weight=s.posture_weight, gain=0.01),
+        ]
+        bounds = [
+            self.position_limit.compute_bounds(conf),
+            JointVelocityLimit(irb120.VELOCITY_LIMITS, dt).compute_bounds(conf),
+        ]
+        qp = build_qp(conf, tasks, bounds, [self.damper.compute_constraint(conf)], s.damping)
+        self.steps += 1
+        return solve_qp(qp, s.qp_backend)
+
+    def _reach(
+        self, q: np.ndarray, target: np.ndarray, axis: np.ndarray, q_ref: np.ndarray, dt: float
+    ) -> tuple[np.ndarray, bool]:
+        """Iterate QP steps until the TCP is within ``converge`` of ``target`` (and the
+        tool axis within the tilt cone)."""
+        cos_tilt = np.cos(self.settings.tilt_tolerance)
+        for it in range(self.settings.max_iterations + 1):
+            conf = Configuration(self.robot, q)
+            if (
+                np.linalg.norm(conf.tcp_position - target) < self.converge
+                and conf.tool_axis @ axis >= cos_tilt
+            ):
+                return q, True
+            if it == self.settings.max_iterations:
+                break
+            q = q + self.solve_step(conf, target, axis, q_ref, dt)
+        return q, False
+
+    def _diagnose(self, q: np.ndarray) -> str:
+        """Name the likely reason a target could not be reached from ``q``."""
+        lo = self.robot.q_min + self.settings.joint_margin
+        hi = self.robot.q_max - self.settings.joint_margin
+        if np.any(q <= lo + 1e-3) or np.any(q >= hi - 1e-3):
+            return "joint limit"
+        if abs(np.sin(q[4])) < 0.02:
+            return "singular"
+        res = self.damper.collision.query(q)
+        if float(res.distance.min()) < self.damper.collision.cell.clearance + 1e-3:
+            return "collision"
+        return "tracking"
+
+    def track(
+        self, q0: np.ndarray, targets: np.ndarray, axis: np.ndarray, q_ref: np.ndarray | None = None
+    ) -> TrackResult:
+        """Track ``targets`` (n, 3) [m] with the tool z along ``axis``; ``q0`` sits on target 0."""
+        s = self.settings
+        q_ref = np.array(q0 if q_ref is None else q_ref, dtype=float)
+        qs = [np.array(q0, dtype=float)]
+        refs = [np.array(targets[0], dtype=float)]
+        steps0 = self.steps
+        tol = s.tracking_tolerance
+        for i in range(1, len(targets)):
+            ok = self._advance(qs, refs, np.asarray(targets[i], float), axis, q_ref, tol, 0)
+            if not ok:
+                reason = self._diagnose(qs[-1])
+                return TrackResult(np.array(qs), np.array(refs), i - 1, reason, self.steps - steps0)
+        return TrackResult(
+            np.array(qs), np.array(refs), len(targets) - 1, None, self.steps - steps0
+        )
+
+    def _advance(
+        self,
+        qs: list[np.ndarray],
+        refs: list[np.ndarray],
+        target: np.ndarray,
+        axis: np.ndarray,
+        q_ref: np.ndarray,
+        tol: float,
+        depth: int,
+    ) -> bool:
+        """Append the configuration(s) reaching ``target``; False if it cannot be reached."""
+        q_prev, p_prev = qs[-1], refs[-1]
+        step = float(np.linalg.norm(target - p_prev))
+        dt = max(step / self.settings.nominal_speed, 1e-3)
+        q_new, ok = self._reach(q_prev, target, axis, q_ref, dt)
+        if ok:
+            p_mid = fk(self.robot, 0.5 * (q_prev + q_new), "tcp")[:3, 3]
+            if segment_distance(p_mid, p_prev, target) <= 0.5 * tol:
+                qs.append(q_new)
+                refs.append(target)
+                return True
+        if depth >= MAX_SUBDIVISION or step < 1e-6:
+            return False
+        # Split the step: reach the midpoint first, then the target.
+        mid = 0.5 * (p_prev + target)
+        if not self._advance(qs, refs, mid, axis, q_ref, tol, depth + 1):
+            return False
+        return self._advance(qs, refs, target, axis, q_ref, tol, depth + 1)
+
+
+def densify(points: np.ndarray, spacing: float) -> np.ndarray:
+    """Insert points along each polyline edge so no gap exceeds ``spacing``; vertices kept."""
+    pts = np.asarray(points, dtype=float)
+    if len(pts) < 2:
+        raise PlannerError("a path needs at least two points")
+    out = [pts[:1]]
+    for a, b in zip(pts[:-1], pts[1:], strict=True):
+        n = max(int(np.ceil(np.linalg.norm(b - a) / spacing)), 1)
+        t = np.arange(1, n + 1)[:, None] / n
+        out.append(a + t * (b - a))
+    return np.vstack(out)
