@@ -22,6 +22,7 @@ Every step only accepts strictly improving moves, so T never increases.
 
 from __future__ import annotations
 
+import itertools
 import logging
 import time
 from dataclasses import dataclass
@@ -121,7 +122,12 @@ def _greedy(
 
 
 class _Tour:
-    """A sequence of strokes with orientations and cached first/last vertices."""
+    """A sequence of strokes with orientations, seen as its n + 1 pen-up edges.
+
+    Edge e joins position e - 1 to position e: it runs from ``L[e]`` (the last vertex
+    of stroke e - 1, or the start point for e = 0) to ``R[e]`` (the first vertex of
+    stroke e; none for e = n). Missing points make zero-length terms.
+    """
 
     def __init__(
         self,
@@ -136,126 +142,262 @@ class _Tour:
         self.A = np.where(flips[:, None], b[ids], a[ids])
         self.B = np.where(flips[:, None], a[ids], b[ids])
         self.start = start
+        n = len(ids)
+        self.L = np.zeros((n + 1, 2))
+        self.R = np.zeros((n + 1, 2))
+        self.c = np.zeros(n + 1)
+        self._refresh(0, n)
+        self.pos = np.empty(n, dtype=np.int64)
+        self.pos[self.ids] = np.arange(n)
+        # static k nearest endpoints of every endpoint; endpoint 2s (2s + 1) is the first
+        # (last) vertex of stroke s as given
+        ends = np.empty((2 * n, 2))
+        ends[0::2], ends[1::2] = a, b
+        self.tree = cKDTree(ends)
+        extent = np.ptp(ends, axis=0) if n else np.ones(2)
+        # endpoints per unit area, for the expected size of a ball query
+        self.density = 2 * np.pi * 2 * n / max(float(extent[0] * extent[1]), 1e-12)
+
+    @property
+    def n(self) -> int:
+        return len(self.ids)
+
+    def _refresh(self, lo: int, hi: int) -> None:
+        """Recompute edges lo..hi (inclusive) from A and B."""
+        n = self.n
+        lo, hi = max(lo, 0), min(hi, n)
+        e = np.arange(lo, hi + 1)
+        inner_l = e >= 1
+        self.L[e[inner_l]] = self.B[e[inner_l] - 1]
+        inner_r = e < n
+        self.R[e[inner_r]] = self.A[e[inner_r]]
+        if lo == 0:
+            self.L[0] = self.start if self.start is not None else 0.0
+        if hi == n:
+            self.R[n] = 0.0
+        d = np.hypot(*(self.R[lo : hi + 1] - self.L[lo : hi + 1]).T)
+        if lo == 0 and self.start is None:
+            d[0] = 0.0
+        if hi == n:
+            d[-1] = 0.0
+        self.c[lo : hi + 1] = d
 
     def travel(self) -> float:
-        return path_travel(self.A, self.B, self.start)
+        return float(self.c.sum())
 
-    def two_opt_pass(self, deadline: float) -> float:
-        """One sweep of best-improvement 2-opt moves; returns the total gain [m]."""
-        A, B = self.A, self.B
-        n = len(A)
-        total = 0.0
-        dnext = np.zeros(n)
-        dnext[:-1] = np.hypot(*(A[1:] - B[:-1]).T)
-        for i in range(n):
-            if (i & 63) == 0 and time.perf_counter() > deadline:
-                break
-            if i > 0:
-                p = B[i - 1]
-            elif self.start is not None:
-                p = self.start
-            else:
-                p = None
-            j = np.arange(i, n)
-            bj = B[i:]
-            # next starts a_{j+1}; for j = n-1 there is none (distance 0)
-            anext = A[i + 1 :]
-            d_new2 = np.zeros(n - i)
-            d_new2[:-1] = np.hypot(anext[:, 0] - A[i, 0], anext[:, 1] - A[i, 1])
-            gain = dnext[i:] - d_new2
-            if p is not None:
-                dprev = np.hypot(*(A[i] - p))
-                gain += dprev - np.hypot(bj[:, 0] - p[0], bj[:, 1] - p[1])
-            k = int(np.argmax(gain))
-            g = float(gain[k])
-            if g > _EPS:
-                self._reverse(i, int(j[k]), dnext)
-                total += g
-        return total
+    def _gains(self, e: int, lo: int, hi: int) -> FArray:
+        r"""2-opt gains of edge e against edges lo..hi-1:
+        :math:`c_e + c_f - \|L_e - L_f\| - \|R_e - R_f\|`."""
+        n = self.n
+        L, R = self.L, self.R
+        dll = np.hypot(L[lo:hi, 0] - L[e, 0], L[lo:hi, 1] - L[e, 1])
+        drr = np.hypot(R[lo:hi, 0] - R[e, 0], R[lo:hi, 1] - R[e, 1])
+        if self.start is None:
+            if e == 0:
+                dll[:] = 0.0
+            elif lo == 0:
+                dll[0] = 0.0
+        if e == n:
+            drr[:] = 0.0
+        elif hi == n + 1:
+            drr[-1] = 0.0
+        gain = self.c[e] + self.c[lo:hi] - dll - drr
+        if lo <= e < hi:
+            gain[e - lo] = 0.0
+        return gain
 
-    def _reverse(self, i: int, j: int, dnext: FArray) -> None:
-        A, B = self.A, self.B
-        seg_a = A[i : j + 1][::-1].copy()
-        A[i : j + 1] = B[i : j + 1][::-1]
-        B[i : j + 1] = seg_a
+    def _reverse(self, e1: int, e2: int) -> None:
+        """Reverse positions e1..e2-1 (flipping each stroke): swaps edges e1 and e2."""
+        i, j = e1, e2 - 1
+        seg_a = self.A[i : j + 1][::-1].copy()
+        self.A[i : j + 1] = self.B[i : j + 1][::-1]
+        self.B[i : j + 1] = seg_a
         self.ids[i : j + 1] = self.ids[i : j + 1][::-1].copy()
         self.flips[i : j + 1] = ~self.flips[i : j + 1][::-1]
-        dnext[i:j] = dnext[i:j][::-1].copy()
-        n = len(A)
-        if i > 0:
-            dnext[i - 1] = np.hypot(*(A[i] - B[i - 1]))
-        if j < n - 1:
-            dnext[j] = np.hypot(*(A[j + 1] - B[j]))
+        self.pos[self.ids[i : j + 1]] = np.arange(i, j + 1)
+        self._refresh(e1, e2)
 
-    def or_opt_pass(self, deadline: float, reverse: bool, max_run: int = 3) -> float:
-        """Sweep of run moves (runs of 1..max_run strokes, optionally flipped)."""
+    def _ball_gains(self, e: int) -> tuple[FArray, NDArray[np.int64]]:
+        r"""2-opt gains of edge e against every edge f that can improve with it from e's
+        side: a move gains only if :math:`c_e > \|L_e - L_f\|` or
+        :math:`c_f > \|R_e - R_f\|`, so scanning, for each e, the endpoints within
+        :math:`c_e` of :math:`L_e` and of :math:`R_e` finds every improving pair."""
+        n = self.n
+        if e == 0 or e == n:
+            return self._gains(e, 0, n + 1), np.arange(n + 1)
+        radius = float(self.c[e])
+        if radius <= _EPS:
+            return np.zeros(0), np.zeros(0, dtype=np.int64)
+        if radius * radius * self.density > 0.05 * n:  # big ball: scanning all is cheaper
+            return self._gains(e, 0, n + 1), np.arange(n + 1)
+        hits = self.tree.query_ball_point(
+            np.vstack([self.L[e], self.R[e]]), radius * (1 + 1e-9), return_sorted=False
+        )
+        q = np.asarray(hits[0] + hits[1], dtype=np.int64)
+        if q.size == 0:
+            return np.zeros(0), q
+        t = q >> 1
+        k = self.pos[t]
+        f = k + (q == 2 * t + 1 - self.flips[k])
+        L, R = self.L, self.R
+        dll = np.hypot(L[f, 0] - L[e, 0], L[f, 1] - L[e, 1])
+        drr = np.hypot(R[f, 0] - R[e, 0], R[f, 1] - R[e, 1])
+        if self.start is None:
+            dll[f == 0] = 0.0
+        drr[f == n] = 0.0
+        gain = self.c[e] + self.c[f] - dll - drr
+        gain[f == e] = 0.0
+        return gain, f
+
+    def _sweep(self) -> list[int]:
+        """Edges that have an improving 2-opt partner now, found by one batched ball
+        query over all edges (see :meth:`_ball_gains`); best gains last."""
+        n = self.n
+        c = self.c
+        e = np.arange(1, n)
+        e = e[c[e] > _EPS]
+        big = c[e] ** 2 * self.density > 0.05 * n
+        found: list[int] = [
+            x for x in [0, n] + e[big].tolist() if float(self._gains(x, 0, n + 1).max()) > _EPS
+        ]
+        e = e[~big]
+        if e.size:
+            radii = np.concatenate([c[e], c[e]]) * (1 + 1e-9)
+            hits = self.tree.query_ball_point(
+                np.vstack([self.L[e], self.R[e]]), radii, return_sorted=False
+            )
+            lens = np.fromiter(map(len, hits), dtype=np.int64, count=len(hits))
+            q = np.fromiter(
+                itertools.chain.from_iterable(hits), dtype=np.int64, count=int(lens.sum())
+            )
+            ee = np.repeat(np.concatenate([e, e]), lens)
+            t = q >> 1
+            k = self.pos[t]
+            f = k + (q == 2 * t + 1 - self.flips[k])
+            L, R = self.L, self.R
+            dll = np.hypot(*(L[f] - L[ee]).T)
+            drr = np.hypot(*(R[f] - R[ee]).T)
+            if self.start is None:
+                dll[f == 0] = 0.0
+            drr[f == n] = 0.0
+            gain = c[ee] + c[f] - dll - drr
+            gain[f == ee] = 0.0
+            good = gain > _EPS
+            if good.any():
+                best = np.zeros(n + 1)
+                np.maximum.at(best, ee[good], gain[good])
+                cand = np.flatnonzero(best > 0)
+                found += cand[np.argsort(best[cand])].tolist()
+        return found
+
+    def two_opt(self, deadline: float) -> float:
+        """2-opt with reversal to a local optimum (or the deadline); returns the gain [m].
+
+        Edges are scanned from a work list against their improving candidates (see
+        :meth:`_ball_gains`); a move puts its two new edges back on the list, and when
+        the list runs dry every edge is scanned once more, since a reversal also turns
+        the edges inside it around."""
         total = 0.0
-        for run in range(1, max_run + 1):
-            i = 0
-            while i + run <= len(self.A):
-                if (i & 31) == 0 and time.perf_counter() > deadline:
+        dirty = self._sweep()
+        while dirty:
+            count = 0
+            while dirty:
+                count += 1
+                if (count & 63) == 0 and time.perf_counter() > deadline:
                     return total
-                g = self._best_move(i, run, reverse)
-                total += g
-                i += 1
+                e = dirty.pop()
+                if e < 0 or e > self.n:
+                    continue
+                gain, f = self._ball_gains(e)
+                if gain.size == 0:
+                    continue
+                k = int(np.argmax(gain))
+                if gain[k] > _EPS:
+                    e1, e2 = sorted((e, int(f[k])))
+                    self._reverse(e1, e2)
+                    total += float(gain[k])
+                    dirty += [e1 - 1, e1 + 1, e2 - 1, e2 + 1, e1, e2]
+            if time.perf_counter() > deadline:
+                break
+            dirty = self._sweep()
         return total
 
-    def _best_move(self, i: int, run: int, reverse: bool) -> float:
-        A, B, s = self.A, self.B, self.start
-        n = len(A)
-        e = i + run - 1
-        if n - run < 1:
-            return 0.0
+    def or_opt(self, deadline: float, reverse: bool, max_run: int = 3) -> float:
+        r"""Move runs of 1..max_run strokes into another edge, possibly flipped.
 
-        def dist(p: FArray | None, q: FArray | None) -> float:
-            return 0.0 if p is None or q is None else float(np.hypot(*(p - q)))
+        Removing run p..q saves :math:`c_p + c_{q+1} - \|L_p - R_{q+1}\|`; inserting it
+        into edge g costs :math:`\|L_g - a\| + \|b - R_g\| - c_g` (a, b its ends). Runs are
+        tried by decreasing saving."""
+        total = 0.0
+        for run in range(1, max_run + 1):
+            n = self.n
+            if n - run < 1:
+                break
+            p = np.arange(0, n - run + 1)
+            q = p + run - 1
+            saving = self.c[p] + self.c[q + 1] - self._dist_lr(p, q + 1)
+            order = np.argsort(-saving)
+            for t, pi in enumerate(order):
+                if (t & 31) == 0 and time.perf_counter() > deadline:
+                    return total
+                if saving[pi] <= _EPS:
+                    break
+                total += self._move_run(int(pi), int(pi) + run - 1, reverse)
+        return total
 
-        prev = B[i - 1] if i > 0 else s
-        nxt = A[e + 1] if e + 1 < n else None
-        removed = dist(prev, A[i]) + dist(B[e], nxt) - dist(prev, nxt)
-        if removed <= _EPS:
+    def _dist_lr(self, e1: NDArray[np.int64], e2: NDArray[np.int64]) -> FArray:
+        """\\|L[e1] - R[e2]\\| with missing points counting zero."""
+        d = np.hypot(*(self.L[e1] - self.R[e2]).T)
+        if self.start is None:
+            d[e1 == 0] = 0.0
+        d[e2 == self.n] = 0.0
+        return d
+
+    def _move_run(self, p: int, q: int, reverse: bool) -> float:
+        n = self.n
+        saving = float(
+            self.c[p] + self.c[q + 1] - self._dist_lr(np.array([p]), np.array([q + 1]))[0]
+        )
+        if saving <= _EPS:
             return 0.0
-        # insertion between k and k+1 in the sequence without the run; k = -1 is the front
-        keep = np.concatenate([np.arange(0, i), np.arange(e + 1, n)])
-        ka, kb = A[keep], B[keep]
-        m = len(keep)
-        # candidate gaps: before keep[0] (front), between keep[t] and keep[t+1], after last
-        left = np.vstack([s[None] if s is not None else np.full((1, 2), np.nan), kb])
-        right = np.vstack([ka, np.full((1, 2), np.nan)])
-        base = np.hypot(*(right - left).T)
-        base = np.nan_to_num(base, nan=0.0)
+        L, R = self.L, self.R
         best_gain, best = 0.0, None
-        options = [(A[i], B[e], False)]
+        options = [(self.A[p], self.B[q], False)]
         if reverse:
-            options.append((B[e], A[i], True))
-        same_gap = i  # the gap the run came from, in the reduced sequence
+            options.append((self.B[q], self.A[p], True))
         for first, last, flip in options:
-            c = (
-                np.nan_to_num(np.hypot(*(left - first).T), nan=0.0)
-                + np.nan_to_num(np.hypot(*(right - last).T), nan=0.0)
-                - base
+            cost = np.hypot(L[:, 0] - first[0], L[:, 1] - first[1]) + np.hypot(
+                R[:, 0] - last[0], R[:, 1] - last[1]
             )
-            c[same_gap] = np.inf
-            t = int(np.argmin(c))
-            gain = removed - float(c[t])
+            if self.start is None:
+                cost[0] = np.hypot(*(R[0] - last))
+            cost[n] = np.hypot(*(L[n] - first))
+            if self.start is None and n == 0:
+                cost[0] = 0.0
+            cost -= self.c
+            cost[p : q + 2] = np.inf  # edges touching the run
+            g = int(np.argmin(cost))
+            gain = saving - float(cost[g])
             if gain > best_gain + _EPS:
-                best_gain, best = gain, (t, flip)
+                best_gain, best = gain, (g, flip)
         if best is None:
             return 0.0
-        t, flip = best
-        seg = np.arange(i, e + 1)
-        seg_a, seg_b = A[seg].copy(), B[seg].copy()
-        seg_ids, seg_flips = self.ids[seg].copy(), self.flips[seg].copy()
+        g, flip = best
+        run_ids = self.ids[p : q + 1].copy()
+        run_flips = self.flips[p : q + 1].copy()
+        run_a, run_b = self.A[p : q + 1].copy(), self.B[p : q + 1].copy()
         if flip:
-            seg_a, seg_b = seg_b[::-1], seg_a[::-1]
-            seg_ids, seg_flips = seg_ids[::-1], ~seg_flips[::-1]
-        order = np.concatenate([keep[:t], seg, keep[t:]])
-        newA = np.concatenate([ka[:t], seg_a, ka[t:]])
-        newB = np.concatenate([kb[:t], seg_b, kb[t:]])
-        self.ids = np.concatenate([self.ids[keep[:t]], seg_ids, self.ids[keep[t:]]])
-        self.flips = np.concatenate([self.flips[keep[:t]], seg_flips, self.flips[keep[t:]]])
-        self.A, self.B = newA, newB
-        del order, m
+            run_ids, run_flips = run_ids[::-1], ~run_flips[::-1]
+            run_a, run_b = run_b[::-1], run_a[::-1]
+        keep = np.r_[0:p, q + 1 : n]
+        # edge g sits before position g; in the kept sequence that is index g' below
+        at = g if g < p else g - (q - p + 1)
+        self.ids = np.concatenate([self.ids[keep[:at]], run_ids, self.ids[keep[at:]]])
+        self.flips = np.concatenate([self.flips[keep[:at]], run_flips, self.flips[keep[at:]]])
+        self.A = np.concatenate([self.A[keep[:at]], run_a, self.A[keep[at:]]])
+        self.B = np.concatenate([self.B[keep[:at]], run_b, self.B[keep[at:]]])
+        self.pos[self.ids] = np.arange(n)
+        self._refresh(0, n)
         return best_gain
 
 
@@ -335,8 +477,8 @@ def order(
         share = weights[gi] / max(weights[gi:].sum(), 1.0)
         deadline = now + max(0.0, deadline_total - now) * share
         for _ in range(max_passes):
-            gain = tour.two_opt_pass(deadline) if reverse else 0.0
-            gain += tour.or_opt_pass(deadline, reverse)
+            gain = tour.two_opt(deadline) if reverse else 0.0
+            gain += tour.or_opt(deadline, reverse)
             if gain <= 1e-9 or time.perf_counter() > deadline:
                 break
         for k, f in zip(tour.ids, tour.flips, strict=True):
