@@ -1,0 +1,254 @@
+"""TOPP-RA retiming: limits at the controller samples, TCP speed, rests, geometry, baseline.
+
+Tolerances: limits (velocity, acceleration, torque, TCP speed) may be exceeded by at most
+1 % at the samples (TOPP-RA enforces them at the gridpoints; between them the path's
+coefficients vary slightly).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+import toppra
+
+from benchmarks.bench_retime import plan_from_strokes, robot_for, travel_segment
+from planner.errors import RetimingError, SettingsError
+from planner.retime import (
+    GridPolicy,
+    RetimeSettings,
+    SegmentRetimingError,
+    constant_speed_timing,
+    joint_path,
+    retime,
+    retime_segment,
+)
+from planner.types import JointPlan, PathSegment, Trajectory
+from robot.cell import default_cell
+from robot.kinematics import fk, jacobian
+from robot.model import RobotModel
+
+LIMIT_TOL = 1.01  # at most 1 % over a limit at any sample
+STRAIGHT = np.array([[0.05, 0.05], [0.25, 0.15]])
+CORNER = np.array([[0.10, 0.15], [0.12, 0.05], [0.20, 0.06]])
+
+
+@pytest.fixture(scope="module")
+def setup() -> tuple[JointPlan, RobotModel, RetimeSettings, Trajectory]:
+    cell = default_cell()
+    robot = robot_for(cell)
+    plan = plan_from_strokes(robot, cell, [STRAIGHT, CORNER])
+    settings = RetimeSettings()
+    return plan, robot, settings, retime(plan, robot, settings)
+
+
+def _segment_mask(traj: Trajectory, k: int) -> np.ndarray:
+    s = traj.segments[k]
+    return (traj.t >= s.t_start) & (traj.t <= s.t_end)
+
+
+def _tcp_speed(robot: RobotModel, q: np.ndarray, qd: np.ndarray) -> np.ndarray:
+    return np.array(
+        [np.linalg.norm(jacobian(robot, a)[:3] @ b) for a, b in zip(q, qd, strict=True)]
+    )
+
+
+def _distance_to_polyline(points: np.ndarray, poly: np.ndarray) -> np.ndarray:
+    a, b = poly[:-1], poly[1:]
+    ab = b - a
+    out = np.empty(len(points))
+    for i, x in enumerate(points):
+        u = np.clip(((x - a) * ab).sum(1) / np.maximum((ab * ab).sum(1), 1e-30), 0.0, 1.0)
+        out[i] = np.min(np.linalg.norm(a + u[:, None] * ab - x, axis=1))
+    return out
+
+
+def test_limits_hold_at_every_sample(setup: tuple) -> None:
+    plan, robot, settings, traj = setup
+    v, a, tau = settings.limits(robot)
+    assert np.max(np.abs(traj.qd) / v) <= LIMIT_TOL
+    assert np.max(np.abs(traj.qdd) / a) <= LIMIT_TOL
+    assert np.max(np.abs(traj.tau) / tau) <= LIMIT_TOL
+    # The limits are actually reached (time-optimal, not merely feasible).
+    assert np.max(np.abs(traj.qdd) / a) > 0.95
+
+
+def test_torque_is_inverse_dynamics(setup: tuple) -> None:
+    _, robot, _, traj = setup
+    from robot.dynamics import rnea
+
+    for i in (0, len(traj) // 3, len(traj) - 1):
+        np.testing.assert_allclose(traj.tau[i], rnea(robot, traj.q[i], traj.qd[i], traj.qdd[i]))
+
+
+def test_tcp_speed_limited_on_paint_segments(setup: tuple) -> None:
+    plan, robot, settings, traj = setup
+    for k, seg in enumerate(plan.segments):
+        if seg.kind != "paint":
+            continue
+        m = _segment_mask(traj, k)
+        speed = _tcp_speed(robot, traj.q[m], traj.qd[m])
+        assert speed.max() <= settings.tcp_speed * LIMIT_TOL
+        # and it paints at that speed over most of the stroke
+        assert np.median(speed) > 0.95 * settings.tcp_speed
+
+
+def test_uniform_sampling_at_controller_period(setup: tuple) -> None:
+    _, _, settings, traj = setup
+    dts = np.diff(traj.t)
+    assert traj.t[0] == 0.0
+    np.testing.assert_allclose(dts[:-1], settings.dt, rtol=0, atol=1e-12)
+    assert 0 < dts[-1] <= settings.dt + 1e-12
+    assert traj.duration == pytest.approx(traj.segments[-1].t_end)
+    for n, arr in (("q", traj.q), ("qd", traj.qd), ("qdd", traj.qdd), ("tau", traj.tau)):
+        assert arr.shape == (len(traj), 6), n
+
+
+def test_segments_are_contiguous_and_rest_to_rest(setup: tuple) -> None:
+    plan, robot, settings, traj = setup
+    segs = traj.segments
+    assert [s.kind for s in segs] == [s.kind for s in plan.segments]
+    assert segs[0].t_start == 0.0
+    for s0, s1 in zip(segs[:-1], segs[1:], strict=True):
+        assert s1.t_start == pytest.approx(s0.t_end)
+    np.testing.assert_allclose(traj.qd[[0, -1]], 0.0, atol=1e-12)
+    for k, seg in enumerate(plan.segments):
+        prof = retime_segment(seg, robot, settings, k)
+        assert prof.sd[0] == 0.0 and prof.sd[-1] == 0.0
+        _, q, qd, _ = prof.evaluate(np.array([0.0, prof.duration]))
+        np.testing.assert_allclose(qd, 0.0, atol=1e-12)
+        np.testing.assert_allclose(q, seg.q[[0, -1]], atol=1e-12)
+
+
+def test_positions_are_continuous(setup: tuple) -> None:
+    _, robot, settings, traj = setup
+    v, _, _ = settings.limits(robot)
+    step = np.abs(np.diff(traj.q, axis=0))
+    assert np.all(step <= v * settings.dt * LIMIT_TOL)
+
+
+def test_samples_stay_on_the_geometric_path(setup: tuple) -> None:
+    plan, robot, _, traj = setup
+    for k, seg in enumerate(plan.segments):
+        m = _segment_mask(traj, k)
+        tcp = np.array([fk(robot, q)[:3, 3] for q in traj.q[m]])
+        dev = _distance_to_polyline(tcp, seg.tcp)
+        # 1 mm waypoints: the spline stays within 0.1 mm of the polyline (corners included).
+        assert dev.max() < 1e-4, (k, seg.kind, dev.max())
+        if seg.kind == "paint" and seg.stroke == 0:  # straight stroke
+            assert dev.max() < 1e-6
+
+
+def test_stroke_labels(setup: tuple) -> None:
+    plan, _, _, traj = setup
+    for k, seg in enumerate(plan.segments):
+        labels = traj.stroke[_segment_mask(traj, k)][:-1]  # last sample starts the next one
+        if seg.kind == "paint":
+            assert np.all(labels == seg.stroke)
+        elif seg.kind == "travel":
+            assert np.all(labels == -1)
+        else:  # approach ends pressed, retreat starts pressed, both clear at the hover end
+            assert set(labels) <= {-1, seg.stroke}
+            assert (labels[-1] if seg.kind == "approach" else labels[0]) in (-1, seg.stroke)
+            assert (labels[0] if seg.kind == "approach" else labels[-1]) == -1
+    assert set(np.unique(traj.stroke)) == {-1, 0, 1}
+
+
+def test_exact_constant_acceleration_matches_toppra_parametrizer(setup: tuple) -> None:
+    plan, robot, settings, _ = setup
+    prof = retime_segment(plan.segments[5], robot, settings)
+    ref = toppra.parametrizer.ParametrizeConstAccel(prof.path, prof.grid, prof.sd)
+    ts = np.linspace(0.0, prof.duration, 301)
+    _, q, qd, qdd = prof.evaluate(ts)
+    assert ref.duration == pytest.approx(prof.duration, rel=1e-12)
+    np.testing.assert_allclose(q, ref(ts), atol=1e-10)
+    np.testing.assert_allclose(qd, ref(ts, 1), atol=1e-9)
+    np.testing.assert_allclose(qdd, ref(ts, 2), atol=1e-7)
+
+
+def test_no_slower_than_constant_joint_speed(setup: tuple) -> None:
+    plan, robot, settings, traj = setup
+    base = constant_speed_timing(plan, robot, settings)
+    assert traj.duration <= base.duration
+    # per paint segment too (the baseline is held back by the path's worst point)
+    for s, b in zip(traj.segments, base.segments, strict=True):
+        if s.kind == "paint":
+            assert s.t_end - s.t_start <= b.t_end - b.t_start
+    v, _, _ = settings.limits(robot)
+    assert np.max(np.abs(base.qd) / v) == pytest.approx(1.0, abs=1e-6)
+
+
+def test_scaled_limits_are_respected_and_slower(setup: tuple) -> None:
+    plan, robot, _, traj = setup
+    slow = RetimeSettings(velocity_scale=0.5, acceleration_scale=0.5, torque_scale=0.8)
+    traj2 = retime(plan, robot, slow)
+    v, a, tau = slow.limits(robot)
+    assert np.max(np.abs(traj2.qd) / v) <= LIMIT_TOL
+    assert np.max(np.abs(traj2.qdd) / a) <= LIMIT_TOL
+    assert np.max(np.abs(traj2.tau) / tau) <= LIMIT_TOL
+    assert traj2.duration > traj.duration
+
+
+def test_infeasible_segment_names_index_and_kind(setup: tuple) -> None:
+    plan, robot, _, _ = setup
+    weak = RetimeSettings(torque_scale=0.05)  # gravity alone exceeds 5 % of the limits
+    with pytest.raises(RetimingError) as info:
+        retime(plan, robot, weak)
+    err = info.value
+    assert isinstance(err, SegmentRetimingError)
+    assert err.segment == 0 and err.kind == "approach"
+    assert "segment 0 (approach)" in str(err)
+
+
+def test_segments_that_do_not_meet_are_rejected(setup: tuple) -> None:
+    plan, robot, _, _ = setup
+    q0, q1 = plan.segments[0].q[0], plan.segments[0].q[0] + 0.1
+    bad = JointPlan(
+        plan.drawing, plan.cell, (plan.segments[0], travel_segment(robot, q1, q1 + 0.1))
+    )
+    assert np.max(np.abs(q0 - q1)) > 0
+    with pytest.raises(SegmentRetimingError, match="segment 1"):
+        retime(bad, robot)
+
+
+def test_static_and_duplicate_waypoints(setup: tuple) -> None:
+    plan, robot, settings, _ = setup
+    q = plan.segments[3].q
+    dup = np.concatenate([q[:1], q[:1], q, q[-1:]])  # duplicates at both ends
+    seg = PathSegment("travel", None, dup, np.zeros((len(dup), 3)), np.zeros(len(dup)))
+    prof = retime_segment(seg, robot, settings)
+    ref = retime_segment(plan.segments[3], robot, settings)
+    assert prof.duration == pytest.approx(ref.duration, rel=1e-6)
+    still = PathSegment("dip", None, np.repeat(q[:1], 3, 0), np.zeros((3, 3)), np.zeros(3))
+    prof = retime_segment(still, robot, settings)
+    assert prof.duration == 0.0
+    traj = retime(JointPlan(plan.drawing, plan.cell, (still, seg)), robot, settings)
+    assert traj.duration == pytest.approx(ref.duration, rel=1e-6)
+    assert traj.segments[0].t_end == 0.0
+
+
+def test_grid_policy_follows_length_and_curvature(setup: tuple) -> None:
+    plan, _, _, _ = setup
+    policy = GridPolicy(per_waypoint=0.0)
+    straight_path, straight_knots, _ = joint_path(plan.segments[3].q)  # joint-space line
+    corner_path, corner_knots, _ = joint_path(plan.segments[5].q)
+    assert straight_path is not None and corner_path is not None
+    g = policy.gridpoints(straight_path, straight_knots)
+    assert len(g) - 1 == max(policy.min_intervals, int(np.ceil(g[-1] / policy.max_step)))
+    g2 = policy.gridpoints(corner_path, corner_knots)
+    assert np.all(np.diff(g2) > 0) and g2[0] == 0.0 and g2[-1] == corner_knots[-1]
+    # denser where the path bends: the smallest interval sits at the stroke's corner
+    corner_s = corner_knots[np.argmax(np.linalg.norm(corner_path(corner_knots, 2), axis=1))]
+    i = int(np.argmin(np.diff(g2)))
+    assert abs(g2[i] - corner_s) < 0.05 * corner_knots[-1]
+    assert len(GridPolicy(fixed=57).gridpoints(corner_path, corner_knots)) == 57
+
+
+@pytest.mark.parametrize(
+    "kwargs",
+    [{"dt": 0.0}, {"tcp_speed": -1.0}, {"velocity_scale": 0.0}, {"torque_scale": 1.5}],
+)
+def test_bad_settings(kwargs: dict) -> None:
+    with pytest.raises(SettingsError):
+        RetimeSettings(**kwargs)
+    with pytest.raises(SettingsError):
+        GridPolicy(max_step=0.0)
