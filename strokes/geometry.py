@@ -115,8 +115,9 @@ def simplify(points: Array, tolerance: float) -> Array:
     r"""Ramer-Douglas-Peucker: keep the fewest vertices such that no dropped vertex lies
     farther than ``tolerance`` from the simplified polyline.
 
-    The distance of p to the chord a-b is :math:`|(b-a)\times(p-a)| / \|b-a\|`
-    (distance to a when the chord is degenerate, as for a closed loop).
+    Distances are to the chord *segment* a-b,
+    :math:`\|p - a - t(b - a)\|` with :math:`t = \mathrm{clip}((p-a)\cdot(b-a)/\|b-a\|^2, 0, 1)`,
+    so the bound holds for vertices beyond the chord's ends too (and for closed loops).
     """
     n = len(points)
     if n <= 2 or tolerance <= 0:
@@ -131,11 +132,13 @@ def simplify(points: Array, tolerance: float) -> Array:
         a, b = points[i], points[j]
         seg = points[i + 1 : j]
         chord = b - a
-        norm = math.hypot(chord[0], chord[1])
-        if norm < 1e-15:
-            dist = np.hypot(*(seg - a).T)
+        norm2 = float(chord @ chord)
+        rel = seg - a
+        if norm2 < 1e-30:
+            dist = np.hypot(rel[:, 0], rel[:, 1])
         else:
-            dist = np.abs(chord[0] * (seg[:, 1] - a[1]) - chord[1] * (seg[:, 0] - a[0])) / norm
+            t = np.clip((rel @ chord) / norm2, 0.0, 1.0)
+            dist = np.hypot(rel[:, 0] - t * chord[0], rel[:, 1] - t * chord[1])
         k = int(np.argmax(dist))
         if dist[k] > tolerance:
             m = i + 1 + k
@@ -146,9 +149,10 @@ def simplify(points: Array, tolerance: float) -> Array:
 
 
 def resample(points: Array, step: float) -> Array:
-    r"""Resample at uniform arc length: :math:`\lceil L/\text{step}\rceil` equal intervals,
-    keeping both ends (so a closed polyline stays closed). Vertices of the input that are
-    corners are not kept specially; simplify first for straight runs."""
+    r"""Resample so that no two samples are further apart than ``step``: each segment of
+    length :math:`\ell_k` is cut into :math:`\lceil \ell_k/\text{step}\rceil` equal pieces.
+    The input's vertices (corners, both ends) are kept, so a closed polyline stays
+    closed; simplify first, so that only corners remain as vertices."""
     if step <= 0 or len(points) < 2:
         return np.array(points, dtype=np.float64)
     seglen = np.hypot(*np.diff(points, axis=0).T)
@@ -156,24 +160,15 @@ def resample(points: Array, step: float) -> Array:
     total = s[-1]
     if total <= 0:
         return np.array(points[[0, -1]], dtype=np.float64)
-    count = max(1, math.ceil(total / step - 1e-9))
-    t = np.linspace(0.0, total, count + 1)
-    # keep the input's corners: merge their arc lengths into the samples
-    t = np.union1d(t, s)
-    t = _drop_close(t, 0.25 * total / count)
+    # each input segment k gets ceil(len_k / step) equal pieces: vertices are kept and no
+    # gap exceeds step
+    pieces = np.maximum(1, np.ceil(seglen / step - 1e-9)).astype(np.int64)
+    pieces[seglen <= 0] = 0
+    seg = np.repeat(np.arange(len(seglen)), pieces)
+    first = np.cumsum(pieces) - pieces
+    frac = (np.arange(int(pieces.sum())) - first[seg]) / np.maximum(pieces[seg], 1)
+    t = np.concatenate([s[seg] + frac * seglen[seg], [total]])
     return np.column_stack([np.interp(t, s, points[:, 0]), np.interp(t, s, points[:, 1])])
-
-
-def _drop_close(t: Array, gap: float) -> Array:
-    """Drop sample positions closer than ``gap`` to their predecessor (ends kept)."""
-    if len(t) <= 2:
-        return t
-    keep = np.concatenate([[True], np.diff(t) >= gap])
-    keep[-1] = True
-    if len(t) > 2 and t[-1] - t[-2] < gap:
-        keep[-2] = False
-    keep[0] = True
-    return t[keep]
 
 
 def smooth(points: Array, iterations: int = 2, closed: bool | None = None) -> Array:
