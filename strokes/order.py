@@ -17,7 +17,9 @@ an open travelling-salesman path with free orientation:
 3. or-opt: moving a run of 1 to 3 strokes elsewhere, possibly flipped;
 4. closed strokes start at the vertex nearest their neighbours.
 
-Every step only accepts strictly improving moves, so T never increases.
+Every step only accepts strictly improving moves and the given order (grouped as above)
+is a candidate, so T never exceeds that of the given order when the given order already
+has its layers, colours and widths grouped; otherwise grouping comes first.
 """
 
 from __future__ import annotations
@@ -488,8 +490,10 @@ def order(
     result = _rotate_loops(result, s0)
     out = drawing.with_strokes(result)
     after = out.travel_length(s0)
-    if after > before:  # cannot happen with the given order as a candidate; keep it safe
-        out, after, flipped = drawing, before, 0
+    grouped = drawing.with_strokes(drawing.strokes[i] for members in groups for i in members)
+    if after > grouped.travel_length(s0):  # the given order was a candidate; stay safe
+        out, flipped = grouped, 0
+        after = out.travel_length(s0)
     report = OrderReport(before, after, len(out), flipped, len(groups), time.perf_counter() - t0)
     log.info(
         "order: %d strokes, travel %.3f m -> %.3f m (%.0f%%) in %.2f s",

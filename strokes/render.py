@@ -10,8 +10,8 @@ Similarity, so that modes can be compared by number:
   on the canvas as the strokes were; with :math:`\delta` the tolerance,
   precision :math:`P = |\{e \in E_r : d(e, E_p) \le \delta\}| / |E_r|`, recall
   :math:`R` likewise from E_p to E_r, score :math:`F = 2PR / (P + R)`.
-- ``tone`` (hatch, paint): mean SSIM of the two images, both blurred with a Gaussian of
-  :math:`\sigma` = ``blur`` so that hatching reads as tone.
+- ``tone`` (hatch, paint): mean SSIM of the two images over the picture's area, both
+  blurred with a Gaussian of :math:`\sigma` = ``blur`` so that hatching reads as tone.
 """
 
 from __future__ import annotations
@@ -165,6 +165,15 @@ def similarity(
         sigma = blur * px_per_m
         a = ndimage.gaussian_filter(out, sigma=(sigma, sigma, 0))
         b = ndimage.gaussian_filter(ref, sigma=(sigma, sigma, 0))
+        # compare where the picture lies, not the blank margins around it
+        placement = fit_placement(picture.box, drawing.size, margin)
+        h, w = picture.shape
+        x0 = int(round(placement.origin[0] * px_per_m))
+        top = int(round((drawing.height - placement.origin[1] - h * placement.scale) * px_per_m))
+        cols = max(7, int(round(w * placement.scale * px_per_m)))
+        rows = max(7, int(round(h * placement.scale * px_per_m)))
+        a = a[top : top + rows, x0 : x0 + cols]
+        b = b[top : top + rows, x0 : x0 + cols]
         s = structural_similarity(a, b, channel_axis=2, data_range=1.0)
         return Similarity(float(np.clip(s, 0.0, 1.0)), metric)
     raise ModeError(f"similarity metric must be 'edges' or 'tone', got {metric!r}")

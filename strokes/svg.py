@@ -121,6 +121,8 @@ def parse_svg(data: bytes, source: str | Path | None = None) -> SvgDocument:
             continue
         stroke = _color(element.stroke)
         fill = _color(element.fill)
+        if isinstance(element, se.SimpleLine):
+            fill = None  # a line has no inside: without a stroke it is invisible
         if stroke is None and fill is None:
             continue
         sw = float(element.implicit_stroke_width or 0.0) if stroke else 0.0

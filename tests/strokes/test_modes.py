@@ -170,9 +170,8 @@ def test_paint_is_seeded() -> None:
 
 @pytest.mark.parametrize("mode", ["outline", "centerline", "hatch", "paint"])
 def test_every_raster_mode_stays_inside_margins(mode: str, tmp_path: Path) -> None:
-    from skimage import data
-
     from PIL import Image
+    from skimage import data
 
     Image.fromarray(data.camera()[::4, ::4]).save(tmp_path / "camera.png")
     margin = 0.02

@@ -84,6 +84,10 @@ def test_from_json_orders_by_index_and_accepts_flat_canvas() -> None:
     assert Drawing.from_dict(data) == _drawing()
 
 
+_HEAD = '{"format": "paintplan.strokes/1", "canvas": {"width": 1, "height": 1}, "strokes": '
+_LINE = '"points": [[0, 0], [1, 1]], "width": 1'
+
+
 @pytest.mark.parametrize(
     "text",
     [
@@ -91,9 +95,9 @@ def test_from_json_orders_by_index_and_accepts_flat_canvas() -> None:
         "[]",
         '{"format": "other"}',
         '{"format": "paintplan.strokes/1"}',
-        '{"format": "paintplan.strokes/1", "canvas": {"width": 1, "height": 1}, "strokes": [{"points": [[0,0]], "width": 1}]}',
-        '{"format": "paintplan.strokes/1", "canvas": {"width": 1, "height": 1}, "strokes": '
-        '[{"index": 0, "points": [[0,0],[1,1]], "width": 1}, {"index": 0, "points": [[0,0],[1,1]], "width": 1}]}',
+        _HEAD + '[{"points": [[0, 0]], "width": 1}]}',
+        _HEAD + "[{" + '"index": 0, ' + _LINE + "}, {" + '"index": 0, ' + _LINE + "}]}",
+        _HEAD + '"nope"}',
     ],
 )
 def test_from_json_rejects(text: str) -> None:
