@@ -11,10 +11,13 @@ with curved brush strokes of multiple sizes", SIGGRAPH.
    worst pixel where the brush fits, :math:`\rho \ge f_\rho R` (no constraint for the
    finest brush), in that pixel's colour c.
 3. A stroke grows in steps of R normal to the luminance gradient of the picture blurred
-   with :math:`\sigma = f_\sigma R`,
-   :math:`d_i = \pm(-\partial_v L, \partial_u L)/\|\nabla L\|` with the sign that keeps
+   with :math:`\sigma = f_\sigma R`. The gradient orientation is taken from the
+   structure tensor :math:`J = G_{R/2} * (\nabla L \nabla L^T)`,
+   :math:`\phi = \tfrac12 \operatorname{atan2}(2 J_{uv}, J_{uu} - J_{vv})`, which is
+   Hertzmann's gradient where that is strong and stays defined along the middle of thin
+   lines; :math:`d_i = \pm(-\sin\phi, \cos\phi)` with the sign that keeps
    :math:`d_i \cdot d_{i-1} \ge 0`, filtered :math:`d_i \leftarrow f_c d_i + (1 - f_c) d_{i-1}`;
-   where the gradient vanishes it goes on straight. It stops after ``max_steps``, on
+   where the picture is flat it goes on straight. It stops after ``max_steps``, on
    leaving its colour region (or where the brush no longer fits), or, past
    ``min_steps``, where the canvas already has its colour:
    :math:`\|Q - \mathrm{canvas}\| < \|Q - c\|` (Hertzmann's test with Q as reference).
@@ -135,8 +138,17 @@ def _grow(
 ) -> tuple[FArray, NDArray[np.int64]]:
     """Grow all strokes at once. Returns control points (steps+1, N, 2) as (u, v) and
     the number of points of each stroke."""
+    # stroke tangents from the structure tensor J = G * (grad L grad L^T): its major
+    # eigenvector is the gradient orientation, defined at ridges too (a thin line's middle)
     gu = ndimage.sobel(lum, axis=1)
     gv = ndimage.sobel(lum, axis=0)
+    sigma = max(1.0, 0.5 * radius)
+    juu = ndimage.gaussian_filter(gu * gu, sigma)
+    juv = ndimage.gaussian_filter(gu * gv, sigma)
+    jvv = ndimage.gaussian_filter(gv * gv, sigma)
+    theta = 0.5 * np.arctan2(2 * juv, juu - jvv)
+    strength = np.sqrt(np.hypot(juu - jvv, 2 * juv))  # lambda_1 - lambda_2
+    tan_u, tan_v = -np.sin(theta), np.cos(theta)
     h, w = lum.shape
     n = len(starts)
     label = labels[starts[:, 0], starts[:, 1]]
@@ -154,10 +166,10 @@ def _grow(
             active &= ~done
         if not active.any():
             break
-        g = np.column_stack([_bilinear(gu, u, v), _bilinear(gv, u, v)])
-        mag = np.hypot(g[:, 0], g[:, 1])
-        flat = mag < 1e-3
-        d = np.column_stack([-g[:, 1], g[:, 0]]) / np.maximum(mag, 1e-12)[:, None]
+        iu = np.clip(np.rint(u).astype(np.int64), 0, w - 1)
+        iv = np.clip(np.rint(v).astype(np.int64), 0, h - 1)
+        d = np.column_stack([tan_u[iv, iu], tan_v[iv, iu]])
+        flat = strength[iv, iu] < 1e-4
         d[flat] = last[flat]
         flip = has_last & (np.sum(d * last, axis=1) < 0)
         d[flip] *= -1

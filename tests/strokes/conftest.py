@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import struct
+import zlib
 from pathlib import Path
 
 import numpy as np
@@ -52,3 +54,23 @@ def grey_ramp() -> np.ndarray:
 @pytest.fixture
 def rng() -> np.random.Generator:
     return np.random.default_rng(12345)
+
+
+@pytest.fixture
+def png_of_zeros():
+    """Writer of a valid 1-bit PNG of any size with all-zero pixels, streamed (small file)."""
+
+    def write(path: Path, width: int, height: int) -> None:
+        def chunk(kind: bytes, data: bytes) -> bytes:
+            crc = struct.pack(">I", zlib.crc32(kind + data))
+            return struct.pack(">I", len(data)) + kind + data + crc
+
+        row = b"\x00" * (1 + (width + 7) // 8)
+        comp = zlib.compressobj(9)
+        body = b"".join(comp.compress(row) for _ in range(height)) + comp.flush()
+        ihdr = struct.pack(">IIBBBBB", width, height, 1, 0, 0, 0, 0)
+        path.write_bytes(
+            b"\x89PNG\r\n\x1a\n" + chunk(b"IHDR", ihdr) + chunk(b"IDAT", body) + chunk(b"IEND", b"")
+        )
+
+    return write

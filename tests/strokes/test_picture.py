@@ -2,8 +2,6 @@
 
 from __future__ import annotations
 
-import struct
-import zlib
 from pathlib import Path
 
 import numpy as np
@@ -67,26 +65,9 @@ def test_large_picture_is_downscaled(tmp_path: Path) -> None:
     assert pic.shape[1] / pic.shape[0] == pytest.approx(1.5, rel=0.01)
 
 
-def _png_header_only(path: Path, width: int, height: int) -> None:
-    """A valid 1-bit PNG of the given size whose pixel data is all zero, streamed."""
-
-    def chunk(kind: bytes, data: bytes) -> bytes:
-        return (
-            struct.pack(">I", len(data)) + kind + data + struct.pack(">I", zlib.crc32(kind + data))
-        )
-
-    row = b"\x00" + b"\x00" * ((width + 7) // 8)
-    comp = zlib.compressobj(9)
-    body = b"".join(comp.compress(row) for _ in range(height)) + comp.flush()
-    ihdr = struct.pack(">IIBBBBB", width, height, 1, 0, 0, 0, 0)
-    path.write_bytes(
-        b"\x89PNG\r\n\x1a\n" + chunk(b"IHDR", ihdr) + chunk(b"IDAT", body) + chunk(b"IEND", b"")
-    )
-
-
-def test_huge_picture_refused_from_header(tmp_path: Path) -> None:
+def test_huge_picture_refused_from_header(tmp_path: Path, png_of_zeros) -> None:
     path = tmp_path / "huge.png"
-    _png_header_only(path, 20000, 20000)
+    png_of_zeros(path, 20000, 20000)
     with pytest.raises(PictureTooLargeError) as info:
         strokes.load(path)
     assert info.value.size == (20000, 20000)
