@@ -6,7 +6,8 @@ Two methods, chosen automatically (``options={"method": ...}`` overrides):
   With the Euclidean distance transform :math:`d(p)` of the mask and
   :math:`r = \max(2, 0.75\,w + 0.5, 0.005\,n + 0.5)` px (w the brush width, n the
   longer side of the picture), the *thick* part is the core
-  :math:`\{d > r\}` grown back by r (a morphological opening); its region boundaries
+  :math:`\{d > r\}` (components smaller than :math:`4r^2`, i.e. line junctions, dropped)
+  grown back by r (a morphological opening); its region boundaries
   are traced as closed contours (marching squares). The remaining *thin* part is drawn
   by its centre line, so a thin line gives one stroke, not two around it.
 - ``canny`` (photos): Canny edges of the grey picture at scale
@@ -41,7 +42,8 @@ def _threshold_outline(picture: Picture, params: ModeParams, brush_px: float) ->
     # EDT at the middle of a line t px thick is about (t + 1) / 2
     r = max(2.0, 0.75 * brush_px + 0.5, 0.005 * max(mask.shape) + 0.5)
     dist = ndimage.distance_transform_edt(mask)
-    core = dist > r
+    # junctions and corners of thin lines have a few deeper pixels: not a thick region
+    core = remove_small(dist > r, 4.0 * r * r)
     if core.any():
         thick = mask & (ndimage.distance_transform_edt(~core) <= r + 1.0)
         thick = remove_small(thick, np.pi * r * r)
