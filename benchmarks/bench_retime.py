@@ -3,7 +3,9 @@
 * cost vs gridpoints: one segment retimed with 100, 1000, 10000 gridpoints, and the fitted
   exponent of ``time ~ N^p`` (linear is ``p ~ 1``);
 * a synthetic 300-stroke drawing (about 1200 segments) retimed end to end [s];
-* its cycle time against the constant-joint-speed baseline on the same paths (ratio).
+* its cycle time against the constant-joint-speed baseline on the same paths (ratio), both
+  the trapezoid-free one (speed jumps at segment ends: infeasible, so faster than possible on
+  short moves) and the feasible trapezoid (:func:`planner.retime.constant_speed_profile`).
 
 Prints medians of ``--repeats`` runs as JSON. The plan builders here (straight IK strokes
 on the default cell) are also what the planner tests use.
@@ -201,6 +203,9 @@ def run(
     travel_b = sum(s.t_end - s.t_start for s in base.segments if s.kind == "travel")
     results["paint_time_ratio"] = paint_t / paint_b
     results["travel_time_ratio"] = travel_t / travel_b
+    ramped = constant_speed_timing(plan, robot, settings, ramps=True)
+    results["cycle_time_trapezoid"] = ramped.duration
+    results["cycle_time_ratio_trapezoid"] = traj.duration / ramped.duration
     return results
 
 

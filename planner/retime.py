@@ -276,12 +276,34 @@ class SegmentProfile:
         qdd = qs * sdd[:, None] + self.path(s, 2) * (sd**2)[:, None]
         return s, q, qd, qdd
 
-    def pressed(self, s: np.ndarray) -> np.ndarray:
-        """Press flags at path positions ``s``: the waypoint flags linearly interpolated in
-        ``s``, pressed where the interpolant is >= 0.5 (i.e. the nearer waypoint's flag)."""
+    def pressed(
+        self,
+        s: np.ndarray,
+        q: np.ndarray | None = None,
+        robot: RobotModel | None = None,
+        base_T_canvas: np.ndarray | None = None,
+    ) -> np.ndarray:
+        """Press flags at path positions ``s`` from the waypoint flags, linearly interpolated
+        in ``s``: 1 (both neighbouring waypoints pressed) is pressed, 0 is clear. In between
+        (the interval where the brush touches down or lifts off) the brush tip's canvas
+        height decides, ``z_canvas(fk(q)) <= 0``, when ``q``, ``robot`` and ``base_T_canvas``
+        are given; otherwise the nearer waypoint's flag (interpolant >= 0.5)."""
         if len(self.knots) < 2:
             return np.full(len(s), bool(self.press[-1]))
-        return np.interp(s, self.knots, self.press.astype(float)) >= 0.5
+        value = np.interp(s, self.knots, self.press.astype(float))
+        out = value >= 1.0 - 1e-12
+        mixed = np.flatnonzero((value > 1e-12) & ~out)
+        if len(mixed) == 0:
+            return out
+        if q is None or robot is None or base_T_canvas is None:
+            out[mixed] = value[mixed] >= 0.5
+            return out
+        R, p0 = base_T_canvas[:3, :3], base_T_canvas[:3, 3]
+        for i in mixed:
+            pin.forwardKinematics(robot.model, robot.data, q[i])
+            p = pin.updateFramePlacement(robot.model, robot.data, robot.tcp_id).translation
+            out[i] = float(R[:, 2] @ (p - p0)) <= 0.0
+        return out
 
 
 def _times(grid: np.ndarray, sd: np.ndarray) -> np.ndarray:
@@ -377,12 +399,18 @@ def _check_junctions(plan: JointPlan, tol: float) -> None:
             )
 
 
-def sample_profiles(profiles: list[SegmentProfile], robot: RobotModel, dt: float) -> Trajectory:
+def sample_profiles(
+    profiles: list[SegmentProfile],
+    robot: RobotModel,
+    dt: float,
+    base_T_canvas: np.ndarray | None = None,
+) -> Trajectory:
     """Concatenate profiles and sample at ``t_k = k dt`` plus the final instant.
 
     ``tau = rnea(q, qd, qdd)`` at every sample; ``stroke`` is the segment's stroke index where
-    :meth:`SegmentProfile.pressed` holds (paint, approach, retreat), -1 elsewhere. A sample
-    at a junction belongs to the segment that starts there.
+    :meth:`SegmentProfile.pressed` holds (paint, approach, retreat; with ``base_T_canvas``
+    the touch-down and lift-off intervals are decided by the tip's canvas height), -1
+    elsewhere. A sample at a junction belongs to the segment that starts there.
     """
     if not profiles:
         raise RetimingError("the plan has no segments")
@@ -410,7 +438,8 @@ def sample_profiles(profiles: list[SegmentProfile], robot: RobotModel, dt: float
         s, q[lo:hi], qd[lo:hi], qdd[lo:hi] = prof.evaluate(t[lo:hi] - t_start[k])
         seg = prof.segment
         if seg.stroke is not None and seg.kind in _STROKE_KINDS:
-            stroke[lo:hi] = np.where(prof.pressed(s), seg.stroke, -1)
+            pressed = prof.pressed(s, q[lo:hi], robot, base_T_canvas)
+            stroke[lo:hi] = np.where(pressed, seg.stroke, -1)
     tau = np.empty((N, 6))
     for i in range(N):
         tau[i] = rnea(robot, q[i], qd[i], qdd[i])
@@ -441,41 +470,89 @@ def retime(
         len(profiles),
         sum(len(p.grid) for p in profiles),
     )
-    return sample_profiles(profiles, robot, settings.dt)
+    return sample_profiles(profiles, robot, settings.dt, plan.cell.base_T_canvas)
 
 
 def constant_speed_profile(
-    seg: PathSegment, robot: RobotModel, settings: RetimeSettings
+    seg: PathSegment,
+    robot: RobotModel,
+    settings: RetimeSettings,
+    ramps: bool = False,
+    index: int = 0,
 ) -> SegmentProfile:
-    """Baseline profile: one constant path speed per segment, no ramps.
+    """Baseline profile: one constant path speed per segment.
 
-    ``sd = min_s min_j v_j / |q_j'(s)|`` (the slowest axis at its velocity limit at the
-    path's worst point), on paint segments also ``<= v_tcp / ||dp/ds||``. The speed jumps at
-    the segment ends (unbounded acceleration there): what a first attempt does.
+    ``sd_c = min_s min_j v_j / |q_j'(s)|`` (the slowest axis at its velocity limit at the
+    path's worst point), on paint segments also ``<= v_tcp / ||dp/ds||``.
+
+    ``ramps=False``: the speed jumps at the segment ends (unbounded acceleration there),
+    what a first attempt does; faster than feasible on short moves.
+
+    ``ramps=True``: a feasible trapezoid in ``sd``: ramps at one constant ``|sdd| <= A``
+    with, at every gridpoint and joint, ``|q_j'| A + |q_j''| sd_c^2 <= a_j`` and
+    ``|a_j| A + |b_j| sd_c^2 + |c_j| <= tau_j`` (``sd_c`` lowered to leave half of each
+    budget to the ramps where needed). It satisfies TOPP-RA's discretised constraints, so
+    TOPP-RA can only be faster.
     """
     path, knots, group = joint_path(seg.q)
     press = _press_at_knots(seg, group, len(knots))
     if path is None:
         return _static_profile(seg, knots, press)
     grid = settings.grid.gridpoints(path, knots)
-    v_lim, _, _ = settings.limits(robot)
-    qs = path(grid, 1)
-    speed = float(np.min(v_lim / np.maximum(np.abs(qs), 1e-300)))
+    v_lim, a_lim, tau_lim = settings.limits(robot)
+    q, qs = path(grid), path(grid, 1)
+    x_c = float(np.min(v_lim / np.maximum(np.abs(qs), 1e-300))) ** 2
     if seg.kind == "paint":
-        rate = TcpSpeedConstraint(robot, settings.tcp_speed).tcp_rate(path(grid), qs)
-        speed = min(speed, settings.tcp_speed / float(np.max(rate)))
-    sd = np.full(len(grid), speed)
-    return SegmentProfile(
-        seg, path, knots, press, grid, sd, np.zeros(len(grid) - 1), _times(grid, sd)
+        rate = TcpSpeedConstraint(robot, settings.tcp_speed).tcp_rate(q, qs)
+        x_c = min(x_c, settings.tcp_speed**2 / float(np.max(rate)) ** 2)
+    if not ramps:
+        sd = np.full(len(grid), math.sqrt(x_c))
+        return SegmentProfile(
+            seg, path, knots, press, grid, sd, np.zeros(len(grid) - 1), _times(grid, sd)
+        )
+    qss = np.abs(path(grid, 2))
+    zero = np.zeros(6)
+    c = np.array([rnea(robot, qi, zero, zero) for qi in q])
+    a = np.abs(np.array([rnea(robot, qi, zero, si) for qi, si in zip(q, qs, strict=True)]) - c)
+    b = np.abs(
+        np.array(
+            [rnea(robot, qi, si, ssi) for qi, si, ssi in zip(q, qs, path(grid, 2), strict=True)]
+        )
+        - c
     )
+    c = np.abs(c)
+    if np.any(c >= tau_lim):
+        raise SegmentRetimingError(index, seg.kind, "gravity exceeds a torque limit on the path")
+    with np.errstate(divide="ignore"):
+        x_c = min(
+            x_c,
+            0.5 * float(np.min(a_lim / qss)),
+            0.5 * float(np.min((tau_lim - c) / b)),
+        )
+        acc = float(
+            min(
+                np.min((a_lim - qss * x_c) / np.maximum(np.abs(qs), 1e-300)),
+                np.min((tau_lim - c - b * x_c) / np.maximum(a, 1e-300)),
+            )
+        )
+    x = np.minimum(x_c, 2.0 * acc * np.minimum(grid, grid[-1] - grid))
+    sd = np.sqrt(np.maximum(x, 0.0))
+    sdd = (sd[1:] ** 2 - sd[:-1] ** 2) / (2.0 * np.diff(grid))
+    return SegmentProfile(seg, path, knots, press, grid, sd, sdd, _times(grid, sd))
 
 
 def constant_speed_timing(
-    plan: JointPlan, robot: RobotModel, settings: RetimeSettings | None = None
+    plan: JointPlan,
+    robot: RobotModel,
+    settings: RetimeSettings | None = None,
+    ramps: bool = False,
 ) -> Trajectory:
     """The constant-speed baseline of :func:`constant_speed_profile` for every segment,
-    sampled like :func:`retime` (``qdd = q'' sd^2`` inside segments; the jumps at segment
-    ends are not represented)."""
+    sampled like :func:`retime` (without ramps, ``qdd = q'' sd^2`` inside segments and the
+    jumps at segment ends are not represented)."""
     settings = settings or RetimeSettings()
-    profiles = [constant_speed_profile(seg, robot, settings) for seg in plan.segments]
-    return sample_profiles(profiles, robot, settings.dt)
+    profiles = [
+        constant_speed_profile(seg, robot, settings, ramps, k)
+        for k, seg in enumerate(plan.segments)
+    ]
+    return sample_profiles(profiles, robot, settings.dt, plan.cell.base_T_canvas)

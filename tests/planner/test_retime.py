@@ -153,6 +153,16 @@ def test_stroke_labels(setup: tuple) -> None:
     assert set(np.unique(traj.stroke)) == {-1, 0, 1}
 
 
+def test_stroke_labels_match_the_tip_height(setup: tuple) -> None:
+    # Every sample with the tip at/below the canvas carries its stroke, and no labelled
+    # sample is above it (the touch-down/lift-off interval is decided by FK).
+    plan, robot, _, traj = setup
+    T = plan.cell.base_T_canvas
+    z = np.array([(fk(robot, q)[:3, 3] - T[:3, 3]) @ T[:3, 2] for q in traj.q])
+    assert np.all(z[traj.stroke < 0] > -1e-6)
+    assert np.all(z[traj.stroke >= 0] < 1e-6)
+
+
 def test_exact_constant_acceleration_matches_toppra_parametrizer(setup: tuple) -> None:
     plan, robot, settings, _ = setup
     prof = retime_segment(plan.segments[5], robot, settings)
@@ -175,6 +185,19 @@ def test_no_slower_than_constant_joint_speed(setup: tuple) -> None:
             assert s.t_end - s.t_start <= b.t_end - b.t_start
     v, _, _ = settings.limits(robot)
     assert np.max(np.abs(base.qd) / v) == pytest.approx(1.0, abs=1e-6)
+
+
+def test_no_slower_than_a_feasible_trapezoid_on_every_segment(setup: tuple) -> None:
+    # Without ramps the baseline is infeasible at the segment ends and beats TOPP-RA on
+    # short rest-to-rest moves; with ramps it is feasible, so TOPP-RA is never slower.
+    plan, robot, settings, traj = setup
+    base = constant_speed_timing(plan, robot, settings, ramps=True)
+    v, a, tau = settings.limits(robot)
+    assert np.max(np.abs(base.qd) / v) <= LIMIT_TOL
+    assert np.max(np.abs(base.qdd) / a) <= LIMIT_TOL
+    assert np.max(np.abs(base.tau) / tau) <= LIMIT_TOL
+    for s, b in zip(traj.segments, base.segments, strict=True):
+        assert s.t_end - s.t_start <= (b.t_end - b.t_start) * (1 + 1e-6), s.kind
 
 
 def test_scaled_limits_are_respected_and_slower(setup: tuple) -> None:
