@@ -27,11 +27,16 @@ def build_parser() -> argparse.ArgumentParser:
         pass
     else:
         add_strokes(sub)
+    from planner.cli_check import add_parser as add_check
+
+    add_check(sub)
     return parser
 
 
 def _user_errors() -> tuple[type[BaseException], ...]:
-    errors: list[type[BaseException]] = [RobotError]
+    from planner.errors import PlannerError
+
+    errors: list[type[BaseException]] = [RobotError, PlannerError]
     try:
         from strokes.errors import StrokesError
     except ImportError:  # pragma: no cover

@@ -84,7 +84,7 @@ _ARRAYS = ("t", "q", "qd", "qdd", "tau", "stroke")
 #: Zip entry date of trajectory.npz (zip's epoch), so the bytes never depend on the clock.
 _ZIP_DATE = (1980, 1, 1, 0, 0, 0)
 
-Writer = Callable[[Path], None]
+Writer = Callable[[Path], object]  # return value ignored
 
 
 # ---------------------------------------------------------------------------------------------

@@ -113,8 +113,8 @@ def make_case(tilt_deg: float = 0.0, cell: Cell | None = None) -> Case:
             label[k] = stroke
     for j, (kind, stroke, *_rest) in enumerate(plan):
         segments.append(SegmentTiming(kind, stroke, float(bounds[j]), float(bounds[j + 1])))
-    qd: np.ndarray = np.gradient(q, t, axis=0, edge_order=2)
-    qdd: np.ndarray = np.gradient(qd, t, axis=0, edge_order=2)
+    qd = np.asarray(np.gradient(q, t, axis=0, edge_order=2))
+    qdd = np.asarray(np.gradient(qd, t, axis=0, edge_order=2))
     robot = RobotModel(brush=cell.brush, payload_mass=cell.payload_mass)
     tau = np.array([rnea(robot, a, b, c) for a, b, c in zip(q, qd, qdd, strict=True)])
     traj = Trajectory(t, q, qd, qdd, tau, label, tuple(segments))

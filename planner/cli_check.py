@@ -1,0 +1,89 @@
+"""``paintplan check PLAN_DIR``: validate a written plan folder from its files alone.
+
+Exit codes: 0 when every check passes, 1 when there are violations; an unreadable folder
+raises :class:`planner.errors.PlanFormatError`, which the main CLI turns into
+``paintplan: error: ...`` and exit code 2.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import sys
+from typing import Any
+
+from .validate import ValidationReport, validate_files
+
+
+def add_parser(subparsers: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
+    """Register ``check`` on the main parser's subcommands."""
+    p = subparsers.add_parser(
+        "check", help="validate a plan folder (plan.json + trajectory.csv) independently"
+    )
+    p.add_argument("plan_dir", metavar="PLAN_DIR", help="folder written by `paintplan plan`")
+    p.add_argument(
+        "-n", "--max-violations", type=int, default=10, help="violations to list (default 10)"
+    )
+    p.add_argument("--json", action="store_true", help="print metrics and violations as JSON")
+    p.set_defaults(func=run)
+
+
+def _fmt(value: Any, unit: str, scale: float = 1.0) -> str:
+    if value is None or (isinstance(value, float) and not math.isfinite(value)):
+        return "-"
+    return f"{value * scale:.4g} {unit}".rstrip()
+
+
+def format_report(report: ValidationReport, max_violations: int = 10) -> str:
+    """A short human-readable table of the metrics and the first violations."""
+    m = report.metrics()
+    rows = [
+        ("samples", f"{report.n_samples} ({_fmt(report.duration, 's')})"),
+        ("strokes covered", f"{len(report.covered_strokes)} / {report.n_strokes}"),
+        ("max tracking error", _fmt(report.max_tracking_error, "mm", 1e3)),
+        ("rms tracking error", _fmt(report.rms_tracking_error, "mm", 1e3)),
+        ("max tilt", _fmt(report.max_tilt, "deg", 180.0 / math.pi)),
+        ("min clearance", f"{_fmt(report.min_clearance, 'mm', 1e3)} ({m['min_clearance_pair']})"),
+        ("max velocity ratio", _fmt(report.max_velocity_ratio, "")),
+        ("max acceleration ratio", _fmt(report.max_acceleration_ratio, "")),
+        ("max torque ratio", _fmt(report.max_torque_ratio, "")),
+        ("max torque model error", _fmt(report.max_torque_model_error, "N m")),
+        ("validation time", _fmt(report.elapsed, "s")),
+    ]
+    width = max(len(k) for k, _ in rows)
+    lines = [f"{k:<{width}}  {v}" for k, v in rows]
+    n = len(report.violations) + report.dropped
+    if report.ok:
+        lines.append("OK: every check passed")
+    else:
+        lines.append(f"FAILED: {n} violations")
+        lines += [f"  {v}" for v in report.violations[:max_violations]]
+        if n > max_violations:
+            lines.append(f"  ... and {n - max_violations} more")
+    return "\n".join(lines)
+
+
+def _finite(x: Any) -> Any:
+    """JSON-safe: non-finite floats become null."""
+    if isinstance(x, dict):
+        return {k: _finite(v) for k, v in x.items()}
+    if isinstance(x, list | tuple):
+        return [_finite(v) for v in x]
+    if isinstance(x, float) and not math.isfinite(x):
+        return None
+    return x
+
+
+def run(args: argparse.Namespace) -> int:
+    report = validate_files(args.plan_dir)
+    if args.json:
+        doc = {
+            "ok": report.ok,
+            "metrics": report.metrics(),
+            "violations": [vars(v) for v in report.violations[: args.max_violations]],
+        }
+        sys.stdout.write(json.dumps(_finite(doc), indent=2) + "\n")
+    else:
+        sys.stdout.write(format_report(report, args.max_violations) + "\n")
+    return 0 if report.ok else 1

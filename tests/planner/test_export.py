@@ -1,0 +1,319 @@
+"""Plan files: each writer read back, determinism, the atomic folder write, the check CLI."""
+
+from __future__ import annotations
+
+import json
+import re
+from dataclasses import replace
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from planner.cli import main
+from planner.errors import PlanFormatError, ValidationError
+from planner.export import (
+    CSV_COLUMNS,
+    PLAN_FORMAT,
+    RapidOptions,
+    cell_from_plan,
+    drawing_from_plan,
+    plan_document,
+    rapid_targets,
+    read_plan_folder,
+    read_plan_json,
+    read_rapid,
+    read_trajectory_csv,
+    read_trajectory_npz,
+    skipped_from_plan,
+    write_plan_folder,
+    write_plan_json,
+    write_rapid,
+    write_trajectory_csv,
+    write_trajectory_npz,
+)
+from planner.types import SkippedPart, Trajectory
+from planner.validate import ValidationReport, ValidationScene, validate, validate_files
+from strokes.types import Stroke
+from tests.planner.test_validate import Case, make_case
+
+
+@pytest.fixture(scope="module")
+def case() -> Case:
+    return make_case()
+
+
+@pytest.fixture(scope="module")
+def plan_dir(case: Case, tmp_path_factory: pytest.TempPathFactory) -> Path:
+    out = tmp_path_factory.mktemp("plans") / "plan"
+    return write_plan_folder(
+        out, case.trajectory, case.drawing, case.cell, metrics={"planning_time": 1.5}
+    )
+
+
+def _assert_same_arrays(a: Trajectory, b: Trajectory) -> None:
+    for name in ("t", "q", "qd", "qdd", "tau", "stroke"):
+        np.testing.assert_array_equal(getattr(a, name), getattr(b, name), err_msg=name)
+
+
+def _strip(report: ValidationReport) -> ValidationReport:
+    return replace(report, elapsed=0.0)
+
+
+# ---------------------------------------------------------------------------------------------
+# Each file read back
+
+
+def test_csv_round_trip_is_exact(case: Case, tmp_path: Path) -> None:
+    path = tmp_path / "trajectory.csv"
+    write_trajectory_csv(path, case.trajectory)
+    lines = path.read_text().splitlines()
+    assert lines[0] == ",".join(CSV_COLUMNS)
+    assert lines[0].startswith("t,q1,") and lines[0].endswith(",tau6,stroke")
+    assert len(lines) == len(case.trajectory.t) + 1
+    back = read_trajectory_csv(path)
+    _assert_same_arrays(back, case.trajectory)
+    assert back.stroke.dtype.kind == "i"
+
+
+def test_npz_round_trip_is_exact(case: Case, tmp_path: Path) -> None:
+    path = tmp_path / "trajectory.npz"
+    write_trajectory_npz(path, case.trajectory)
+    _assert_same_arrays(read_trajectory_npz(path), case.trajectory)
+    with np.load(path) as z:
+        assert sorted(z.files) == sorted(["t", "q", "qd", "qdd", "tau", "stroke"])
+
+
+def test_plan_json_round_trip(case: Case, tmp_path: Path) -> None:
+    skipped = [SkippedPart(1, 0.01, 0.02, "collision")]
+    doc = plan_document(
+        case.trajectory, case.drawing, case.cell, skipped=skipped, settings={"mode": "outline"}
+    )
+    path = tmp_path / "plan.json"
+    write_plan_json(path, doc)
+    back = read_plan_json(path)
+    assert back == doc
+    assert back["format"] == PLAN_FORMAT
+    assert set(back) >= {
+        "format", "robot", "tool", "canvas", "strokes", "segments", "metrics", "settings",
+        "skipped", "cell",
+    }  # fmt: skip
+    assert set(back["robot"]) == {
+        "name", "joint_names", "position_limits", "velocity_limits", "acceleration_limits",
+        "torque_limits",
+    }  # fmt: skip
+    assert set(back["metrics"]) >= {
+        "duration", "paint_time", "max_tracking_error", "max_tilt", "min_clearance",
+        "max_velocity_ratio", "max_torque_ratio", "planning_time", "travel_length",
+    }  # fmt: skip
+    assert np.asarray(back["tool"]["flange_T_tcp"]).shape == (4, 4)
+    assert np.asarray(back["canvas"]["base_T_canvas"]).shape == (4, 4)
+    assert [s["index"] for s in back["strokes"]] == [0, 1]
+    assert back["segments"][0] == {
+        "kind": "approach",
+        "stroke": 0,
+        "t_start": 0.0,
+        "t_end": case.trajectory.segments[0].t_end,
+    }
+    assert drawing_from_plan(back) == case.drawing
+    assert cell_from_plan(back) == case.cell
+    assert skipped_from_plan(back) == skipped
+    # Sorted keys at every level.
+    text = path.read_text()
+    assert text.index('"canvas"') < text.index('"format"') < text.index('"tool"')
+
+
+def test_rapid_round_trip(case: Case, tmp_path: Path) -> None:
+    path = tmp_path / "program.mod"
+    opts = RapidOptions(moves_per_proc=20)
+    kept = write_rapid(path, case.trajectory, case.cell.brush, opts)
+    times, q = read_rapid(path)
+    t = case.trajectory.t
+    assert len(times) == len(kept) < len(t) / 2  # decimated
+    assert kept[0] == 0 and kept[-1] == len(t) - 1
+    np.testing.assert_allclose(times, np.round(t[kept], 4), atol=1e-9)
+    np.testing.assert_allclose(q, case.trajectory.q[kept], atol=1e-7)  # 1e-5 deg written
+    # Dropped samples lie within the tolerance of the linear interpolation of kept ones.
+    qs = case.trajectory.q
+    for a, b in zip(kept[:-1], kept[1:], strict=True):
+        u = (t[a + 1 : b] - t[a]) / (t[b] - t[a])
+        lin = qs[a] + u[:, None] * (qs[b] - qs[a])
+        assert np.all(np.abs(qs[a + 1 : b] - lin) <= opts.tolerance)
+    text = path.read_text()
+    procs = dict(re.findall(r"PROC (\w+)\(\)(.*?)ENDPROC", text, flags=re.S))
+    assert all(body.count("MoveAbsJ") <= 20 for body in procs.values())
+    assert re.findall(r"(path_\d+);", procs["main"]) == sorted(p for p in procs if p != "main")
+    # fine at every segment end, the stroke ends included; a timed move everywhere but first.
+    _, fine = rapid_targets(case.trajectory, opts)
+    assert text.count(", fine,") == int(fine[1:].sum()) + 1  # + the untimed first move
+    assert int(fine.sum()) >= len(case.trajectory.segments)
+    assert text.count("\\T:=") == len(kept) - 1
+    assert "9E9, 9E9, 9E9, 9E9, 9E9, 9E9" in text
+
+
+# ---------------------------------------------------------------------------------------------
+# The folder
+
+
+def test_folder_contents_and_read_back(case: Case, plan_dir: Path) -> None:
+    names = sorted(p.name for p in plan_dir.iterdir())
+    assert names == ["plan.json", "program.mod", "trajectory.csv", "trajectory.npz"]
+    plan, traj = read_plan_folder(plan_dir)
+    _assert_same_arrays(traj, case.trajectory)
+    assert traj.segments == case.trajectory.segments
+    m = plan["metrics"]
+    assert m["planning_time"] == 1.5
+    assert m["duration"] == pytest.approx(case.trajectory.duration)
+    assert m["max_tracking_error"] < 1e-9 and m["min_clearance"] > 0.008
+    assert m["travel_length"] > 0.06  # two hover legs, the travel and the lifts
+    assert plan["settings"]["validation"]["tracking_tolerance"] == 1e-4
+
+
+def test_validate_files_equals_validate_on_arrays(case: Case, plan_dir: Path) -> None:
+    from_files = validate_files(plan_dir)
+    direct = validate(case.trajectory, case.drawing, case.scene)
+    assert _strip(from_files) == _strip(direct)
+    assert from_files.ok
+
+
+def test_validate_files_equal_on_a_faulty_plan(case: Case, tmp_path: Path) -> None:
+    extra = Stroke(np.array([[0.05, 0.05], [0.08, 0.06]]), 0.004)
+    drawing = case.drawing.with_strokes([*case.drawing.strokes, extra])
+    q = case.trajectory.q.copy()
+    q[200:, 4] += 0.05
+    traj = replace(case.trajectory, q=q)
+    with pytest.raises(ValidationError):
+        write_plan_folder(tmp_path / "bad", traj, drawing, case.cell)
+    assert not (tmp_path / "bad").exists()
+    out = write_plan_folder(tmp_path / "bad", traj, drawing, case.cell, allow_invalid=True)
+    from_files = validate_files(out)
+    direct = validate(traj, drawing, ValidationScene.from_cell(case.cell))
+    assert not from_files.ok and {"coverage", "jump"} <= from_files.kinds()
+    assert _strip(from_files) == _strip(direct)
+
+
+def test_writes_are_deterministic(case: Case, tmp_path: Path) -> None:
+    a = write_plan_folder(tmp_path / "a", case.trajectory, case.drawing, case.cell)
+    b = write_plan_folder(tmp_path / "b", case.trajectory, case.drawing, case.cell)
+    for name in ("plan.json", "program.mod", "trajectory.csv", "trajectory.npz"):
+        assert (a / name).read_bytes() == (b / name).read_bytes(), name
+
+
+def test_failed_write_leaves_nothing(case: Case, tmp_path: Path) -> None:
+    def broken(path: Path) -> None:
+        path.write_bytes(b"half a png")
+        raise RuntimeError("renderer crashed")
+
+    out = tmp_path / "plan"
+    with pytest.raises(RuntimeError, match="renderer crashed"):
+        write_plan_folder(
+            out, case.trajectory, case.drawing, case.cell, extra_files=[("preview.png", broken)]
+        )
+    assert list(tmp_path.iterdir()) == []
+
+
+def test_extra_files_are_written(case: Case, tmp_path: Path) -> None:
+    out = write_plan_folder(
+        tmp_path / "plan",
+        case.trajectory,
+        case.drawing,
+        case.cell,
+        extra_files=[("joints.png", lambda p: p.write_bytes(b"png"))],
+    )
+    assert (out / "joints.png").read_bytes() == b"png"
+
+
+def test_existing_folder_needs_force(case: Case, tmp_path: Path) -> None:
+    out = tmp_path / "plan"
+    out.mkdir()
+    write_plan_folder(out, case.trajectory, case.drawing, case.cell)  # empty: fine
+    with pytest.raises(FileExistsError):
+        write_plan_folder(out, case.trajectory, case.drawing, case.cell)
+    (out / "stale.txt").write_text("old")
+    write_plan_folder(
+        out, case.trajectory, case.drawing, case.cell, force=True, metrics={"planning_time": 2.0}
+    )
+    assert not (out / "stale.txt").exists()
+    assert read_plan_json(out / "plan.json")["metrics"]["planning_time"] == 2.0
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["plan"]
+
+
+# ---------------------------------------------------------------------------------------------
+# Malformed folders
+
+
+def _copy(src: Path, dst: Path) -> Path:
+    dst.mkdir()
+    for p in src.iterdir():
+        (dst / p.name).write_bytes(p.read_bytes())
+    return dst
+
+
+def test_missing_and_malformed_files(plan_dir: Path, tmp_path: Path) -> None:
+    with pytest.raises(PlanFormatError, match="not a plan folder"):
+        read_plan_folder(tmp_path / "nowhere")
+    d = _copy(plan_dir, tmp_path / "no_json")
+    (d / "plan.json").unlink()
+    with pytest.raises(PlanFormatError, match="plan.json: missing"):
+        read_plan_folder(d)
+    d = _copy(plan_dir, tmp_path / "bad_json")
+    (d / "plan.json").write_text("{not json")
+    with pytest.raises(PlanFormatError, match="not valid JSON"):
+        read_plan_folder(d)
+    d = _copy(plan_dir, tmp_path / "bad_format")
+    doc = json.loads((d / "plan.json").read_text())
+    doc["format"] = "paintplan.plan/0"
+    (d / "plan.json").write_text(json.dumps(doc))
+    with pytest.raises(PlanFormatError, match="format must be"):
+        read_plan_folder(d)
+    d = _copy(plan_dir, tmp_path / "no_csv")
+    (d / "trajectory.csv").unlink()
+    with pytest.raises(PlanFormatError, match="trajectory.csv: missing"):
+        read_plan_folder(d)
+    d = _copy(plan_dir, tmp_path / "bad_header")
+    lines = (d / "trajectory.csv").read_text().splitlines()
+    (d / "trajectory.csv").write_text("\n".join(["t,q1"] + lines[1:]))
+    with pytest.raises(PlanFormatError, match="header must be"):
+        read_plan_folder(d)
+    d = _copy(plan_dir, tmp_path / "ragged")
+    (d / "trajectory.csv").write_text("\n".join(lines[:5] + ["0.1,0.2"] + lines[6:]))
+    with pytest.raises(PlanFormatError, match=r"trajectory.csv:6: expected 26 columns"):
+        read_plan_folder(d)
+    d = _copy(plan_dir, tmp_path / "fractional_stroke")
+    bad = lines[3].rsplit(",", 1)[0] + ",0.5"
+    (d / "trajectory.csv").write_text("\n".join(lines[:3] + [bad] + lines[4:]))
+    with pytest.raises(PlanFormatError, match=r"trajectory.csv:4: stroke must be an integer"):
+        read_plan_folder(d)
+    d = _copy(plan_dir, tmp_path / "no_cell")
+    doc = json.loads((d / "plan.json").read_text())
+    del doc["cell"]
+    (d / "plan.json").write_text(json.dumps(doc))
+    with pytest.raises(PlanFormatError, match="cell"):
+        validate_files(d)
+
+
+# ---------------------------------------------------------------------------------------------
+# paintplan check
+
+
+def test_check_cli(
+    case: Case, plan_dir: Path, tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    assert main(["check", str(plan_dir)]) == 0
+    out = capsys.readouterr().out
+    assert "OK" in out and "min clearance" in out
+    assert main(["check", "--json", str(plan_dir)]) == 0
+    assert json.loads(capsys.readouterr().out)["ok"] is True
+
+    extra = Stroke(np.array([[0.05, 0.05], [0.08, 0.06]]), 0.004)
+    drawing = case.drawing.with_strokes([*case.drawing.strokes, extra])
+    bad = write_plan_folder(
+        tmp_path / "bad", case.trajectory, drawing, case.cell, allow_invalid=True
+    )
+    assert main(["check", str(bad)]) == 1
+    out = capsys.readouterr().out
+    assert "FAILED" in out and "coverage stroke 2" in out
+
+    assert main(["check", str(tmp_path / "missing")]) == 2
+    err = capsys.readouterr().err
+    assert err.startswith("paintplan: error:") and "not a plan folder" in err
