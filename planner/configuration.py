@@ -38,6 +38,18 @@ class Configuration:
         """The TCP z axis (brush direction) in the base frame."""
         return self.base_T_tcp[:3, 2]
 
+    def projected_point_jacobian(self, frame_id: int, point: np.ndarray, n: np.ndarray) -> np.ndarray:
+        """Row ``n^T J_p`` (6,) of a point fixed to a frame, along a direction ``n``.
+
+        ``n^T (v_o + w x r) = [n; r x n]^T [v_o; w]`` with ``r = p - o``: one mat-vec.
+        """
+        model, data = self.robot.model, self.robot.data
+        J = pin.getFrameJacobian(model, data, frame_id, _WORLD)
+        rx, ry, rz = point - pin.updateFramePlacement(model, data, frame_id).translation
+        nx, ny, nz = n
+        w = np.array([nx, ny, nz, ry * nz - rz * ny, rz * nx - rx * nz, rx * ny - ry * nx])
+        return w @ J
+
     def point_jacobian(self, frame_id: int, point: np.ndarray) -> np.ndarray:
         """Jacobian (3 x 6) of the velocity of a point fixed to a frame [m/rad].
 
@@ -45,6 +57,8 @@ class Configuration:
         """
         model, data = self.robot.model, self.robot.data
         J = pin.getFrameJacobian(model, data, frame_id, _WORLD)
-        r = point - pin.updateFramePlacement(model, data, frame_id).translation
-        # [r]_x J_w computed row by row: r x (column of J_w).
-        return J[:3] - np.cross(r, J[3:].T).T
+        rx, ry, rz = point - pin.updateFramePlacement(model, data, frame_id).translation
+        Jw = J[3:]
+        # r x (each column of J_w), written out (numpy's cross is slow for small arrays).
+        rJ = np.array([ry * Jw[2] - rz * Jw[1], rz * Jw[0] - rx * Jw[2], rx * Jw[1] - ry * Jw[0]])
+        return J[:3] - rJ

@@ -32,6 +32,10 @@ log = logging.getLogger(__name__)
 
 #: Spacing of the closed-form IK checks along a stroke when choosing its branch [m].
 SEED_CHECK_SPACING = 0.01
+#: How far ahead along a stroke the chosen branch must be followable [m].
+SEED_LOOKAHEAD = 0.05
+#: Step along a stroke when looking for a place to restart after a failure [m].
+SKIP_STEP = 0.004
 
 
 @dataclass
@@ -92,13 +96,13 @@ class Planner:
     def home(self) -> np.ndarray:
         """Rest configuration: brush upright above the canvas centre at travel height."""
         c = self.cell.canvas
-        p = self.to_base(np.array([[c.width / 2, c.height / 2]]), 4 * self.settings.travel_height)[
-            0
-        ]
-        choice = self.seeder.choose([self._pose(p)], np.zeros(6))
-        if choice is None:
-            raise PlannerError("no collision-free rest configuration above the canvas")
-        return choice[0]
+        centre = np.array([[c.width / 2, c.height / 2]])
+        for lift in (4.0, 3.0, 2.0, 1.0):
+            p = self.to_base(centre, lift * self.settings.travel_height)[0]
+            choice = self.seeder.choose([self._pose(p)], np.zeros(6))
+            if choice is not None:
+                return choice[0]
+        raise PlannerError("no collision-free rest configuration above the canvas")
 
     # -- pieces ---------------------------------------------------------------------------
     def _travel(self, st: _State, q_to: np.ndarray) -> None:
@@ -191,58 +195,95 @@ class Planner:
             self._dip(st, pot, "paint")
         st.color, st.paint_left = color, self.settings.paint_load
 
-    def _paint_part(
-        self, st: _State, index: int, targets: np.ndarray, arc: np.ndarray, depth: float, start: int
-    ) -> int:
-        """Paint ``targets[start:]``; returns the index reached (``len - 1`` when whole)."""
+    def _seed_at(self, st: _State, targets: np.ndarray, start: int, depth: float) -> np.ndarray | None:
+        """Hover configuration above ``targets[start]`` whose IK branch follows the next
+        :data:`SEED_LOOKAHEAD` of the stroke (checked every :data:`SEED_CHECK_SPACING`)."""
         s = self.settings
-        hover_targets = targets + (s.hover_height + depth) * self.base_T_canvas[:3, 2]
-        # Branch choice along the part (closed-form IK at about every 1 cm).
+        normal = self.base_T_canvas[:3, 2]
         step = max(int(SEED_CHECK_SPACING / s.waypoint_spacing), 1)
-        picks = list(range(start, len(targets), step)) + [len(targets) - 1]
-        poses = [self._pose(hover_targets[start])] + [self._pose(targets[i]) for i in picks]
+        stop = min(start + int(SEED_LOOKAHEAD / s.waypoint_spacing), len(targets) - 1)
+        picks = sorted({*range(start, stop, step), stop})
+        poses = [self._pose(targets[start] + (s.hover_height + depth) * normal)]
+        poses += [self._pose(targets[i]) for i in picks]
         t0 = time.perf_counter()
         choice = self.seeder.choose(poses, st.q, checks=len(poses))
-        if choice is None:  # the whole rest cannot be followed by one branch: try the start only
-            choice = self.seeder.choose(poses[:2], st.q)
         self.timings["seed"] += time.perf_counter() - t0
-        if choice is None:
-            return start - 1
-        q_hover = choice[0]
-        try:
-            self._travel(st, q_hover)
-        except BlockedMove:
-            return start - 1
+        return None if choice is None else choice[0]
+
+    def _paint_from(
+        self, st: _State, index: int, q_hover: np.ndarray, targets: np.ndarray, depth: float, start: int
+    ) -> tuple[int, str | None]:
+        """Travel to ``q_hover``, press, track ``targets[start:]``, lift off.
+
+        Returns the index of the last target painted (``start - 1`` if none) and why the
+        stroke stopped there (None when painted to its end).
+        """
+        s = self.settings
         normal = self.base_T_canvas[:3, 2]
+        probe = _State(q=st.q)
+        try:
+            self._travel(probe, q_hover)
+        except BlockedMove:
+            log.debug("stroke %d: no free move to the start of target %d", index, start)
+            return start - 1, "collision"
         surface0 = targets[start] + depth * normal
-        if not self._vertical(
-            st, "approach", index, surface0, s.hover_height, -depth, surface0, normal
-        ):
-            return start - 1
+        if not self._vertical(probe, "approach", index, surface0, s.hover_height, -depth, surface0, normal):
+            log.debug("stroke %d: approach to target %d blocked", index, start)
+            return start - 1, "collision"
         t0 = time.perf_counter()
-        res = self.tracker.track(st.q, targets[start:], self.axis, q_ref=st.q)
+        res = self.tracker.track(probe.q, targets[start:], self.axis, q_ref=probe.q)
         self.timings["track"] += time.perf_counter() - t0
-        reached = start + res.reached
-        if res.reached >= 1:
-            st.segments.append(
-                PathSegment("paint", index, res.q, res.tcp, np.ones(len(res.q), bool))
-            )
-            st.q = res.q[-1]
-        surface1 = targets[reached] + depth * normal
-        if not self._vertical(
-            st, "retreat", index, surface1, -depth, s.hover_height, surface1, normal
-        ):
-            raise PlannerError(f"stroke {index}: cannot lift the brush off at {arc[reached]:.3f} m")
-        if res.failure is not None:
-            st.skipped.append(
-                SkippedPart(
-                    index,
-                    float(arc[reached]),
-                    float(arc[min(reached + 1, len(arc) - 1)]),
-                    res.failure,
-                )
-            )
-        return reached
+        # Lift off where tracking stopped; if that lift is blocked (the brush pressed
+        # against an obstacle, say), back off along the painted path until one is free.
+        n_ok = len(res.q)
+        back = max(int(0.005 / s.waypoint_spacing), 1)
+        while True:
+            lift = _State(q=res.q[n_ok - 1])
+            surface1 = res.tcp[n_ok - 1] + depth * normal
+            if self._vertical(lift, "retreat", index, surface1, -depth, s.hover_height, surface1, normal):
+                break
+            if n_ok == 1:
+                return start - 1, res.failure or "collision"
+            n_ok = max(n_ok - back, 1)
+        if n_ok < 2:
+            return start - 1, res.failure or "collision"
+        # Commit: travel, approach, paint, retreat.
+        st.segments.extend(probe.segments)
+        st.travel_length += probe.travel_length
+        st.segments.append(PathSegment("paint", index, res.q[:n_ok], res.tcp[:n_ok], np.ones(n_ok, bool)))
+        st.segments.extend(lift.segments)
+        st.q = lift.q
+        d = np.linalg.norm(targets[start:] - res.tcp[n_ok - 1], axis=1)
+        reached = start + int(np.argmin(d))
+        failure = res.failure if n_ok == len(res.q) else (res.failure or "collision")
+        return reached, (None if reached >= len(targets) - 1 else failure)
+
+    def _paint_stroke(self, st: _State, index: int, targets: np.ndarray, arc: np.ndarray, depth: float) -> None:
+        """Paint one stroke, splitting off (and reporting) the parts that cannot be painted."""
+        s = self.settings
+        last = len(targets) - 1
+        hop = max(int(SKIP_STEP / s.waypoint_spacing), 1)
+        start = 0
+        while start < last:
+            q_hover = self._seed_at(st, targets, start, depth)
+            if q_hover is None:
+                reached, failure = start - 1, "unreachable"
+            else:
+                reached, failure = self._paint_from(st, index, q_hover, targets, depth, start)
+            if failure is None:
+                return
+            if reached > start:
+                # Progress: lift off and start a new part right there, with a fresh branch.
+                log.debug("stroke %d: %s at target %d, restarting there", index, failure, reached)
+                start = reached
+                continue
+            # Skip ahead to the next place a stroke part can start again.
+            gap_start = max(reached, start)
+            nxt = min(start + hop, last)
+            while nxt < last and self._seed_at(st, targets, nxt, depth) is None:
+                nxt = min(nxt + hop, last)
+            st.skipped.append(SkippedPart(index, float(arc[gap_start]), float(arc[nxt]), failure))
+            start = nxt
 
     def plan(self, drawing: Drawing) -> JointPlan:
         t_start = time.perf_counter()
@@ -255,23 +296,7 @@ class Planner:
             arc = np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(xy, axis=0), axis=1))])
             targets = self.to_base(xy, -depth)
             self._refill(st, stroke.color, float(arc[-1]))
-            start = 0
-            while start < len(targets) - 1:
-                reached = self._paint_part(st, index, targets, arc, depth, start)
-                if reached >= len(targets) - 1:
-                    break
-                # Skip forward past the failure and try again from there.
-                nxt = max(reached + 1, start + 1)
-                if reached < start:
-                    # Could not even start here: mark a short piece and move on.
-                    nxt = min(start + max(int(0.005 / s.waypoint_spacing), 1), len(targets) - 1)
-                    st.skipped.append(
-                        SkippedPart(index, float(arc[start]), float(arc[nxt]), "unreachable")
-                    )
-                elif st.skipped and st.skipped[-1].stroke == index:
-                    last = st.skipped[-1]
-                    st.skipped[-1] = SkippedPart(index, last.start, float(arc[nxt]), last.reason)
-                start = nxt
+            self._paint_stroke(st, index, targets, arc, depth)
             st.paint_left -= float(arc[-1])
         self._travel(st, q_home)
         self.timings["total"] = time.perf_counter() - t_start

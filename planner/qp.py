@@ -53,15 +53,22 @@ def build_qp(
         Ht, ct = task.compute_objective(configuration)
         H += Ht
         c += ct
-    lower = np.full(n, -np.inf)
-    upper = np.full(n, np.inf)
-    for b in bounds:
+    lower, upper = bounds[0] if bounds else (np.full(n, -np.inf), np.full(n, np.inf))
+    for b in bounds[1:]:
         lower = np.maximum(lower, b.lower)
         upper = np.minimum(upper, b.upper)
     rows = [con for con in constraints if not con.inactive]
-    G = np.vstack([con.G for con in rows]) if rows else np.zeros((0, n))
-    h = np.concatenate([con.h for con in rows]) if rows else np.zeros(0)
+    if len(rows) == 1:
+        G, h = rows[0].G, rows[0].h
+    elif rows:
+        G, h = np.vstack([con.G for con in rows]), np.concatenate([con.h for con in rows])
+    else:
+        G, h = _NO_ROWS[n], _NO_H
     return QP(H, c, lower, upper, G, h)
+
+
+_NO_ROWS = {n: np.zeros((0, n)) for n in range(1, 13)}
+_NO_H = np.zeros(0)
 
 
 def solve_daqp(qp: QP) -> np.ndarray:

@@ -61,10 +61,12 @@ __all__ = [
     "SegmentRetimingError",
     "TcpSpeedConstraint",
     "constant_speed_timing",
+    "corner_indices",
     "joint_path",
     "retime",
     "retime_segment",
     "segment_constraints",
+    "split_at_corners",
     "sample_profiles",
 ]
 
@@ -145,6 +147,10 @@ class RetimeSettings:
         junction_tol: largest allowed jump [rad] between one segment's end and the next
             one's start.
         solver: toppra solver wrapper ("seidel": exact 2-D LP, the fastest).
+        corner_angle: a waypoint where the joint-space chord turns by more than this [rad]
+            is a corner: the segment's path is split there and the arm stops on it (a cubic
+            spline through a corner overshoots, 0.2 mm at a 70 deg stroke corner with 2 mm
+            waypoints). ``None`` keeps one spline per segment.
     """
 
     dt: float = 0.004
@@ -155,6 +161,7 @@ class RetimeSettings:
     grid: GridPolicy = field(default_factory=GridPolicy)
     junction_tol: float = 1e-6
     solver: str = "seidel"
+    corner_angle: float | None = math.radians(20.0)
 
     def __post_init__(self) -> None:
         if not self.dt > 0:
@@ -404,8 +411,12 @@ def sample_profiles(
     robot: RobotModel,
     dt: float,
     base_T_canvas: np.ndarray | None = None,
+    owners: list[int] | None = None,
 ) -> Trajectory:
     """Concatenate profiles and sample at ``t_k = k dt`` plus the final instant.
+
+    ``owners[i]`` is the plan segment profile ``i`` is a piece of (default: one each); the
+    trajectory's ``segments`` has one :class:`SegmentTiming` per owner.
 
     ``tau = rnea(q, qd, qdd)`` at every sample; ``stroke`` is the segment's stroke index where
     :meth:`SegmentProfile.pressed` holds (paint, approach, retreat; with ``base_T_canvas``
@@ -443,9 +454,14 @@ def sample_profiles(
     tau = np.empty((N, 6))
     for i in range(N):
         tau[i] = rnea(robot, q[i], qd[i], qdd[i])
+    owner = np.arange(len(profiles)) if owners is None else np.asarray(owners)
+    first = np.flatnonzero(np.concatenate(([True], owner[1:] != owner[:-1])))
+    last = np.concatenate((first[1:], [len(profiles)])) - 1
     segments = tuple(
-        SegmentTiming(p.segment.kind, p.segment.stroke, float(a), float(b))
-        for p, a, b in zip(profiles, t_start, t_end, strict=True)
+        SegmentTiming(
+            profiles[i].segment.kind, profiles[i].segment.stroke, float(t_start[i]), float(t_end[j])
+        )
+        for i, j in zip(first, last, strict=True)
     )
     return Trajectory(t=t, q=q, qd=qd, qdd=qdd, tau=tau, stroke=stroke, segments=segments)
 
@@ -462,15 +478,56 @@ def retime(
     settings = settings or RetimeSettings()
     _check_junctions(plan, settings.junction_tol)
     cons = segment_constraints(robot, settings)
+    pieces, owners = _pieces(plan, settings)
     profiles = [
-        retime_segment(seg, robot, settings, k, cons) for k, seg in enumerate(plan.segments)
+        retime_segment(seg, robot, settings, k, cons) for seg, k in zip(pieces, owners, strict=True)
     ]
     logger.debug(
-        "retimed %d segments over %d gridpoints",
+        "retimed %d segments (%d pieces) over %d gridpoints",
+        len(plan.segments),
         len(profiles),
         sum(len(p.grid) for p in profiles),
     )
-    return sample_profiles(profiles, robot, settings.dt, plan.cell.base_T_canvas)
+    return sample_profiles(profiles, robot, settings.dt, plan.cell.base_T_canvas, owners)
+
+
+def corner_indices(q: np.ndarray, angle: float) -> np.ndarray:
+    """Interior waypoints where the joint-space chord direction turns by more than
+    ``angle`` [rad] (duplicate waypoints skipped)."""
+    d = np.diff(q, axis=0)
+    n = np.linalg.norm(d, axis=1)
+    idx = np.flatnonzero(n > _DUPLICATE_STEP)
+    if len(idx) < 2:
+        return np.zeros(0, dtype=int)
+    u = d[idx] / n[idx, None]
+    cos = np.einsum("ij,ij->i", u[:-1], u[1:])
+    turn = np.flatnonzero(cos < math.cos(angle))
+    return idx[turn + 1]  # the waypoint at the start of the chord after the turn
+
+
+def split_at_corners(seg: PathSegment, angle: float | None) -> list[PathSegment]:
+    """``seg`` cut at its corners (:func:`corner_indices`) into pieces sharing the corner
+    waypoints; each piece is retimed rest to rest."""
+    if angle is None or len(seg.q) < 3:
+        return [seg]
+    cuts = [0, *corner_indices(seg.q, angle).tolist(), len(seg.q) - 1]
+    return [
+        PathSegment(
+            seg.kind, seg.stroke, seg.q[a : b + 1], seg.tcp[a : b + 1], seg.press[a : b + 1]
+        )
+        for a, b in zip(cuts[:-1], cuts[1:], strict=True)
+        if b > a
+    ]
+
+
+def _pieces(plan: JointPlan, settings: RetimeSettings) -> tuple[list[PathSegment], list[int]]:
+    pieces: list[PathSegment] = []
+    owners: list[int] = []
+    for k, seg in enumerate(plan.segments):
+        split = split_at_corners(seg, settings.corner_angle)
+        pieces.extend(split)
+        owners.extend([k] * len(split))
+    return pieces, owners
 
 
 def constant_speed_profile(
@@ -548,11 +605,16 @@ def constant_speed_timing(
     ramps: bool = False,
 ) -> Trajectory:
     """The constant-speed baseline of :func:`constant_speed_profile` for every segment,
-    sampled like :func:`retime` (without ramps, ``qdd = q'' sd^2`` inside segments and the
-    jumps at segment ends are not represented)."""
+    sampled like :func:`retime`. Without ramps: one speed along each segment's spline
+    (corners not split), ``qdd = q'' sd^2`` and the speed jumps at segment ends are not
+    represented. With ramps: split at corners like :func:`retime`."""
     settings = settings or RetimeSettings()
+    if ramps:  # the same pieces as retime(): a feasible reference on the same geometry
+        pieces, owners = _pieces(plan, settings)
+    else:  # a first attempt knows no corners: one speed along each segment's spline
+        pieces, owners = list(plan.segments), list(range(len(plan.segments)))
     profiles = [
         constant_speed_profile(seg, robot, settings, ramps, k)
-        for k, seg in enumerate(plan.segments)
+        for seg, k in zip(pieces, owners, strict=True)
     ]
-    return sample_profiles(profiles, robot, settings.dt, plan.cell.base_T_canvas)
+    return sample_profiles(profiles, robot, settings.dt, plan.cell.base_T_canvas, owners)

@@ -24,7 +24,7 @@ SPINS = np.deg2rad(np.arange(-180.0, 180.0, 20.0))
 #: Largest joint change between consecutive sampled poses that still counts as continuous.
 MAX_JUMP = 0.5
 #: |sin q5| below this counts as too close to the wrist singularity.
-MIN_SIN_Q5 = np.sin(np.deg2rad(8.0))
+MIN_SIN_Q5 = np.sin(np.deg2rad(2.0))
 
 
 def spun_pose(base_T_tcp: np.ndarray, spin: float) -> np.ndarray:

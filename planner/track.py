@@ -17,7 +17,7 @@ import numpy as np
 from planner.configuration import Configuration
 from planner.errors import PlannerError
 from planner.limits import CollisionDamper, JointPositionLimit, JointVelocityLimit
-from planner.qp import build_qp, solve_qp
+from planner.qp import NoSolutionFound, build_qp, solve_qp
 from planner.settings import PlanSettings
 from planner.tasks import PostureTask, TcpPositionTask, ToolAxisTask
 from robot import irb120
@@ -27,6 +27,8 @@ from robot.model import RobotModel
 
 log = logging.getLogger(__name__)
 
+#: Margin the velocity dampers keep above the cell's clearance [m].
+DAMPER_BUFFER = 0.001
 #: Deepest recursive halving of one step before the step is declared untrackable.
 MAX_SUBDIVISION = 6
 
@@ -69,8 +71,13 @@ class Tracker:
         self.robot = robot
         self.settings = settings
         self.position_limit = JointPositionLimit(robot.q_min, robot.q_max, settings.joint_margin)
+        # The damper keeps a buffer above the cell's clearance, so that joint-space moves
+        # leaving a tracked path (checked against the clearance itself) start free.
         self.damper = CollisionDamper(
-            collision, collision.cell.clearance, settings.influence_distance, settings.damper_gain
+            collision,
+            collision.cell.clearance + DAMPER_BUFFER,
+            settings.influence_distance,
+            settings.damper_gain,
         )
         self.converge = 0.1 * settings.tracking_tolerance
         self.steps = 0
@@ -113,7 +120,11 @@ class Tracker:
                 return q, True
             if it == self.settings.max_iterations:
                 break
-            q = q + self.solve_step(conf, target, axis, q_ref, dt)
+            try:
+                q = q + self.solve_step(conf, target, axis, q_ref, dt)
+            except NoSolutionFound:
+                # Infeasible step (a damper already violated, say): this target is out.
+                break
         return q, False
 
     def _diagnose(self, q: np.ndarray) -> str:
@@ -125,7 +136,9 @@ class Tracker:
         if abs(np.sin(q[4])) < 0.02:
             return "singular"
         res = self.damper.collision.query(q)
-        if float(res.distance.min()) < self.damper.collision.cell.clearance + 1e-3:
+        k = int(np.argmin(res.distance))
+        if float(res.distance[k]) < self.damper.d_safe + 1e-3:
+            log.debug("collision stop: %s at %.4f m", res.names[k], res.distance[k])
             return "collision"
         return "tracking"
 

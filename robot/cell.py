@@ -123,8 +123,9 @@ def default_cell() -> Cell:
 
 def easel_cell() -> Cell:
     """A vertical A4 canvas facing the robot: the brush works horizontally, near q5 = 0."""
-    canvas = Canvas(origin=(0.42, 0.1485, 0.33), rpy_deg=(90.0, 0.0, -90.0), board_thickness=0.01)
-    board = Box("easel_board", (0.42 + 0.01 + 0.01, 0.0, 0.33 + 0.105), (0.02, 0.36, 0.26))
+    x, z = 0.45, 0.40  # canvas surface plane and bottom edge [m]
+    canvas = Canvas(origin=(x, 0.1485, z), rpy_deg=(90.0, 0.0, -90.0), board_thickness=0.01)
+    board = Box("easel_board", (x + 0.02, 0.0, z + 0.105), (0.02, 0.36, 0.26))
     return Cell(name="easel", canvas=canvas, pots=_default_pots(), obstacles=(board,))
 
 

@@ -143,6 +143,12 @@ class CollisionModel:
         env_by_name = {e.name: e for e in self.environment}
         self._self_objs = [(by_name[a].obj, by_name[b].obj) for a, b in self.self_pairs]
         self._env_objs = [(by_name[a].obj, env_by_name[b].obj) for a, b in self.env_pairs]
+        self._live = self._self_objs + self._env_objs
+        self._live_names = self.self_pairs + self.env_pairs
+        # Per live pair: the moving objects (indices into self.moving) it involves.
+        self._live_movers = [
+            {self._moving_index[n] for n in pair if n in self._moving_index} for pair in self._live_names
+        ]
 
     @property
     def pair_names(self) -> list[tuple[str, str]]:
@@ -160,16 +166,19 @@ class CollisionModel:
             return int(name[5:])
         return 6 if name == "brush" else 0
 
-    def query_pairs(self, q: np.ndarray, indices: np.ndarray) -> Distances:
+    def query_pairs(self, q: np.ndarray, indices: np.ndarray, kinematics_done: bool = False) -> Distances:
         """Distances of the live pairs ``indices`` (into :attr:`live_pair_names`) at ``q``,
-        moving only the objects those pairs involve."""
-        live = self._self_objs + self._env_objs
-        names = self.live_pair_names
-        index = self._moving_index
-        needed = {index[n] for k in indices for n in names[k] if n in index}
+        moving only the objects those pairs involve.
+
+        ``kinematics_done``: the robot's data already holds the joint placements at ``q``
+        (e.g. after ``pin.computeJointJacobians``), so forward kinematics is not redone.
+        """
+        live, names, movers = self._live, self._live_names, self._live_movers
+        needed = set().union(*(movers[k] for k in indices)) if len(indices) else set()
         if needed:
             model, data = self.robot.model, self.robot.data
-            pin.forwardKinematics(model, data, q)
+            if not kinematics_done:
+                pin.forwardKinematics(model, data, q)
             for i in needed:
                 body = self.moving[i]
                 M = pin.updateFramePlacement(model, data, body.frame_id) * self._frame_M_shape[i]
@@ -279,6 +288,11 @@ class Distances:
     @cached_property
     def normal(self) -> np.ndarray:
         return _normals(self.distance, self.point_a, self.point_b)
+
+    def witness(self, k: int) -> tuple[np.ndarray, np.ndarray]:
+        """Witness points of pair ``k`` (a's, b's) without building the full arrays."""
+        pa, pb = self._points[k]
+        return np.asarray(pa, dtype=float), np.asarray(pb, dtype=float)
 
     def pair(self, k: int) -> PairDistance:
         a, b = self.names[k]

@@ -74,7 +74,7 @@ def check_cell_reachable(cell: Cell, grid: int = 7, hover: float = 0.03) -> None
             for h in (0.0, hover):
                 if (
                     reachable_configuration(
-                        robot, c.base_T_canvas, point, h, coll, cell.clearance * 0.5
+                        robot, c.base_T_canvas, point, h, coll, cell.clearance
                     )
                     is None
                 ):

@@ -21,7 +21,7 @@ import numpy as np
 
 from planner.configuration import Configuration
 from planner.limits.limit import Constraint
-from robot.collision import CollisionModel
+from robot.collision import CollisionModel, Distances
 
 #: Upper bound on the distance of any arm or brush point from any joint axis [m]
 #: (0.58 m wrist reach + 0.072 m flange + 0.2 m brush, rounded up).
@@ -47,49 +47,84 @@ class CollisionDamper:
         self._kb = np.array([chain(b) for _, b in names])
         self._q_last = np.full((self._n, 6), np.nan)
         self._d_last = np.full(self._n, -np.inf)
+        self._q_scan: np.ndarray | None = None
+        self._idx = np.zeros(0, dtype=int)
+        self._slack = 0.0
+        self._fresh = False
         self.exact_queries = 0
 
     def reset(self) -> None:
         self._q_last[:] = np.nan
         self._d_last[:] = -np.inf
+        self._q_scan = None
+        self._fresh = False
 
-    def _candidates(self, q: np.ndarray) -> np.ndarray:
-        """Indices of pairs whose distance may be below ``influence`` now."""
+    def _scan(self, q: np.ndarray) -> np.ndarray:
+        """Indices of pairs whose distance may be below ``influence`` now (per-pair bound)."""
         moved = np.abs(q - self._q_last)
         cum = np.concatenate([np.zeros((self._n, 1)), np.cumsum(moved, axis=1)], axis=1)
         rows = np.arange(self._n)
         bound = self._d_last - LEVER_ARM * (cum[rows, self._ka] + cum[rows, self._kb])
         # NaN (never queried) compares False: those are candidates too.
-        return np.flatnonzero(~(bound > self.influence))
+        far = bound > self.influence
+        # Slack of the pairs left out: how much more any of them may close before the scan
+        # must be redone (every point moves at most LEVER_ARM * sum |dq| per side).
+        self._slack = float(np.min(bound[far] - self.influence)) if far.any() else np.inf
+        return np.flatnonzero(~far)
 
-    def distances(self, q: np.ndarray) -> tuple[np.ndarray, object]:
+    def _candidates(self, q: np.ndarray) -> np.ndarray:
+        """Pairs to query exactly: the last scan's set while no left-out pair can have
+        closed its slack (one L1 norm per step), else a fresh scan."""
+        if self._q_scan is not None:
+            closed = 2.0 * LEVER_ARM * float(np.abs(q - self._q_scan).sum())
+            if closed < self._slack:
+                return self._idx
+        self._q_scan = np.array(q, dtype=float)
+        self._fresh = bool(np.isnan(self._q_last[:, 0]).any())
+        self._idx = self._scan(q)
+        return self._idx
+
+    def distances(self, q: np.ndarray, kinematics_done: bool = False) -> tuple[np.ndarray, Distances]:
         """Exact distances of the candidate pairs (indices into ``names``, Distances)."""
         idx = self._candidates(q)
-        res = self.collision.query_pairs(q, idx)
+        res = self.collision.query_pairs(q, idx, kinematics_done)
+        if self._fresh:
+            # Pairs queried for the first time: rescan once their distances are known.
+            self._q_scan = None
+            self._fresh = False
         self._q_last[idx] = q
         self._d_last[idx] = res.distance
         self.exact_queries += len(idx)
         return idx, res
 
     def compute_constraint(self, configuration: Configuration) -> Constraint:
-        idx, res = self.distances(configuration.q)
-        near = np.flatnonzero(res.distance < self.influence)  # type: ignore[attr-defined]
-        if len(near) == 0:
-            return Constraint(np.zeros((0, 6)), np.zeros(0))
-        G = np.empty((len(near), 6))
-        h = np.empty(len(near))
-        names = []
-        coll = self.collision
-        for row, k in enumerate(near):
-            a, b = res.names[k]  # type: ignore[attr-defined]
-            n = res.normal[k]  # type: ignore[attr-defined]
-            J = np.zeros((3, 6))
-            fa, fb = coll.object_frame(a), coll.object_frame(b)
-            if fb >= 0:
-                J += configuration.point_jacobian(fb, res.point_b[k])  # type: ignore[attr-defined]
+        # The configuration has just computed the joint placements at q.
+        _, res = self.distances(configuration.q, kinematics_done=True)
+        influence, d_safe, gain = self.influence, self.d_safe, self.gain
+        rows, h, names = [], [], []
+        frame = self.collision.object_frame
+        for k, dk in enumerate(res.distance.tolist()):
+            if dk >= influence:
+                continue
+            pa, pb = res.witness(k)
+            diff = pb - pa
+            norm = float(np.sqrt(diff @ diff))
+            if norm < 1e-9:
+                continue  # touching: no direction to damp along
+            # Overlapping pairs report crossed witness points: keep n pointing a -> b.
+            n = diff / norm if dk >= 0.0 else -diff / norm
+            a, b = res.names[k]
+            fa, fb = frame(a), frame(b)
+            # n^T v(p) for a point p on frame f: [n; (p - o_f) x n]^T J_f qd.
+            row = -configuration.projected_point_jacobian(fb, pb, n) if fb >= 0 else np.zeros(6)
             if fa >= 0:
-                J -= configuration.point_jacobian(fa, res.point_a[k])  # type: ignore[attr-defined]
-            G[row] = -n @ J
-            h[row] = self.gain * (res.distance[k] - self.d_safe)  # type: ignore[attr-defined]
+                row += configuration.projected_point_jacobian(fa, pa, n)
+            rows.append(row)
+            h.append(gain * (dk - d_safe))
             names.append((a, b))
-        return Constraint(G, h, tuple(names))
+        if not rows:
+            return _EMPTY
+        return Constraint(np.array(rows), np.array(h), tuple(names))
+
+
+_EMPTY = Constraint(np.zeros((0, 6)), np.zeros(0))

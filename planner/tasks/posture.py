@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 
 from planner.configuration import Configuration
-from planner.tasks.task import Task
+from planner.tasks.task import Objective, Task
 
 
 class PostureTask(Task):
@@ -20,3 +20,9 @@ class PostureTask(Task):
 
     def compute_jacobian(self, configuration: Configuration) -> np.ndarray:
         return np.eye(len(self.q_ref))
+
+    def compute_objective(self, configuration: Configuration) -> Objective:
+        # J = I: H = w I and c = gain w e, without the matrix products.
+        n = len(self.q_ref)
+        w = float(self.weight)  # type: ignore[arg-type]
+        return Objective(w * np.eye(n), self.gain * w * self.compute_error(configuration))

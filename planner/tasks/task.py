@@ -36,5 +36,6 @@ class Task:
     def compute_objective(self, configuration: Configuration) -> Objective:
         e = self.compute_error(configuration)
         J = self.compute_jacobian(configuration)
-        WJ = J * np.reshape(self.weight, (-1, 1)) if np.ndim(self.weight) else J * self.weight
+        w = self.weight
+        WJ = J * w if isinstance(w, float | int) else J * np.reshape(w, (-1, 1))
         return Objective(J.T @ WJ, self.gain * (WJ.T @ e))
