@@ -18,9 +18,14 @@ model), and on paint segments the first-order TCP speed limit
     \\|J_v(q)\\,q'(s)\\|^2\\,\\dot s^2 \\le v_{tcp}^2 .
 
 Every segment starts and ends at rest (``sd = 0``), so strokes ramp in and out within the
-acceleration limits. The profile is exact under constant path acceleration per grid
-interval (toppra's ``ParametrizeConstAccel``), evaluated here vectorised for all controller
-samples of a segment at once; a test checks the two agree.
+acceleration limits. A segment whose joint-space waypoint chords turn by more than
+``RetimeSettings.corner_angle`` is cut there and the arm stops on the corner: a C2 spline
+through a sharp corner overshoots it (0.09 mm at a 70 deg stroke corner with 1 mm waypoints,
+0.2 mm with 2 mm ones; 1e-11 m when split), and a true corner cannot be passed at speed.
+
+The profile is exact under constant path acceleration per grid interval (toppra's
+``ParametrizeConstAccel``), evaluated here vectorised for all controller samples of a
+segment at once; a test checks the two agree.
 
 Grid rule (:class:`GridPolicy`): the gridpoint density along ``s`` is
 

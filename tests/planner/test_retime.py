@@ -21,6 +21,7 @@ from planner.retime import (
     joint_path,
     retime,
     retime_segment,
+    split_at_corners,
 )
 from planner.types import JointPlan, PathSegment, Trajectory
 from robot.cell import default_cell
@@ -136,6 +137,26 @@ def test_samples_stay_on_the_geometric_path(setup: tuple) -> None:
         assert dev.max() < 1e-4, (k, seg.kind, dev.max())
         if seg.kind == "paint" and seg.stroke == 0:  # straight stroke
             assert dev.max() < 1e-6
+
+
+def test_corners_are_split_so_the_spline_does_not_overshoot(setup: tuple) -> None:
+    plan, robot, settings, traj = setup
+    seg = plan.segments[5]  # the CORNER stroke
+    pieces = split_at_corners(seg, settings.corner_angle)
+    assert len(pieces) == 2
+    np.testing.assert_array_equal(pieces[0].q[-1], pieces[1].q[0])
+    assert len(split_at_corners(plan.segments[1], settings.corner_angle)) == 1  # straight
+    # with the split, samples follow the corner closely; one spline through it overshoots
+    one = retime(
+        JointPlan(plan.drawing, plan.cell, (seg,)), robot, RetimeSettings(corner_angle=None)
+    )
+    split = retime(JointPlan(plan.drawing, plan.cell, (seg,)), robot, settings)
+    dev = {}
+    for name, tr in (("one", one), ("split", split)):
+        tcp = np.array([fk(robot, q)[:3, 3] for q in tr.q])
+        dev[name] = _distance_to_polyline(tcp, seg.tcp).max()
+    assert dev["split"] < 1e-5 < 3e-5 < dev["one"]
+    assert split.duration > one.duration  # the stop at the corner costs a little time
 
 
 def test_stroke_labels(setup: tuple) -> None:
