@@ -1,0 +1,150 @@
+"""The differential-IK QP: task Jacobians, satisfied tasks, convergence, backend agreement."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from planner.configuration import Configuration
+from planner.limits import CollisionDamper, JointPositionLimit, JointVelocityLimit
+from planner.qp import build_qp, solve_cvxpy, solve_daqp
+from planner.tasks import PostureTask, TcpPositionTask, ToolAxisTask
+from robot import irb120
+from robot.cell import default_cell
+from robot.collision import CollisionModel
+from robot.kinematics import fk
+from robot.model import RobotModel
+from tests.conftest import random_q
+
+
+def _fd_jacobian(robot: RobotModel, task, q: np.ndarray, eps: float = 1e-7) -> np.ndarray:  # type: ignore[no-untyped-def]
+    cols = []
+    for k in range(6):
+        dq = np.zeros(6)
+        dq[k] = eps
+        ep = task.compute_error(Configuration(robot, q + dq))
+        em = task.compute_error(Configuration(robot, q - dq))
+        cols.append((ep - em) / (2 * eps))
+    return np.array(cols).T
+
+
+def test_tcp_position_jacobian_matches_finite_differences(robot: RobotModel, rng: np.random.Generator) -> None:
+    for q in random_q(rng, robot, 10):
+        task = TcpPositionTask(np.array([0.3, 0.1, 0.2]))
+        np.testing.assert_allclose(task.compute_jacobian(Configuration(robot, q)), _fd_jacobian(robot, task, q), atol=1e-6)
+
+
+def test_tool_axis_jacobian_exact_at_alignment(robot: RobotModel, rng: np.random.Generator) -> None:
+    """At zero error the linearisation ``[x^T; y^T] J_w`` is the exact derivative."""
+    for q in random_q(rng, robot, 10):
+        axis = fk(robot, q, "tcp")[:3, 2]
+        task = ToolAxisTask(axis)
+        conf = Configuration(robot, q)
+        np.testing.assert_allclose(task.compute_error(conf), 0.0, atol=1e-12)
+        np.testing.assert_allclose(task.compute_jacobian(conf), _fd_jacobian(robot, task, q), atol=1e-6)
+
+
+def test_point_jacobian_matches_finite_differences(robot: RobotModel, rng: np.random.Generator) -> None:
+    fid = robot.model.getFrameId("link_4")
+    for q in random_q(rng, robot, 10):
+        local = rng.normal(size=3) * 0.1
+        T = fk(robot, q, "link_4")
+        p = T[:3, :3] @ local + T[:3, 3]
+        conf = Configuration(robot, q)
+        J = conf.point_jacobian(fid, p)
+        n = rng.normal(size=3)
+        n /= np.linalg.norm(n)
+        np.testing.assert_allclose(conf.projected_point_jacobian(fid, p, n), n @ J, atol=1e-12)
+        eps = 1e-7
+        for k in range(6):
+            dq = np.zeros(6)
+            dq[k] = eps
+            Tp, Tm = fk(robot, q + dq, "link_4"), fk(robot, q - dq, "link_4")
+            fd = (Tp[:3, :3] @ local + Tp[:3, 3] - Tm[:3, :3] @ local - Tm[:3, 3]) / (2 * eps)
+            np.testing.assert_allclose(J[:, k], fd, atol=1e-6)
+
+
+def _tasks(q: np.ndarray, target: np.ndarray, axis: np.ndarray) -> list:  # type: ignore[type-arg]
+    return [TcpPositionTask(target), ToolAxisTask(axis, weight=1e-2), PostureTask(q, weight=1e-6, gain=0.01)]
+
+
+def test_satisfied_task_gives_zero_step(robot: RobotModel, rng: np.random.Generator) -> None:
+    for q in random_q(rng, robot, 10):
+        T = fk(robot, q, "tcp")
+        conf = Configuration(robot, q)
+        qp = build_qp(conf, _tasks(q, T[:3, 3], T[:3, 2]), [], [], damping=1e-6)
+        np.testing.assert_allclose(solve_daqp(qp), 0.0, atol=1e-12)
+
+
+def test_error_falls_step_after_step(robot: RobotModel) -> None:
+    q = np.array([0.1, 0.4, 0.3, 0.2, 1.0, 0.3])
+    T = fk(robot, q, "tcp")
+    target = T[:3, 3] + np.array([0.03, -0.02, 0.01])
+    limits = JointPositionLimit(robot.q_min, robot.q_max, np.deg2rad(2))
+    vel = JointVelocityLimit(irb120.VELOCITY_LIMITS, 0.01)
+    errors = []
+    for _ in range(12):
+        conf = Configuration(robot, q)
+        errors.append(float(np.linalg.norm(conf.tcp_position - target)))
+        qp = build_qp(conf, _tasks(q, target, T[:3, 2]), [limits.compute_bounds(conf), vel.compute_bounds(conf)])
+        q = q + solve_daqp(qp)
+    assert all(b < a for a, b in zip(errors[:6], errors[1:7], strict=True))
+    assert errors[-1] < 1e-9
+
+
+@pytest.fixture(scope="module")
+def collision() -> CollisionModel:
+    return CollisionModel(RobotModel(), default_cell())
+
+
+def test_backends_agree_with_active_bounds_and_dampers(collision: CollisionModel, rng: np.random.Generator) -> None:
+    robot = collision.robot
+    damper = CollisionDamper(collision, d_safe=0.01, influence=0.2, gain=0.05)
+    limits = JointPositionLimit(robot.q_min, robot.q_max, np.deg2rad(2))
+    checked = active_rows = 0
+    for q in random_q(rng, robot, 40):
+        if collision.query(q).distance.min() < 0.012:
+            continue  # dq = 0 must be feasible: every pair starts beyond d_safe
+        conf = Configuration(robot, q)
+        target = conf.tcp_position + rng.normal(size=3) * 0.2
+        axis = conf.tool_axis + rng.normal(size=3) * 0.2
+        vel = JointVelocityLimit(irb120.VELOCITY_LIMITS, 0.01)  # bounds become active
+        damper.reset()
+        con = damper.compute_constraint(conf)
+        qp = build_qp(conf, _tasks(q, target, axis), [limits.compute_bounds(conf), vel.compute_bounds(conf)], [con])
+        x_fast, x_ref = solve_daqp(qp), solve_cvxpy(qp)
+        # Both feasible, same optimal cost; the minimiser itself is only defined up to the
+        # nearly flat directions of H (the damping is 1e-6), so compare it loosely.
+        for x in (x_fast, x_ref):
+            assert np.all(x >= qp.lower - 1e-7) and np.all(x <= qp.upper + 1e-7)
+            assert np.all(qp.G @ x <= qp.h + 1e-7)
+        f_fast = 0.5 * x_fast @ qp.H @ x_fast + qp.c @ x_fast
+        f_ref = 0.5 * x_ref @ qp.H @ x_ref + qp.c @ x_ref
+        assert f_fast <= f_ref + 1e-9 * max(1.0, abs(f_ref))
+        assert f_ref <= f_fast + 1e-6 * max(1.0, abs(f_fast))
+        np.testing.assert_allclose(x_fast, x_ref, atol=1e-3)
+        active_rows += int(np.sum(qp.G @ x_fast > qp.h - 1e-9)) if len(qp.h) else 0
+        checked += 1
+    assert checked >= 10
+    assert active_rows >= 1, "no damper row was ever active: the test does not test them"
+
+
+def test_damper_keeps_clearance_while_pushed_into_the_table(collision: CollisionModel) -> None:
+    """Drive the TCP straight down through the canvas: the dampers stop it at d_safe."""
+    robot = collision.robot
+    cell = collision.cell
+    d_safe = cell.clearance
+    damper = CollisionDamper(collision, d_safe=d_safe, influence=0.05, gain=0.5)
+    limits = JointPositionLimit(robot.q_min, robot.q_max, np.deg2rad(2))
+    q = np.array([0.0, 0.5, 0.4, 0.0, 0.67, 0.0])
+    T = fk(robot, q, "tcp")
+    target = T[:3, 3] - np.array([0.0, 0.0, 0.3])  # far below the table top
+    for _ in range(200):
+        conf = Configuration(robot, q)
+        vel = JointVelocityLimit(irb120.VELOCITY_LIMITS, 0.01)
+        qp = build_qp(conf, _tasks(q, target, T[:3, 2]), [limits.compute_bounds(conf), vel.compute_bounds(conf)],
+                      [damper.compute_constraint(conf)])
+        q = q + solve_daqp(qp)
+        assert collision.query(q).distance.min() >= d_safe - 2e-4
+    # It did go down until stopped (not stuck at the start).
+    assert fk(robot, q, "tcp")[2, 3] < T[2, 3] - 0.05
