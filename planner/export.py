@@ -29,7 +29,7 @@ import shutil
 import tempfile
 import zipfile
 from collections.abc import Callable, Mapping, Sequence
-from dataclasses import dataclass, fields
+from dataclasses import asdict, dataclass, fields, is_dataclass
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
@@ -231,6 +231,8 @@ def _plain(x: Any) -> Any:
         return x
     if isinstance(x, os.PathLike):
         return os.fspath(x)
+    if is_dataclass(x) and not isinstance(x, type):
+        return _plain(asdict(x))
     raise TypeError(f"cannot write {type(x).__name__} to plan.json")
 
 

@@ -19,7 +19,8 @@ consecutive failing samples of one kind and joint/pair is reported once, at its 
   ``|q_{k+1} - q_k - dt_k (qd_k + qd_{k+1}) / 2| <= a_max dt_k^2`` (four times the worst case
   ``a_max dt^2 / 4`` of an acceleration flip inside a step: ``qd`` is the derivative of ``q``);
 * stroke column: ``-1`` or a valid stroke index;
-* contact: canvas ``z <= 0`` (within ``contact_tolerance``) only where ``stroke >= 0``, and
+* contact: canvas ``z <= 0`` (within ``contact_tolerance``) over the canvas rectangle only
+  where ``stroke >= 0``, and
   labelled samples no higher than ``max_lift`` above the surface;
 * tracking: on labelled samples, the in-plane distance of the TCP (canvas x, y) to its
   stroke's polyline ``<= tracking_tolerance`` (the press depth is the brush model's business,
@@ -72,7 +73,7 @@ from robot.tool import Brush
 from strokes.types import Drawing, Stroke
 
 from .errors import PlanFormatError, ValidationError
-from .types import SkippedPart, Trajectory
+from .types import JointPlan, SkippedPart, Trajectory
 
 __all__ = [
     "JointLimits",
@@ -82,6 +83,7 @@ __all__ = [
     "Violation",
     "ValidationReport",
     "validate",
+    "validate_plan",
     "validate_files",
     "fk_batch",
     "segment_distance",
@@ -986,9 +988,13 @@ def validate(
     report.paint_time = float(np.sum(dt[painting[:-1]])) if n >= 2 else 0.0
 
     z = p_canvas[:, 2]
+    # Below the surface's plane counts only over the canvas itself (a pot may lie below it).
+    width, height = scene.canvas_size
+    over = (p_canvas[:, 0] >= 0) & (p_canvas[:, 0] <= width) & (p_canvas[:, 1] >= 0)
+    over &= p_canvas[:, 1] <= height
     out.runs(
         "contact",
-        ~painting & valid_label & (z < -s.contact_tolerance),
+        ~painting & valid_label & over & (z < -s.contact_tolerance),
         z,
         -s.contact_tolerance,
         None,
@@ -1030,6 +1036,17 @@ def validate(
         out.runs("clearance", d < clearance, d, clearance, f"{body_a}/{body_b}", lowest=True)
     report.min_clearance = best
     return _finish(report, out, started)
+
+
+def validate_plan(
+    trajectory: Trajectory,
+    plan: JointPlan,
+    settings: ValidationSettings | None = None,
+    limits: JointLimits | None = None,
+) -> ValidationReport:
+    """:func:`validate` with the drawing, cell and skipped parts of a :class:`JointPlan`."""
+    scene = ValidationScene.from_cell(plan.cell, limits)
+    return validate(trajectory, plan.drawing, scene, settings, skipped=plan.skipped)
 
 
 def _coverage(

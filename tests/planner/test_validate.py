@@ -266,6 +266,16 @@ def test_unlabelled_contact(case: Case) -> None:
     assert "contact" in report.kinds()
 
 
+def test_below_the_plane_off_the_canvas_is_no_contact(case: Case) -> None:
+    stroke = case.trajectory.stroke.copy()
+    k = int(np.flatnonzero(stroke == 1)[10])
+    stroke[k] = -1
+    # A canvas shrunk to its lower-left 5 cm: the sample now lies beside it, not over it.
+    scene = replace(case.scene, canvas_size=(0.05, 0.05))
+    report = validate(_with(case.trajectory, stroke=stroke), case.drawing, scene)
+    assert "contact" not in report.kinds()
+
+
 def test_nonfinite(case: Case) -> None:
     qd = case.trajectory.qd.copy()
     qd[10, 2] = np.nan
