@@ -182,7 +182,11 @@ def run(
         times.append(_median_time(partial(retime, paint, robot, fixed), repeats))
     slope = float(np.polyfit(np.log(grids), np.log(times), 1)[0])
     results["grid_seconds"] = dict(zip(map(str, grids), times, strict=True))
-    results["grid_exponent"] = slope
+    results["grid_exponent"] = slope  # fit over all sizes (fixed overhead flattens it)
+    results["grid_exponent_largest"] = float(
+        np.log(times[-1] / times[-2]) / np.log(grids[-1] / grids[-2])
+    )
+    results["grid_us_per_point_largest"] = times[-1] / grids[-1] * 1e6
 
     t0 = time.perf_counter()
     plan, _ = synthetic_plan(n_strokes)
@@ -206,6 +210,10 @@ def run(
     ramped = constant_speed_timing(plan, robot, settings, ramps=True)
     results["cycle_time_trapezoid"] = ramped.duration
     results["cycle_time_ratio_trapezoid"] = traj.duration / ramped.duration
+    v, a, tau = settings.limits(robot)
+    results["max_velocity_ratio"] = float(np.max(np.abs(traj.qd) / v))
+    results["max_acceleration_ratio"] = float(np.max(np.abs(traj.qdd) / a))
+    results["max_torque_ratio"] = float(np.max(np.abs(traj.tau) / tau))
     return results
 
 
@@ -228,6 +236,17 @@ def main() -> None:
     results = run(args.strokes, args.repeats)
     results = {"python": platform.python_version(), **results}
     print(json.dumps(results, indent=2))  # the benchmark's report is its output
+    # Quality the benchmark asserts: within the limits (1 %), never slower than a feasible
+    # constant-speed trapezoid on the same paths.
+    bad = [
+        k
+        for k in ("max_velocity_ratio", "max_acceleration_ratio", "max_torque_ratio")
+        if results[k] > 1.01
+    ]
+    if results["cycle_time_ratio_trapezoid"] > 1.0 + 1e-6:
+        bad.append("cycle_time_ratio_trapezoid")
+    if bad:
+        raise SystemExit(f"quality check failed: {', '.join(bad)}")
 
 
 if __name__ == "__main__":

@@ -65,14 +65,15 @@ __all__ = [
     "SegmentProfile",
     "SegmentRetimingError",
     "TcpSpeedConstraint",
+    "constant_speed_profile",
     "constant_speed_timing",
     "corner_indices",
     "joint_path",
     "retime",
     "retime_segment",
+    "sample_profiles",
     "segment_constraints",
     "split_at_corners",
-    "sample_profiles",
 ]
 
 logger = logging.getLogger(__name__)

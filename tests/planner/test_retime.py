@@ -287,6 +287,37 @@ def test_grid_policy_follows_length_and_curvature(setup: tuple) -> None:
     assert len(GridPolicy(fixed=57).gridpoints(corner_path, corner_knots)) == 57
 
 
+def test_retimes_a_planned_drawing() -> None:
+    # The planner's own output (dips, travel, approach/paint/retreat) retimes within limits.
+    from planner.plan import plan_drawing
+    from strokes.types import Drawing, Stroke
+
+    cell = default_cell()
+    robot = robot_for(cell)
+    drawing = Drawing(
+        cell.canvas.width,
+        cell.canvas.height,
+        (Stroke(np.array([[0.05, 0.05], [0.15, 0.10], [0.20, 0.05]]), 0.004),),
+    )
+    plan = plan_drawing(drawing, cell)
+    settings = RetimeSettings()
+    traj = retime(plan, robot, settings)
+    v, a, tau = settings.limits(robot)
+    assert np.max(np.abs(traj.qd) / v) <= LIMIT_TOL
+    assert np.max(np.abs(traj.qdd) / a) <= LIMIT_TOL
+    assert np.max(np.abs(traj.tau) / tau) <= LIMIT_TOL
+    assert len(traj.segments) == len(plan.segments)
+    assert set(np.unique(traj.stroke)) == {-1, 0}
+
+
+def test_benchmark_runs() -> None:
+    from benchmarks.bench_retime import run
+
+    res = run(n_strokes=3, repeats=1, grids=(50, 200))
+    assert res["segments"] == 3 * 3 + 2
+    assert res["cycle_time_ratio_trapezoid"] <= 1.0 + 1e-6
+
+
 @pytest.mark.parametrize(
     "kwargs",
     [{"dt": 0.0}, {"tcp_speed": -1.0}, {"velocity_scale": 0.0}, {"torque_scale": 1.5}],
