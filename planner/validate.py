@@ -1010,20 +1010,27 @@ def validate(
     # --- tracking and coverage, stroke by stroke ------------------------------------------------
     track = np.zeros(n)
     covered: list[int] = []
+    # Painted samples grouped by stroke once (stable sort keeps each group in time order).
+    painted = np.flatnonzero(painting)
+    by_stroke = painted[np.argsort(stroke_int[painted], kind="stable")]
+    starts = np.searchsorted(stroke_int[by_stroke], np.arange(len(polylines) + 1))
+    skipped_by = {i: [k for k in skipped if k.stroke == i] for i in {k.stroke for k in skipped}}
     for i, poly in enumerate(polylines):
-        idx = np.flatnonzero(painting & (stroke_int == i))
+        idx = by_stroke[starts[i] : starts[i + 1]]
         xy = p_canvas[idx, :2]
         if len(idx):
             track[idx] = _point_polyline_distance(xy, poly)
-        if _coverage(i, poly, xy, [k for k in skipped if k.stroke == i], s, out):
+            far = idx[track[idx] > s.tracking_tolerance]
+            if len(far):
+                mask = np.zeros(n, dtype=bool)
+                mask[far] = True
+                out.runs("tracking", mask, track, s.tracking_tolerance, f"stroke {i}")
+        if _coverage(i, poly, xy, skipped_by.get(i, []), s, out):
             covered.append(i)
     report.covered_strokes = tuple(covered)
     if painting.any():
         report.max_tracking_error = float(track[painting].max())
         report.rms_tracking_error = float(np.sqrt(np.mean(track[painting] ** 2)))
-    for i in range(len(polylines)):
-        mask = painting & (stroke_int == i) & (track > s.tracking_tolerance)
-        out.runs("tracking", mask, track, s.tracking_tolerance, f"stroke {i}")
 
     # --- clearance ----------------------------------------------------------------------------
     clearance = s.clearance if s.clearance is not None else scene.clearance
