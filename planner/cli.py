@@ -18,44 +18,50 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument("-v", "--verbose", action="store_true", help="log per-stage timing")
     parser.add_argument("-q", "--quiet", action="store_true", help="only errors")
     sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
-    from robot.cli import add_parser as add_robot
-
-    add_robot(sub)
-    try:
-        from strokes.cli import add_parser as add_strokes
-    except ImportError:  # pragma: no cover - strokes/ is part of the distribution
-        pass
-    else:
-        add_strokes(sub)
+    from planner.cli_batch import add_parser as add_batch
     from planner.cli_check import add_parser as add_check
+    from planner.cli_plan import add_parser as add_plan
+    from robot.cli import add_parser as add_robot
+    from strokes.cli import add_parser as add_strokes
 
+    add_plan(sub)
+    add_batch(sub)
     add_check(sub)
+    add_strokes(sub)
+    add_robot(sub)
     return parser
 
 
 def _user_errors() -> tuple[type[BaseException], ...]:
+    """Errors that mean the user asked for something impossible: one line, exit 2."""
     from planner.errors import PlannerError
+    from strokes.errors import StrokesError
 
-    errors: list[type[BaseException]] = [RobotError, PlannerError]
-    try:
-        from strokes.errors import StrokesError
-    except ImportError:  # pragma: no cover
-        pass
-    else:
-        errors.append(StrokesError)
-    return tuple(errors)
+    return (RobotError, PlannerError, StrokesError, OSError)
+
+
+def user_error_message(exc: BaseException) -> str | None:
+    """The one-line message for a user mistake, or None for a bug (to be re-raised)."""
+    if not isinstance(exc, _user_errors()):
+        return None
+    if isinstance(exc, OSError) and exc.filename:
+        return f"{exc.filename}: {exc.strerror}"
+    return str(exc)
 
 
 def main(argv: Sequence[str] | None = None) -> int:
     """Entry point of the console script; returns the exit code."""
     parser = build_parser()
     args = parser.parse_args(argv)
-    level = logging.DEBUG if args.verbose else logging.ERROR if args.quiet else logging.WARNING
-    logging.basicConfig(level=level, format="%(levelname)s %(name)s: %(message)s")
+    # -v: our packages' INFO lines (per-stage timing); libraries stay at WARNING.
+    logging.basicConfig(level=logging.ERROR if args.quiet else logging.WARNING, format="%(name)s: %(message)s")
+    if args.verbose:
+        for name in ("planner", "strokes", "robot"):
+            logging.getLogger(name).setLevel(logging.INFO)
     try:
         return int(args.func(args))
     except _user_errors() as exc:
-        print(f"paintplan: error: {exc}", file=sys.stderr)
+        print(f"paintplan: error: {user_error_message(exc)}", file=sys.stderr)
         return 2
     except KeyboardInterrupt:
         print("paintplan: interrupted", file=sys.stderr)

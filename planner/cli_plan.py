@@ -1,0 +1,117 @@
+"""``paintplan plan`` and ``paintplan render``: the whole job from the command line."""
+
+from __future__ import annotations
+
+import argparse
+import logging
+import sys
+from pathlib import Path
+
+from planner.pipeline import EXIT_INVALID, PlanJob, StrokeOptions, run
+from planner.settings import PlanSettings
+from robot.cell import load_cell
+from strokes.units import parse_angle, parse_length
+
+log = logging.getLogger(__name__)
+
+
+def add_parser(subparsers: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
+    p = subparsers.add_parser(
+        "plan", help="picture, SVG or strokes.json -> validated plan folder",
+        description="Plan a painting: strokes, joint path, retiming, validation, export.",
+    )
+    p.add_argument("input", nargs="?", metavar="INPUT",
+                   help="picture, SVG or strokes.json (default: the bundled demo picture)")
+    p.add_argument("-o", "--output", required=True, metavar="DIR", help="plan folder to write")
+    add_job_options(p)
+    p.set_defaults(func=_plan)
+
+    r = subparsers.add_parser("render", help="write the preview images of a plan folder again")
+    r.add_argument("plan_dir", metavar="PLAN_DIR")
+    r.set_defaults(func=_render)
+
+
+def add_job_options(p: argparse.ArgumentParser) -> None:
+    """Options shared by ``plan`` and ``batch``."""
+    p.add_argument("--config", metavar="TOML", help="cell file (default: built-in table cell)")
+    p.add_argument("--preset", choices=["table", "easel"], help="built-in cell preset")
+    p.add_argument("--mode", choices=["outline", "centerline", "hatch", "paint", "svg"],
+                   help="stroke mode (default: svg for SVG input, else outline)")
+    p.add_argument("--colors", type=int, default=4, metavar="K", help="paint colours (paint mode)")
+    p.add_argument("--margin", default="10mm", help="free canvas border (default 10mm)")
+    p.add_argument("--width", default=None, help="brush width (default 2mm)")
+    p.add_argument("--spacing", default=None, help="hatch spacing (default 2x width)")
+    p.add_argument("--angle", default="45deg", help="hatch angle (default 45deg)")
+    p.add_argument("--tolerance", default="0.1mm", help="TCP tracking tolerance (default 0.1mm)")
+    p.add_argument("--tilt", default="5deg", help="tool tilt tolerance (default 5deg)")
+    p.add_argument("--backend", choices=["daqp", "cvxpy"], default="daqp", help="QP backend")
+    p.add_argument("--force", action="store_true", help="replace an existing output folder")
+
+
+def job_from_args(args: argparse.Namespace, input_path: Path | None, out: Path) -> PlanJob:
+    cell = load_cell(args.config, preset=args.preset)
+    if args.colors < 1:
+        raise ValueError("--colors must be at least 1")
+    opts = StrokeOptions(
+        mode=args.mode,
+        margin=parse_length(args.margin),
+        width=parse_length(args.width) if args.width else None,
+        spacing=parse_length(args.spacing) if args.spacing else None,
+        angle=parse_angle(args.angle),
+        colors=args.colors,
+    )
+    settings = PlanSettings(
+        tracking_tolerance=parse_length(args.tolerance),
+        tilt_tolerance=parse_angle(args.tilt),
+        qp_backend=args.backend,
+    )
+    return PlanJob(input_path, out, cell, opts, settings, force=args.force)
+
+
+def _plan(args: argparse.Namespace) -> int:
+    out = Path(args.output)
+    job = job_from_args(args, Path(args.input) if args.input else None, out)
+    result = run(job)
+    s = result.summary()
+    quiet = getattr(args, "quiet", False)
+    if not quiet:
+        lines = [
+            f"strokes           {s['strokes']}" + (f"  ({s['skipped_parts']} parts unpaintable)" if s["skipped_parts"] else ""),
+            f"duration          {s['duration']:.1f} s (painting {s['paint_time']:.1f} s)",
+            f"max tracking err  {s['max_tracking_error'] * 1e3:.3f} mm",
+            f"min clearance     {s['min_clearance'] * 1e3:.1f} mm",
+            f"max torque ratio  {s['max_torque_ratio']:.2f}",
+            f"planning time     {s['planning_time']:.2f} s",
+        ]
+        print("\n".join(lines))
+    if result.exit_code == EXIT_INVALID:
+        first = "; ".join(str(v) for v in result.report.violations[:3])
+        print(f"paintplan: error: plan failed validation, nothing written: {first}", file=sys.stderr)
+        return EXIT_INVALID
+    for part in result.plan.skipped:
+        print(f"paintplan: warning: stroke {part.stroke} from {part.start * 1e3:.1f} to "
+              f"{part.end * 1e3:.1f} mm not painted ({part.reason})", file=sys.stderr)
+    if not quiet:
+        print(f"wrote {result.out}")
+    return result.exit_code
+
+
+def _render(args: argparse.Namespace) -> int:
+    from planner.export import drawing_from_plan, read_plan_folder
+    from planner.plots import plot_joints
+    from planner.preview import painted_image, side_by_side, write_png
+    from planner.settings import BrushModel
+    from planner.export import cell_from_plan
+    import strokes
+
+    plan_dir = Path(args.plan_dir)
+    doc, trajectory = read_plan_folder(plan_dir)
+    drawing = drawing_from_plan(doc)
+    cell = cell_from_plan(doc)
+    brush = BrushModel(**doc.get("settings", {}).get("plan", {}).get("brush", {}))
+    panels = [("strokes", strokes.render(drawing, 2000.0)),
+              ("painted (from the trajectory)", painted_image(trajectory, drawing, cell, brush))]
+    write_png(side_by_side(panels), plan_dir / "preview.png")
+    plot_joints(trajectory, plan_dir / "joints.png")
+    print(f"wrote {plan_dir / 'preview.png'} and {plan_dir / 'joints.png'}")
+    return 0

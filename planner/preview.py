@@ -1,0 +1,88 @@
+"""preview.png: the input, the strokes, and the painting the timed trajectory would make.
+
+The painted panel is rendered from the trajectory itself: at every sample whose brush tip
+is at or below the canvas surface, the tip position (FK, canvas frame) and press depth give
+a footprint of width ``brush.width_at_depth(depth)``, swept from sample to sample.
+"""
+
+from __future__ import annotations
+
+import io
+import os
+import tempfile
+from pathlib import Path
+
+import numpy as np
+from PIL import Image, ImageDraw
+
+from planner.settings import BrushModel
+from planner.types import Trajectory
+from robot.cell import Cell
+from robot.kinematics import fk
+from robot.model import RobotModel
+from strokes.types import Drawing
+
+PX_PER_M = 2000.0  # 0.5 mm per pixel
+
+
+def painted_image(
+    trajectory: Trajectory, drawing: Drawing, cell: Cell, brush: BrushModel, px_per_m: float = PX_PER_M
+) -> Image.Image:
+    """Rasterise what the brush paints along ``trajectory`` (canvas frame, y up)."""
+    w = max(int(np.ceil(drawing.width * px_per_m)), 1)
+    h = max(int(np.ceil(drawing.height * px_per_m)), 1)
+    image = Image.new("RGB", (w, h), "white")
+    draw = ImageDraw.Draw(image)
+    robot = RobotModel(brush=cell.brush)
+    canvas_T_base = np.linalg.inv(cell.base_T_canvas)
+    colors = [s.color for s in drawing.strokes]
+    prev: tuple[float, float, float, int] | None = None
+    for q, k in zip(trajectory.q, trajectory.stroke, strict=True):
+        if k < 0:
+            prev = None
+            continue
+        p = canvas_T_base[:3, :3] @ fk(robot, q, "tcp")[:3, 3] + canvas_T_base[:3, 3]
+        width = brush.width_at_depth(-p[2]) * px_per_m
+        x, y = p[0] * px_per_m, (drawing.height - p[1]) * px_per_m
+        if prev is not None and prev[3] == k:
+            draw.line([(prev[0], prev[1]), (x, y)], fill=colors[int(k)], width=max(int(round(width)), 1))
+        r = width / 2
+        draw.ellipse([x - r, y - r, x + r, y + r], fill=colors[int(k)])
+        prev = (x, y, width, int(k))
+    return image
+
+
+def side_by_side(panels: list[tuple[str, Image.Image]], height: int = 420) -> Image.Image:
+    """Panels scaled to one height, labelled, on a white strip."""
+    scaled = []
+    for label, im in panels:
+        s = height / im.height
+        scaled.append((label, im.convert("RGB").resize((max(int(im.width * s), 1), height))))
+    gap, top = 16, 28
+    W = sum(im.width for _, im in scaled) + gap * (len(scaled) + 1)
+    out = Image.new("RGB", (W, height + top + gap), "white")
+    d = ImageDraw.Draw(out)
+    x = gap
+    for label, im in scaled:
+        out.paste(im, (x, top))
+        d.rectangle([x - 1, top - 1, x + im.width, top + im.height], outline="#999999")
+        d.text((x, 8), label, fill="black")
+        x += im.width + gap
+    return out
+
+
+def write_png(image: Image.Image, path: str | os.PathLike[str]) -> Path:
+    """Write a PNG atomically (temporary file in the same folder, then rename)."""
+    path = Path(path)
+    buf = io.BytesIO()
+    image.save(buf, format="PNG")
+    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", dir=path.parent)
+    try:
+        with os.fdopen(fd, "wb") as f:
+            f.write(buf.getvalue())
+        os.chmod(tmp, 0o644)  # mkstemp creates 0600
+        os.replace(tmp, path)
+    except BaseException:
+        Path(tmp).unlink(missing_ok=True)
+        raise
+    return path
