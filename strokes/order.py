@@ -26,6 +26,7 @@ from __future__ import annotations
 
 import itertools
 import logging
+import math
 import time
 from dataclasses import dataclass
 
@@ -41,6 +42,8 @@ log = logging.getLogger(__name__)
 
 FArray = NDArray[np.float64]
 _EPS = 1e-12
+#: or-opt tries runs saving more than this share of the mean hop
+_OR_FLOOR = 1.0
 
 
 @dataclass(frozen=True)
@@ -156,6 +159,8 @@ class _Tour:
         ends = np.empty((2 * n, 2))
         ends[0::2], ends[1::2] = a, b
         self.tree = cKDTree(ends)
+        self._pairs: NDArray[np.int64] | None = None
+        self._r0 = 0.0
         extent = np.ptp(ends, axis=0) if n else np.ones(2)
         # endpoints per unit area, for the expected size of a ball query
         self.density = 2 * np.pi * 2 * n / max(float(extent[0] * extent[1]), 1e-12)
@@ -252,12 +257,27 @@ class _Tour:
         return gain, f
 
     def _sweep(self) -> list[int]:
-        """Edges that have an improving 2-opt partner now, found by one batched ball
-        query over all edges (see :meth:`_ball_gains`); best gains last."""
+        """Edges that have an improving 2-opt partner now; best gains last.
+
+        Candidate pairs come from the static pairs of endpoints closer than a radius
+        r0 (one :meth:`cKDTree.query_pairs`, mapped to the current edges, L with L and R
+        with R) and, for the edges longer than r0, from ball queries as in
+        :meth:`_ball_gains`; so every improving pair is seen."""
         n = self.n
         c = self.c
+        if self._pairs is None:
+            inner = c[1:n]
+            self._r0 = float(np.quantile(inner, 0.8)) if inner.size else 0.0
+            self._pairs = self.tree.query_pairs(self._r0, output_type="ndarray")
+        t = np.arange(2 * n) >> 1
+        k = self.pos[t]
+        is_b = np.arange(2 * n) == 2 * t + 1 - self.flips[k]
+        edge = k + is_b
+        p, q = self._pairs[:, 0], self._pairs[:, 1]
+        same = is_b[p] == is_b[q]
+        ee, ff = [edge[p[same]]], [edge[q[same]]]
         e = np.arange(1, n)
-        e = e[c[e] > _EPS]
+        e = e[c[e] > max(self._r0, _EPS)]
         big = c[e] ** 2 * self.density > 0.05 * n
         found: list[int] = [
             x for x in [0, n] + e[big].tolist() if float(self._gains(x, 0, n + 1).max()) > _EPS
@@ -269,27 +289,27 @@ class _Tour:
                 np.vstack([self.L[e], self.R[e]]), radii, return_sorted=False
             )
             lens = np.fromiter(map(len, hits), dtype=np.int64, count=len(hits))
-            q = np.fromiter(
+            flat = np.fromiter(
                 itertools.chain.from_iterable(hits), dtype=np.int64, count=int(lens.sum())
             )
-            ee = np.repeat(np.concatenate([e, e]), lens)
-            t = q >> 1
-            k = self.pos[t]
-            f = k + (q == 2 * t + 1 - self.flips[k])
-            L, R = self.L, self.R
-            dll = np.hypot(*(L[f] - L[ee]).T)
-            drr = np.hypot(*(R[f] - R[ee]).T)
-            if self.start is None:
-                dll[f == 0] = 0.0
-            drr[f == n] = 0.0
-            gain = c[ee] + c[f] - dll - drr
-            gain[f == ee] = 0.0
-            good = gain > _EPS
-            if good.any():
-                best = np.zeros(n + 1)
-                np.maximum.at(best, ee[good], gain[good])
-                cand = np.flatnonzero(best > 0)
-                found += cand[np.argsort(best[cand])].tolist()
+            ee.append(np.repeat(np.concatenate([e, e]), lens))
+            ff.append(edge[flat])
+        e1, e2 = np.concatenate(ee), np.concatenate(ff)
+        L, R = self.L, self.R
+        dll = np.hypot(*(L[e2] - L[e1]).T)
+        drr = np.hypot(*(R[e2] - R[e1]).T)
+        if self.start is None:
+            dll[(e1 == 0) | (e2 == 0)] = 0.0
+        drr[(e1 == n) | (e2 == n)] = 0.0
+        gain = c[e1] + c[e2] - dll - drr
+        gain[e1 == e2] = 0.0
+        good = gain > _EPS
+        if good.any():
+            best = np.zeros(n + 1)
+            np.maximum.at(best, e1[good], gain[good])
+            np.maximum.at(best, e2[good], gain[good])
+            cand = np.flatnonzero(best > 0)
+            found += cand[np.argsort(best[cand])].tolist()
         return found
 
     def two_opt(self, deadline: float) -> float:
@@ -338,11 +358,14 @@ class _Tour:
             p = np.arange(0, n - run + 1)
             q = p + run - 1
             saving = self.c[p] + self.c[q + 1] - self._dist_lr(p, q + 1)
+            # a run saving less than a fraction of the mean hop rarely finds a cheaper
+            # place; skipping those keeps a sweep fast
+            floor = max(_EPS, _OR_FLOOR * float(self.c.mean()))
             order = np.argsort(-saving)
             for t, pi in enumerate(order):
                 if (t & 31) == 0 and time.perf_counter() > deadline:
                     return total
-                if saving[pi] <= _EPS:
+                if saving[pi] <= floor:
                     break
                 total += self._move_run(int(pi), int(pi) + run - 1, reverse)
         return total
@@ -438,7 +461,7 @@ def order(
     *,
     start: ArrayLike | None = None,
     reverse: bool = True,
-    time_budget: float = 1.5,
+    time_budget: float | None = None,
     max_passes: int = 100,
 ) -> tuple[Drawing, OrderReport]:
     """Reorder (and flip, if ``reverse``) strokes to shorten pen-up travel.
@@ -447,8 +470,9 @@ def order(
         drawing: strokes to order.
         start: canvas point (x, y) [m] where the brush starts, or ``None``.
         reverse: allow painting a stroke from its last vertex.
-        time_budget: wall-time allowance for local search over all groups [s]; the
-            greedy start is always completed.
+        time_budget: wall-time allowance for local search over all groups [s], or
+            ``None`` to search until no move improves (deterministic: the same drawing
+            always gives the same order). The greedy start is always completed.
         max_passes: cap on 2-opt / or-opt sweeps per group.
 
     Returns:
@@ -462,7 +486,7 @@ def order(
         return drawing, report
     groups = _groups(drawing.strokes)
     weights = np.array([len(g) for g in groups], dtype=float)
-    deadline_total = t0 + time_budget
+    deadline_total = t0 + (math.inf if time_budget is None else time_budget)
     result: list[Stroke] = []
     flipped = 0
     pos = s0
