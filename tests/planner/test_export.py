@@ -317,3 +317,15 @@ def test_check_cli(
     assert main(["check", str(tmp_path / "missing")]) == 2
     err = capsys.readouterr().err
     assert err.startswith("paintplan: error:") and "not a plan folder" in err
+
+
+def test_recorded_validation_settings_are_used(tmp_path: Path) -> None:
+    from planner.validate import ValidationSettings
+
+    tilted = make_case(tilt_deg=8.0)
+    loose = ValidationSettings(tilt_tolerance=0.18)
+    out = write_plan_folder(
+        tmp_path / "tilted", tilted.trajectory, tilted.drawing, tilted.cell, validation=loose
+    )
+    assert validate_files(out).ok  # the 10 degree cone recorded in plan.json
+    assert "tilt" in validate_files(out, ValidationSettings()).kinds()

@@ -58,7 +58,7 @@ def make_case(tilt_deg: float = 0.0, cell: Cell | None = None) -> Case:
 
     Each segment is a straight TCP line (canvas frame) with a quintic rest-to-rest profile;
     joints by closed-form IK, ``qd`` and ``qdd`` by differentiation, ``tau`` by pinocchio RNEA.
-    ``tilt_deg`` tilts the brush about the canvas x axis on the paint segments.
+    ``tilt_deg`` tilts the brush about the canvas x axis throughout.
     """
     cell = cell or default_cell()
     strokes = (
@@ -100,7 +100,7 @@ def make_case(tilt_deg: float = 0.0, cell: Cell | None = None) -> Case:
         u = _smooth(np.clip((tk - bounds[j]) / dur, 0.0, 1.0))
         p = a + u * (b - a)
         pose = tool_down_poses(base_T_canvas, p[:2], p[2])[0]
-        if kind == "paint" and tilt_deg:
+        if tilt_deg:
             pose = pose.copy()
             pose[:3, :3] = (
                 base_T_canvas[:3, :3] @ tilt[:3, :3] @ base_T_canvas[:3, :3].T @ pose[:3, :3]
@@ -246,7 +246,7 @@ def test_tilted_brush() -> None:
     loose = validate(
         tilted.trajectory, tilted.drawing, tilted.scene, ValidationSettings(tilt_tolerance=0.18)
     )
-    assert "tilt" not in loose.kinds()
+    assert loose.ok, [str(v) for v in loose.violations]
 
 
 def test_bad_stroke_index_and_time(case: Case) -> None:
@@ -428,3 +428,14 @@ def test_validation_speed_50k_samples(case: Case) -> None:
     report = validate(big, case.drawing, case.scene)
     assert report.n_samples >= 50_000
     assert report.elapsed < 10.0
+
+
+def test_validate_plan_uses_the_plans_drawing_and_cell(case: Case) -> None:
+    from planner.types import JointPlan, SkippedPart
+    from planner.validate import validate_plan
+
+    extra = Stroke(np.array([[0.05, 0.05], [0.08, 0.06]]), 0.004)
+    drawing = case.drawing.with_strokes([*case.drawing.strokes, extra])
+    plan = JointPlan(drawing, case.cell, (), (SkippedPart(2, 0.0, extra.length, "collision"),))
+    assert validate_plan(case.trajectory, plan).ok
+    assert not validate_plan(case.trajectory, replace(plan, skipped=())).ok
