@@ -26,7 +26,7 @@ from .io import read_strokes_json, write_strokes_json
 from .modes import MODES, ModeParams
 from .order import OrderReport, order
 from .picture import Picture, picture_from_array, read_picture
-from .render import Similarity, place_picture, render, save_png, similarity
+from .render import Similarity, place_picture, render, render_png, save_png, similarity
 from .svg import SvgDocument, read_svg
 from .types import FORMAT, Drawing, Stroke
 
@@ -62,6 +62,7 @@ __all__ = [
     "read_strokes_json",
     "read_svg",
     "render",
+    "render_png",
     "save_png",
     "similarity",
     "units",

@@ -16,10 +16,10 @@ from pathlib import Path
 
 from .api import default_mode, load
 from .errors import StrokesError
-from .io import write_strokes_json
+from .io import atomic_write_bytes, write_strokes_json
 from .modes import MODES
 from .order import order
-from .render import save_png
+from .render import render_png
 from .units import parse_angle, parse_canvas, parse_length
 
 __all__ = ["add_parser", "run", "main", "EXIT_USAGE"]
@@ -111,9 +111,10 @@ def run(args: argparse.Namespace) -> int:
             drawing, report = order(drawing)
             log.info("travel %.3f m -> %.3f m", report.travel_before, report.travel_after)
         t2 = time.perf_counter()
+        png = None if preview is None else render_png(drawing)
         write_strokes_json(drawing, output)
-        if preview is not None:
-            save_png(drawing, preview)
+        if preview is not None and png is not None:
+            atomic_write_bytes(preview, png)
         log.info(
             "%s: %d strokes (%s), load %.2f s, order %.2f s, write %.2f s",
             output,

@@ -47,10 +47,8 @@ class PictureTooLargeError(InputError):
         self.size = size
         self.limit = limit
         w, h = size
-        super().__init__(
-            f"picture too large: {w}x{h} px ({w * h / 1e6:.0f} Mpx, limit {limit / 1e6:.0f} Mpx)",
-            path,
-        )
+        what = f"{w}x{h} px ({w * h / 1e6:.0f} Mpx" if w and h else "(unknown size"
+        super().__init__(f"picture too large: {what}, limit {limit / 1e6:.0f} Mpx)", path)
 
 
 class NothingToDrawError(InputError):

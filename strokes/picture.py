@@ -23,15 +23,12 @@ __all__ = ["Picture", "read_picture", "picture_from_array", "MAX_PIXELS", "MAX_S
 
 log = logging.getLogger(__name__)
 
-#: largest picture decoded in full [pixels] (about 200 MB as RGBA)
+#: largest picture decoded [pixels] (about 200 MB as RGBA). PIL's own guard,
+#: ``Image.MAX_IMAGE_PIXELS``, is left as the process set it; tripping it is reported
+#: the same way.
 MAX_PIXELS = 50_000_000
-#: JPEGs may be larger since they are decoded at 1/2, 1/4 or 1/8 scale
-MAX_JPEG_PIXELS = 64 * MAX_PIXELS
-#: longest side of the working copy [pixels]
+#: longest side of the working copy [px]
 MAX_SIDE = 1024
-
-# Our own header check runs first; PIL's guard stays as a backstop above our limit.
-Image.MAX_IMAGE_PIXELS = MAX_JPEG_PIXELS
 
 FloatImage = NDArray[np.float32]
 
@@ -125,6 +122,24 @@ def _to_rgb_float(image: Image.Image) -> FloatImage:
     return np.asarray(image.convert("RGB"), dtype=np.float32) / 255.0
 
 
+def _header_size(path: Path) -> tuple[int, int]:
+    """(width, height) from the file header without PIL's size guard, for diagnostics;
+    (0, 0) when no format plugin recognises it."""
+    Image.init()
+    with path.open("rb") as fp:
+        prefix = fp.read(16)
+        for fmt in Image.ID:
+            factory, accept = Image.OPEN[fmt]
+            if accept is not None and accept(prefix) is not True:
+                continue
+            fp.seek(0)
+            try:
+                return tuple(factory(fp, str(path)).size)  # type: ignore[return-value]
+            except Exception:  # noqa: BLE001 - any plugin failure means "not this format"
+                continue
+    return (0, 0)
+
+
 def read_picture(path: str | Path, max_side: int = MAX_SIDE) -> Picture:
     """Read a raster picture into a working copy with longest side <= ``max_side`` px.
 
@@ -145,7 +160,7 @@ def read_picture(path: str | Path, max_side: int = MAX_SIDE) -> Picture:
     except UnidentifiedImageError as error:
         raise InputError("not a picture PIL can read (PNG, JPEG, BMP, TIFF)", path) from error
     except (Image.DecompressionBombError, Image.DecompressionBombWarning) as error:
-        raise InputError(f"picture too large: {error}", path) from error
+        raise PictureTooLargeError(_header_size(path), MAX_PIXELS, path) from error
     except OSError as error:
         raise InputError(f"cannot read: {error}", path) from error
     with image:
@@ -159,10 +174,8 @@ def _decode(opened: Image.Image, path: Path, max_side: int) -> Picture:
     is_jpeg = image.format == "JPEG"
     if width <= 0 or height <= 0:
         raise InputError(f"picture has no pixels ({width}x{height})", path)
-    if pixels > (MAX_JPEG_PIXELS if is_jpeg else MAX_PIXELS):
-        raise PictureTooLargeError(
-            (width, height), MAX_JPEG_PIXELS if is_jpeg else MAX_PIXELS, path
-        )
+    if pixels > MAX_PIXELS:
+        raise PictureTooLargeError((width, height), MAX_PIXELS, path)
     try:
         if is_jpeg and max(width, height) > max_side:
             # decode at the smallest 1/2^k scale still at least max_side px

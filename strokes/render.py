@@ -34,7 +34,15 @@ from .modes.base import DEFAULT_MARGIN
 from .picture import Picture, picture_from_array, read_picture
 from .types import Drawing
 
-__all__ = ["render", "save_png", "place_picture", "similarity", "Similarity", "DEFAULT_PX_PER_M"]
+__all__ = [
+    "render",
+    "render_png",
+    "save_png",
+    "place_picture",
+    "similarity",
+    "Similarity",
+    "DEFAULT_PX_PER_M",
+]
 
 #: default rendering resolution [px/m] (4 px per mm)
 DEFAULT_PX_PER_M = 4000.0
@@ -67,13 +75,18 @@ def render(
     return image
 
 
-def save_png(drawing: Drawing, path: str | Path, px_per_m: float = DEFAULT_PX_PER_M) -> Path:
-    """Render and write a PNG atomically."""
+def render_png(drawing: Drawing, px_per_m: float = DEFAULT_PX_PER_M) -> bytes:
+    """The rendering as PNG file bytes."""
     import io as _io
 
     buffer = _io.BytesIO()
     render(drawing, px_per_m).save(buffer, format="PNG")
-    return atomic_write_bytes(path, buffer.getvalue())
+    return buffer.getvalue()
+
+
+def save_png(drawing: Drawing, path: str | Path, px_per_m: float = DEFAULT_PX_PER_M) -> Path:
+    """Render and write a PNG atomically."""
+    return atomic_write_bytes(path, render_png(drawing, px_per_m))
 
 
 def place_picture(
