@@ -91,16 +91,16 @@ def bench_modes(runs: int) -> None:
             print(f"{mode:<12}{seconds:>10.3f}{len(drawing):>10d}{score:>12.3f}  {metric}")
 
 
-def bench_order(runs: int, count: int) -> None:
-    print(f"\nordering {count} random segments, median of {runs} runs")
-    ours_t, ours_r = [], []
-    vp_t, vp_r = [], []
-    before = []
-    for seed in range(runs):
-        drawing = random_segments(count, seed)
+def _compare(name: str, drawings: list[Drawing]) -> None:
+    """Order each drawing with strokes.order and vpype; print medians and the ratio."""
+    med = statistics.median
+    ours_t, ours_r, vp_t, vp_r, before = [], [], [], [], []
+    strokes.order(drawings[0])  # warm-up, untimed
+    for drawing in drawings:
         t0 = time.perf_counter()
         ordered, report = strokes.order(drawing)
         ours_t.append(time.perf_counter() - t0)
+        # quality asserted, as vpype's own benchmark does for linesort
         assert len(ordered) == len(drawing)
         assert report.travel_after <= report.travel_before
         before.append(report.travel_before)
@@ -109,7 +109,7 @@ def bench_order(runs: int, count: int) -> None:
         if vp is not None:
             vp_r.append(vp[0])
             vp_t.append(vp[1])
-    med = statistics.median
+    print(f"\nordering {name}: {len(drawings[0])} strokes, median of {len(drawings)} runs")
     print(f"{'':<22}{'time [s]':>10}{'travel [m]':>12}")
     print(f"{'given order':<22}{'':>10}{med(before):>12.3f}")
     print(f"{'strokes.order':<22}{med(ours_t):>10.3f}{med(ours_r):>12.3f}")
@@ -117,21 +117,38 @@ def bench_order(runs: int, count: int) -> None:
         print(f"{'vpype linesort -t':<22}{med(vp_t):>10.3f}{med(vp_r):>12.3f}")
         ratios = [a / b for a, b in zip(ours_r, vp_r, strict=True)]
         print(
-            f"travel ratio strokes.order / vpype: median {med(ratios):.3f} (max {max(ratios):.3f})"
+            f"travel ratio strokes.order / vpype: median {med(ratios):.3f}, max {max(ratios):.3f}"
         )
     else:
-        print("vpype not installed: pip install vpype to compare")
+        print("vpype not installed (pip install vpype) - no comparison")
+
+
+def bench_order(runs: int, count: int) -> None:
+    _compare("random segments", [random_segments(count, seed) for seed in range(runs)])
+
+
+def bench_order_photo(runs: int) -> None:
+    """Order the (shuffled) hatch strokes of the photo: a structured, realistic case."""
+    with tempfile.TemporaryDirectory() as tmp:
+        drawing = strokes.load(photo_1024(Path(tmp)), "hatch", width=1e-3, max_length=0.05)
+    rng = np.random.default_rng(0)
+    shuffled = []
+    for _ in range(runs):
+        order = rng.permutation(len(drawing))
+        shuffled.append(drawing.with_strokes(drawing.strokes[i] for i in order))
+    _compare("photo hatch (shuffled)", shuffled)
 
 
 def main(argv: list[str] | None = None) -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--runs", type=int, default=5, help="runs per figure (median)")
     parser.add_argument("--strokes", type=int, default=5000, help="strokes to order")
-    parser.add_argument("--quick", action="store_true", help="3 runs, skip nothing")
+    parser.add_argument("--quick", action="store_true", help="3 runs instead of --runs")
     args = parser.parse_args(argv)
     runs = 3 if args.quick else args.runs
     bench_modes(runs)
     bench_order(runs, args.strokes)
+    bench_order_photo(runs)
 
 
 if __name__ == "__main__":

@@ -10,7 +10,8 @@ of first appearance), so that no colour or brush change is added. Each group is 
 an open travelling-salesman path with free orientation:
 
 1. greedy nearest neighbour over both ends of every stroke (KD-tree, rebuilt as it
-   empties), or the given order when that is already shorter;
+   empties); small groups try a few first strokes and keep the best result, and the
+   given order is kept when nothing beats it;
 2. 2-opt with reversal: reversing the run i..j (each stroke in it flipped) changes T by
    :math:`\|b_{i-1} - b_j\| + \|a_i - a_{j+1}\| - \|b_{i-1} - a_i\| - \|b_j - a_{j+1}\|`,
    evaluated for all j at once;
@@ -83,9 +84,10 @@ def path_travel(a: FArray, b: FArray, start: FArray | None = None) -> float:
 
 
 def _greedy(
-    a: FArray, b: FArray, start: FArray | None, reverse: bool
+    a: FArray, b: FArray, start: FArray | None, reverse: bool, first: int = 0
 ) -> tuple[NDArray[np.int64], NDArray[np.bool_]]:
-    """Nearest-neighbour sequence: returns (stroke ids, flipped flags)."""
+    """Nearest-neighbour sequence: returns (stroke ids, flipped flags). Without a start
+    point the sequence begins with stroke ``first`` as given."""
     n = len(a)
     ends = np.vstack([a, b]) if reverse else a.copy()
     owner = np.concatenate([np.arange(n), np.arange(n)]) if reverse else np.arange(n)
@@ -96,10 +98,10 @@ def _greedy(
     alive = np.arange(len(ends))
     tree = cKDTree(ends)
     removed = 0
-    pos = start if start is not None else a[0]
+    pos = start if start is not None else a[first]
     for step in range(n):
         if step == 0 and start is None:
-            k, flip = 0, False
+            k, flip = first, False
         else:
             k = -1
             kq = 8
@@ -447,6 +449,24 @@ def _rotate_loops(strokes: list[Stroke], start: FArray | None) -> list[Stroke]:
     return out
 
 
+def _first_strokes(a: FArray, b: FArray, start: FArray | None, restarts: int) -> list[int]:
+    """Strokes to start greedy sequences from: the given first one, then the strokes
+    with an end nearest each canvas-box corner (only without a start point)."""
+    n = len(a)
+    if start is not None or restarts <= 1 or n < 3:
+        return [0]
+    ends = np.vstack([a, b])
+    lo, hi = ends.min(axis=0), ends.max(axis=0)
+    out = [0]
+    for corner in ([lo[0], lo[1]], [hi[0], hi[1]], [lo[0], hi[1]], [hi[0], lo[1]]):
+        k = int(np.argmin(np.hypot(*(ends - corner).T))) % n
+        if k not in out:
+            out.append(k)
+        if len(out) >= restarts:
+            break
+    return out
+
+
 def _groups(strokes: tuple[Stroke, ...]) -> list[list[int]]:
     """Stroke indices grouped by layer, then by (colour, width) in first-appearance order."""
     keys: dict[tuple[int, str, float], list[int]] = {}
@@ -463,6 +483,7 @@ def order(
     reverse: bool = True,
     time_budget: float | None = None,
     max_passes: int = 100,
+    restart_work: int = 3000,
 ) -> tuple[Drawing, OrderReport]:
     """Reorder (and flip, if ``reverse``) strokes to shorten pen-up travel.
 
@@ -474,6 +495,9 @@ def order(
             ``None`` to search until no move improves (deterministic: the same drawing
             always gives the same order). The greedy start is always completed.
         max_passes: cap on 2-opt / or-opt sweeps per group.
+        restart_work: groups of n strokes are searched from
+            min(5, ceil(restart_work / n)) greedy starts (the
+            given first stroke, then strokes nearest the corners), best kept.
 
     Returns:
         The reordered drawing (same strokes, same canvas) and an :class:`OrderReport`.
@@ -491,21 +515,26 @@ def order(
     flipped = 0
     pos = s0
     for gi, members in enumerate(groups):
+        restarts = min(5, max(1, math.ceil(restart_work / max(len(members), 1))))
         strokes = [drawing.strokes[i] for i in members]
         a = np.array([s.points[0] for s in strokes])
         b = np.array([s.points[-1] for s in strokes])
-        ids, flips = _greedy(a, b, pos, reverse)
-        tour = _Tour(a, b, ids, flips, pos)
-        given = _Tour(a, b, np.arange(len(a)), np.zeros(len(a), bool), pos)
-        if given.travel() < tour.travel():
-            tour = given
+        tour = _Tour(a, b, np.arange(len(a)), np.zeros(len(a), bool), pos)  # as given
         now = time.perf_counter()
         share = weights[gi] / max(weights[gi:].sum(), 1.0)
         deadline = now + max(0.0, deadline_total - now) * share
-        for _ in range(max_passes):
-            gain = tour.two_opt(deadline) if reverse else 0.0
-            gain += tour.or_opt(deadline, reverse)
-            if gain <= 1e-9 or time.perf_counter() > deadline:
+        # small groups are cheap: local search from a few greedy starts, keep the best
+        for first in _first_strokes(a, b, pos, restarts):
+            ids, flips = _greedy(a, b, pos, reverse, first)
+            candidate = _Tour(a, b, ids, flips, pos)
+            for _ in range(max_passes):
+                gain = candidate.two_opt(deadline) if reverse else 0.0
+                gain += candidate.or_opt(deadline, reverse)
+                if gain <= 1e-9 or time.perf_counter() > deadline:
+                    break
+            if candidate.travel() < tour.travel():
+                tour = candidate
+            if time.perf_counter() > deadline:
                 break
         for k, f in zip(tour.ids, tour.flips, strict=True):
             result.append(strokes[k].reversed() if f else strokes[k])
