@@ -82,6 +82,17 @@ def _color(value: object) -> str | None:
     return str(hexrgb).lower() if hexrgb else None
 
 
+def _visible(element: object) -> bool:
+    """False for visibility hidden/collapse or zero opacity."""
+    values = getattr(element, "values", {}) or {}
+    if str(values.get("visibility", "visible")).strip().lower() in ("hidden", "collapse"):
+        return False
+    try:
+        return float(values.get("opacity", 1.0)) > 0.0
+    except (TypeError, ValueError):
+        return True
+
+
 def _sample_segment(seg: object, chord: float) -> NDArray[np.float64]:
     """Points along a curved segment (excluding its start) about ``chord`` apart."""
     probe = np.asarray(seg.npoint(np.linspace(0.0, 1.0, 17)), dtype=np.float64)  # type: ignore[attr-defined]
@@ -118,6 +129,8 @@ def parse_svg(data: bytes, source: str | Path | None = None) -> SvgDocument:
             skipped += 1
             continue
         if not isinstance(element, se.Shape):
+            continue
+        if not _visible(element):
             continue
         stroke = _color(element.stroke)
         fill = _color(element.fill)

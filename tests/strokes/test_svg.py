@@ -196,3 +196,17 @@ def test_svg_with_other_modes_is_refused(tmp_path: Path) -> None:
     data = _svg('<line x1="0" y1="0" x2="10" y2="0" stroke="black"/>')
     with pytest.raises(strokes.ModeError):
         strokes.load(_write(tmp_path, data), "outline")
+
+
+def test_use_hidden_and_transparent_elements(tmp_path: Path) -> None:
+    body = """
+      <defs><path id="p" d="M0 0 L10 0" stroke="black"/></defs>
+      <use href="#p" x="10" y="10"/>
+      <use href="#p" x="10" y="20" transform="scale(2)"/>
+      <image href="http://example.com/x.png" x="0" y="0" width="10" height="10"/>
+      <line x1="0" y1="45" x2="50" y2="45" stroke="black" opacity="0"/>
+      <line x1="0" y1="48" x2="50" y2="48" stroke="black" stroke-opacity="0"/>
+      <line x1="0" y1="46" x2="50" y2="46" stroke="black" visibility="hidden"/>
+    """
+    d = _load(tmp_path, _svg(body), fit=False)
+    assert sorted(round(s.length / MM, 6) for s in d) == [10.0, 20.0]
