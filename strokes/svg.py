@@ -27,8 +27,9 @@ __all__ = ["SvgPath", "SvgDocument", "read_svg", "parse_svg", "METRES_PER_PX", "
 
 log = logging.getLogger(__name__)
 
-#: CSS pixel [m]: svgelements resolves physical units at 96 px per inch
-METRES_PER_PX = 0.0254 / 96.0
+#: CSS pixel [m]: svgelements resolves physical units at 96 px per inch, converting
+#: mm with its rounded 0.0393701 in/mm; using the same factor keeps mm exact
+METRES_PER_PX = 1e-3 / (96.0 * 0.0393701)
 #: largest SVG file read [bytes]
 MAX_SVG_BYTES = 20_000_000
 
