@@ -134,7 +134,8 @@ def load(
             ``svg`` for SVG files and ``outline`` otherwise.
         canvas: (width, height) of the canvas [m].
         margin: free border kept on every side [m].
-        width: brush width [m]; ``None`` is 2 mm (SVG: its own stroke widths).
+        width: brush width [m]; ``None`` is 2 mm (SVG: its own stroke widths; paint: the
+            finest of three brushes 4w, 2w, w, default 4 mm).
         spacing: hatch spacing at full darkness [m]; ``None`` is twice the width.
         angle: hatch angle from canvas +x, counter-clockwise [rad].
         colors: number of colours K for ``paint``.

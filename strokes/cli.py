@@ -54,7 +54,11 @@ def add_parser(subparsers: argparse._SubParsersAction) -> None:  # type: ignore[
     p.add_argument(
         "--spacing", default=None, help="hatch spacing at full darkness (default 2x width)"
     )
-    p.add_argument("--width", default=None, help="brush width (default 2mm; svg: its own)")
+    p.add_argument(
+        "--width",
+        default=None,
+        help="brush width (default 2mm; svg: its own; paint: finest of 4w, 2w, w, default 4mm)",
+    )
     p.add_argument("--angle", default="45deg", help="hatch angle (default 45deg)")
     p.add_argument("--step", default="1mm", help="resampling step along strokes (default 1mm)")
     p.add_argument("--max-length", default="250mm", help="longest stroke per paint dip, or 'none'")

@@ -13,8 +13,13 @@ an open travelling-salesman path with free orientation:
    empties); small groups try a few first strokes and keep the best result, and the
    given order is kept when nothing beats it;
 2. 2-opt with reversal: reversing the run i..j (each stroke in it flipped) changes T by
-   :math:`\|b_{i-1} - b_j\| + \|a_i - a_{j+1}\| - \|b_{i-1} - a_i\| - \|b_j - a_{j+1}\|`,
-   evaluated for all j at once;
+   :math:`\|b_{i-1} - b_j\| + \|a_i - a_{j+1}\| - \|b_{i-1} - a_i\| - \|b_j - a_{j+1}\|`.
+   In terms of the pen-up edges e (from :math:`L_e = b_{e-1}` to :math:`R_e = a_e`, length
+   :math:`c_e`) a move swaps edges e, f for :math:`L_eL_f` and :math:`R_eR_f`, so it can
+   only gain if :math:`\|L_e - L_f\| < \max(c_e, c_f)` or
+   :math:`\|R_e - R_f\| < \max(c_e, c_f)`: partners are found by KD-tree radius
+   searches, exactly, without scanning all pairs. A work list holds the edges made by
+   moves; a batched sweep refills it until no move improves (a 2-opt local optimum);
 3. or-opt: moving a run of 1 to 3 strokes elsewhere, possibly flipped;
 4. closed strokes start at the vertex nearest their neighbours.
 
@@ -156,8 +161,8 @@ class _Tour:
         self._refresh(0, n)
         self.pos = np.empty(n, dtype=np.int64)
         self.pos[self.ids] = np.arange(n)
-        # static k nearest endpoints of every endpoint; endpoint 2s (2s + 1) is the first
-        # (last) vertex of stroke s as given
+        # KD-tree over the static endpoints: endpoint 2s (2s + 1) is the first (last)
+        # vertex of stroke s as given; flips only change which role each one plays
         ends = np.empty((2 * n, 2))
         ends[0::2], ends[1::2] = a, b
         self.tree = cKDTree(ends)
@@ -165,7 +170,8 @@ class _Tour:
         self._r0 = 0.0
         extent = np.ptp(ends, axis=0) if n else np.ones(2)
         # endpoints per unit area, for the expected size of a ball query
-        self.density = 2 * np.pi * 2 * n / max(float(extent[0] * extent[1]), 1e-12)
+        area = max(float(extent[0] * extent[1]), 1e-3 * float(extent.max()) ** 2, 1e-12)
+        self.density = 2 * np.pi * 2 * n / area
 
     @property
     def n(self) -> int:

@@ -6,7 +6,8 @@ with curved brush strokes of multiple sizes", SIGGRAPH.
    the white canvas are not painted. Each pixel knows its depth
    :math:`\rho(p)` inside its colour region (Euclidean distance transform).
 2. For each brush radius :math:`R_1 > R_2 > \dots` (widths ``options["widths"]``,
-   default 8, 4 and 2 times the brush width), on a grid of step :math:`f_g R` every cell
+   default 4, 2 and 1 times the brush width, which defaults to :data:`PAINT_WIDTH`
+   here), on a grid of step :math:`f_g R` every cell
    whose mean error :math:`D = \|Q - \mathrm{canvas}\|` exceeds T starts a stroke at its
    worst pixel where the brush fits, :math:`\rho \ge f_\rho R` (no constraint for the
    finest brush), in that pixel's colour c.
@@ -46,7 +47,10 @@ from ..picture import Picture
 from ..types import Stroke
 from .base import ModeParams, place
 
-__all__ = ["run", "quantize", "PaintStyle"]
+__all__ = ["run", "quantize", "PaintStyle", "PAINT_WIDTH"]
+
+#: finest brush of the paint mode when no width is given [m]
+PAINT_WIDTH = 4e-3
 
 log = logging.getLogger(__name__)
 
@@ -192,7 +196,8 @@ def _grow(
 def run(picture: Picture, params: ModeParams) -> list[Stroke]:
     """Painterly strokes in K colours, in canvas metres."""
     placement = place(picture.box, params)
-    default = (8 * params.brush, 4 * params.brush, 2 * params.brush)
+    finest = PAINT_WIDTH if params.width is None else params.width
+    default = (4 * finest, 2 * finest, finest)
     widths = tuple(sorted(params.option("widths", default), reverse=True))
     if not widths or min(widths) <= 0:
         raise ModeError(f"paint widths must be positive, got {widths}")
