@@ -144,12 +144,13 @@ def _grow(
     the number of points of each stroke."""
     # stroke tangents from the structure tensor J = G * (grad L grad L^T): its major
     # eigenvector is the gradient orientation, defined at ridges too (a thin line's middle)
-    gu = ndimage.sobel(lum, axis=1)
-    gv = ndimage.sobel(lum, axis=0)
+    lum32 = lum.astype(np.float32)
+    gu = ndimage.sobel(lum32, axis=1)
+    gv = ndimage.sobel(lum32, axis=0)
     sigma = max(1.0, 0.5 * radius)
-    juu = ndimage.gaussian_filter(gu * gu, sigma)
-    juv = ndimage.gaussian_filter(gu * gv, sigma)
-    jvv = ndimage.gaussian_filter(gv * gv, sigma)
+    juu = ndimage.gaussian_filter(gu * gu, sigma, truncate=3.0)
+    juv = ndimage.gaussian_filter(gu * gv, sigma, truncate=3.0)
+    jvv = ndimage.gaussian_filter(gv * gv, sigma, truncate=3.0)
     theta = 0.5 * np.arctan2(2 * juv, juu - jvv)
     strength = np.sqrt(np.hypot(juu - jvv, 2 * juv))  # lambda_1 - lambda_2
     tan_u, tan_v = -np.sin(theta), np.cos(theta)
@@ -207,7 +208,7 @@ def run(picture: Picture, params: ModeParams) -> list[Stroke]:
     palette = quantize(source, params.colors, params.seed)
     paintable = np.linalg.norm(palette - 1.0, axis=1) > style.white_distance
     h, w = source.shape[:2]
-    smooth_src = ndimage.gaussian_filter(source, sigma=(1.0, 1.0, 0))
+    smooth_src = ndimage.gaussian_filter(source.astype(np.float32), sigma=(1.0, 1.0, 0))
     labels = _labels(smooth_src, palette)
     quantised = palette[labels]
     depth = np.zeros((h, w))
@@ -215,7 +216,7 @@ def run(picture: Picture, params: ModeParams) -> list[Stroke]:
         region = labels == k
         if region.any():
             depth[region] = ndimage.distance_transform_edt(region)[region]
-    lum_src = source @ np.array([0.299, 0.587, 0.114])
+    lum_src = (source @ np.array([0.299, 0.587, 0.114])).astype(np.float32)
     canvas_img = Image.new("RGB", (w, h), "white")
     canvas = np.ones_like(source)
     theta = -params.angle
@@ -236,7 +237,7 @@ def run(picture: Picture, params: ModeParams) -> list[Stroke]:
         if len(starts) == 0:
             continue
         index = labels[starts[:, 0], starts[:, 1]]
-        lum = ndimage.gaussian_filter(lum_src, sigma=style.blur_factor * radius)
+        lum = ndimage.gaussian_filter(lum_src, sigma=style.blur_factor * radius, truncate=3.0)
         pts, count = _grow(
             starts, labels, depth, palette[index], lum, canvas, radius, fit, default_dir, style
         )
