@@ -1,5 +1,7 @@
 import numpy as np
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
 from strokes import Stroke
 from strokes.geometry import (
@@ -117,3 +119,23 @@ def test_postprocess_drops_short() -> None:
     keep = Stroke([[0, 0.1], [0.05, 0.1]], 0.001)
     out = postprocess([tiny, keep], GeometryOptions(min_length=0.002))
     assert len(out) == 1 and out[0].length == pytest.approx(0.05)
+
+
+@settings(max_examples=50, deadline=None)
+@given(
+    seed=st.integers(0, 10_000),
+    count=st.integers(2, 40),
+    step=st.floats(1e-4, 1e-2),
+    max_length=st.floats(5e-3, 0.2),
+)
+def test_resample_and_split_bounds(seed: int, count: int, step: float, max_length: float) -> None:
+    rng = np.random.default_rng(seed)
+    pts = np.cumsum(rng.normal(0, 0.01, (count, 2)), axis=0)
+    if polyline_length(pts) == 0:
+        return
+    out = resample(pts, step)
+    assert np.hypot(*np.diff(out, axis=0).T).max() <= step * (1 + 1e-9)
+    assert polyline_length(out) == pytest.approx(polyline_length(pts), rel=1e-9)
+    pieces = split_long([Stroke(pts, 1e-3)], max_length)
+    assert all(p.length <= max_length * (1 + 1e-9) for p in pieces)
+    assert sum(p.length for p in pieces) == pytest.approx(polyline_length(pts), rel=1e-9)

@@ -6,6 +6,9 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+from scipy import ndimage
 
 import strokes
 from strokes import Drawing
@@ -200,3 +203,27 @@ def test_modes_compare_by_similarity(square_outline: Path) -> None:
     s_bad = strokes.similarity(bad, square_outline, metric="edges")
     assert s_good.score > 0.9
     assert s_bad.score < 0.5
+
+
+@settings(max_examples=12, deadline=None)
+@given(
+    seed=st.integers(0, 1000),
+    mode=st.sampled_from(["outline", "centerline", "hatch", "paint"]),
+    canvas=st.tuples(st.floats(0.05, 0.5), st.floats(0.05, 0.5)),
+    margin_share=st.floats(0.0, 0.3),
+    shape=st.tuples(st.integers(16, 90), st.integers(16, 90)),
+)
+def test_strokes_always_inside_margins(
+    seed: int, mode: str, canvas: tuple[float, float], margin_share: float, shape: tuple[int, int]
+) -> None:
+    rng = np.random.default_rng(seed)
+    picture = ndimage.gaussian_filter(rng.random(shape), 3.0)
+    picture = (picture - picture.min()) / max(np.ptp(picture), 1e-9)
+    margin = margin_share * min(canvas)
+    params = ModeParams(canvas=canvas, margin=margin, width=1e-3, colors=3, seed=seed)
+    try:
+        d = strokes.vectorize(picture, mode, params, GeometryOptions(min_length=0.0))
+    except strokes.NothingToDrawError:
+        return
+    assert _inside_margins(d, margin)
+    assert all(np.all(np.isfinite(s.points)) for s in d)
