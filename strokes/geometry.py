@@ -28,6 +28,7 @@ __all__ = [
     "split_long",
     "GeometryOptions",
     "postprocess",
+    "dedupe",
 ]
 
 Array = NDArray[np.float64]
@@ -334,7 +335,7 @@ def split_long(strokes: Sequence[Stroke], max_length: float | None) -> list[Stro
         s = np.concatenate([[0.0], np.cumsum(np.hypot(*np.diff(pts, axis=0).T))])
         cuts = np.linspace(0.0, total, count + 1)
         for a, b in zip(cuts[:-1], cuts[1:], strict=True):
-            inner = (s > a) & (s < b)
+            inner = (s > a + 1e-9) & (s < b - 1e-9)  # no near-duplicate at the cuts
             t = np.concatenate([[a], s[inner], [b]])
             piece = np.column_stack([np.interp(t, s, pts[:, 0]), np.interp(t, s, pts[:, 1])])
             out.append(stroke.with_points(piece))
@@ -364,7 +365,8 @@ class GeometryOptions:
 
 
 def postprocess(strokes: Sequence[Stroke], options: GeometryOptions) -> list[Stroke]:
-    """merge -> smooth -> simplify -> resample -> drop short -> split long."""
+    """merge -> smooth -> simplify -> resample -> drop short -> split long, and no
+    zero-length segments."""
     work = merge(strokes, options.merge_tolerance)
     cleaned: list[Stroke] = []
     for stroke in work:
@@ -375,4 +377,23 @@ def postprocess(strokes: Sequence[Stroke], options: GeometryOptions) -> list[Str
         if len(pts) >= 2:
             cleaned.append(stroke.with_points(pts))
     cleaned = drop_short(cleaned, options.min_length)
-    return split_long(cleaned, options.max_length)
+    out = []
+    for stroke in split_long(cleaned, options.max_length):
+        pts = dedupe(np.asarray(stroke.points))
+        if len(pts) >= 2:
+            out.append(stroke.with_points(pts) if len(pts) != len(stroke.points) else stroke)
+    return out
+
+
+def dedupe(points: Array, tolerance: float = 1e-9) -> Array:
+    """Drop vertices closer than ``tolerance`` to their predecessor (the last one kept)."""
+    if len(points) < 2:
+        return np.array(points, dtype=np.float64)
+    step = np.hypot(*np.diff(points, axis=0).T)
+    keep = np.concatenate([[True], step >= tolerance])
+    if not keep[-1]:  # keep the true end, drop the vertex before it instead
+        keep[-1] = True
+        last = np.flatnonzero(keep[:-1])[-1]
+        if last > 0 and np.hypot(*(points[-1] - points[last])) < tolerance:
+            keep[last] = False
+    return np.array(points[keep], dtype=np.float64)

@@ -227,3 +227,5 @@ def test_strokes_always_inside_margins(
         return
     assert _inside_margins(d, margin)
     assert all(np.all(np.isfinite(s.points)) for s in d)
+    # no zero-length segments: the planner divides by segment lengths
+    assert all(np.hypot(*np.diff(s.points, axis=0).T).min() > 1e-9 for s in d)

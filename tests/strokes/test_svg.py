@@ -59,6 +59,7 @@ def test_every_element_kind(tmp_path: Path) -> None:
     assert min(abs(x - ellipse) for x in lengths) < 0.3
     closed = [s for s in d if s.closed]
     assert len(closed) == 4  # polygon, circle, ellipse, rect
+    assert all(np.hypot(*np.diff(s.points, axis=0).T).min() > 1e-9 for s in d)
 
 
 def test_physical_units_and_viewbox(tmp_path: Path) -> None:
