@@ -47,8 +47,12 @@ def plan_one(item: BatchItem, options: dict[str, Any]) -> dict[str, Any]:
         args = argparse.Namespace(**options)
         job = job_from_args(args, Path(item.input), Path(item.out))
         result = run(job)
-        record.update(status=STATUS_BY_EXIT[result.exit_code], exit_code=result.exit_code,
-                      summary=result.summary(), timings=result.timings)
+        record.update(
+            status=STATUS_BY_EXIT[result.exit_code],
+            exit_code=result.exit_code,
+            summary=result.summary(),
+            timings=result.timings,
+        )
         if result.exit_code == 1:
             record["error"] = "; ".join(str(v) for v in result.report.violations[:3])
     except Exception as exc:  # one bad input must not stop the batch: record it
@@ -112,8 +116,13 @@ def run_batch(
     todo = []
     for item in items:
         if already_valid(Path(item.out)):
-            rec = {"input": item.input, "out": item.out, "status": "skipped", "exit_code": 0,
-                   "note": "plan folder already validates"}
+            rec = {
+                "input": item.input,
+                "out": item.out,
+                "status": "skipped",
+                "exit_code": 0,
+                "note": "plan folder already validates",
+            }
             doc["inputs"][item.input] = rec
             if on_done:
                 on_done(rec)
@@ -158,10 +167,18 @@ def add_batch_parser(subparsers: argparse._SubParsersAction[argparse.ArgumentPar
     from planner.cli_plan import add_job_options
 
     p = subparsers.add_parser("batch", help="plan many inputs, one plan folder each")
-    p.add_argument("inputs", nargs="+", metavar="INPUT", help="pictures, SVGs or strokes.json files")
-    p.add_argument("-o", "--output", required=True, metavar="OUTDIR", help="folder for the plan folders")
-    p.add_argument("--jobs", type=int, default=1, metavar="N", help="local worker processes (default 1)")
-    p.add_argument("--scheduler", metavar="ADDRESS", help="run on this Dask scheduler (tcp://host:port)")
+    p.add_argument(
+        "inputs", nargs="+", metavar="INPUT", help="pictures, SVGs or strokes.json files"
+    )
+    p.add_argument(
+        "-o", "--output", required=True, metavar="OUTDIR", help="folder for the plan folders"
+    )
+    p.add_argument(
+        "--jobs", type=int, default=1, metavar="N", help="local worker processes (default 1)"
+    )
+    p.add_argument(
+        "--scheduler", metavar="ADDRESS", help="run on this Dask scheduler (tcp://host:port)"
+    )
     add_job_options(p)
     p.set_defaults(func=_batch)
 
@@ -174,8 +191,19 @@ def _batch(args: argparse.Namespace) -> int:
     outdir = Path(args.output)
     if outdir.exists() and not outdir.is_dir():
         raise SettingsError(f"{outdir}: exists and is not a folder")
-    keys = ("config", "preset", "mode", "colors", "margin", "width", "spacing", "angle",
-            "tolerance", "tilt", "backend")
+    keys = (
+        "config",
+        "preset",
+        "mode",
+        "colors",
+        "margin",
+        "width",
+        "spacing",
+        "angle",
+        "tolerance",
+        "tilt",
+        "backend",
+    )
     options = {k: getattr(args, k) for k in keys}
     options["quiet"] = True
     # Check the shared options once, up front (a typo'd config fails the batch, not each input).
@@ -188,11 +216,23 @@ def _batch(args: argparse.Namespace) -> int:
     from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn
 
     console = Console(stderr=True, quiet=quiet)
-    with Progress(TextColumn("[bold]planning"), BarColumn(), MofNCompleteColumn(), TimeElapsedColumn(),
-                  console=console, transient=True) as progress:
+    with Progress(
+        TextColumn("[bold]planning"),
+        BarColumn(),
+        MofNCompleteColumn(),
+        TimeElapsedColumn(),
+        console=console,
+        transient=True,
+    ) as progress:
         task = progress.add_task("batch", total=len(items))
-        doc = run_batch(items, options, outdir, args.jobs, args.scheduler,
-                        on_done=lambda rec: progress.advance(task))
+        doc = run_batch(
+            items,
+            options,
+            outdir,
+            args.jobs,
+            args.scheduler,
+            on_done=lambda rec: progress.advance(task),
+        )
     if not quiet:
         from rich.table import Table
 
@@ -202,10 +242,20 @@ def _batch(args: argparse.Namespace) -> int:
         for item in items:
             rec = doc["inputs"][item.input]
             s = rec.get("summary", {})
-            table.add_row(item.input, rec["status"], str(s.get("strokes", "")),
-                          f"{s['duration']:.1f}" if "duration" in s else "",
-                          f"{s['planning_time']:.2f}" if "planning_time" in s else "",
-                          rec.get("error", rec.get("note", "")))
+            table.add_row(
+                item.input,
+                rec["status"],
+                str(s.get("strokes", "")),
+                f"{s['duration']:.1f}" if "duration" in s else "",
+                f"{s['planning_time']:.2f}" if "planning_time" in s else "",
+                rec.get("error", rec.get("note", "")),
+            )
         Console().print(table)
     bad = [r for r in doc["inputs"].values() if r["status"] not in ("ok", "skipped")]
-    return 0 if not bad else max(r["exit_code"] for r in bad) if all(r["exit_code"] for r in bad) else 1
+    return (
+        0
+        if not bad
+        else max(r["exit_code"] for r in bad)
+        if all(r["exit_code"] for r in bad)
+        else 1
+    )

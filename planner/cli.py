@@ -54,7 +54,9 @@ def main(argv: Sequence[str] | None = None) -> int:
     parser = build_parser()
     args = parser.parse_args(argv)
     # -v: our packages' INFO lines (per-stage timing); libraries stay at WARNING.
-    logging.basicConfig(level=logging.ERROR if args.quiet else logging.WARNING, format="%(name)s: %(message)s")
+    logging.basicConfig(
+        level=logging.ERROR if args.quiet else logging.WARNING, format="%(name)s: %(message)s"
+    )
     if args.verbose:
         for name in ("planner", "strokes", "robot"):
             logging.getLogger(name).setLevel(logging.INFO)

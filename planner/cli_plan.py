@@ -17,11 +17,16 @@ log = logging.getLogger(__name__)
 
 def add_parser(subparsers: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
     p = subparsers.add_parser(
-        "plan", help="picture, SVG or strokes.json -> validated plan folder",
+        "plan",
+        help="picture, SVG or strokes.json -> validated plan folder",
         description="Plan a painting: strokes, joint path, retiming, validation, export.",
     )
-    p.add_argument("input", nargs="?", metavar="INPUT",
-                   help="picture, SVG or strokes.json (default: the bundled demo picture)")
+    p.add_argument(
+        "input",
+        nargs="?",
+        metavar="INPUT",
+        help="picture, SVG or strokes.json (default: the bundled demo picture)",
+    )
     p.add_argument("-o", "--output", required=True, metavar="DIR", help="plan folder to write")
     add_job_options(p)
     p.set_defaults(func=_plan)
@@ -35,8 +40,11 @@ def add_job_options(p: argparse.ArgumentParser) -> None:
     """Options shared by ``plan`` and ``batch``."""
     p.add_argument("--config", metavar="TOML", help="cell file (default: built-in table cell)")
     p.add_argument("--preset", choices=["table", "easel"], help="built-in cell preset")
-    p.add_argument("--mode", choices=["outline", "centerline", "hatch", "paint", "svg"],
-                   help="stroke mode (default: svg for SVG input, else outline)")
+    p.add_argument(
+        "--mode",
+        choices=["outline", "centerline", "hatch", "paint", "svg"],
+        help="stroke mode (default: svg for SVG input, else outline)",
+    )
     p.add_argument("--colors", type=int, default=4, metavar="K", help="paint colours (paint mode)")
     p.add_argument("--margin", default="10mm", help="free canvas border (default 10mm)")
     p.add_argument("--width", default=None, help="brush width (default 2mm)")
@@ -76,7 +84,8 @@ def _plan(args: argparse.Namespace) -> int:
     quiet = getattr(args, "quiet", False)
     if not quiet:
         lines = [
-            f"strokes           {s['strokes']}" + (f"  ({s['skipped_parts']} parts unpaintable)" if s["skipped_parts"] else ""),
+            f"strokes           {s['strokes']}"
+            + (f"  ({s['skipped_parts']} parts unpaintable)" if s["skipped_parts"] else ""),
             f"duration          {s['duration']:.1f} s (painting {s['paint_time']:.1f} s)",
             f"max tracking err  {s['max_tracking_error'] * 1e3:.3f} mm",
             f"min clearance     {s['min_clearance'] * 1e3:.1f} mm",
@@ -86,31 +95,39 @@ def _plan(args: argparse.Namespace) -> int:
         print("\n".join(lines))
     if result.exit_code == EXIT_INVALID:
         first = "; ".join(str(v) for v in result.report.violations[:3])
-        print(f"paintplan: error: plan failed validation, nothing written: {first}", file=sys.stderr)
+        print(
+            f"paintplan: error: plan failed validation, nothing written: {first}", file=sys.stderr
+        )
         return EXIT_INVALID
+    for warning in result.plan.warnings:
+        print(f"paintplan: warning: {warning}", file=sys.stderr)
     for part in result.plan.skipped:
-        print(f"paintplan: warning: stroke {part.stroke} from {part.start * 1e3:.1f} to "
-              f"{part.end * 1e3:.1f} mm not painted ({part.reason})", file=sys.stderr)
+        print(
+            f"paintplan: warning: stroke {part.stroke} from {part.start * 1e3:.1f} to "
+            f"{part.end * 1e3:.1f} mm not painted ({part.reason})",
+            file=sys.stderr,
+        )
     if not quiet:
         print(f"wrote {result.out}")
     return result.exit_code
 
 
 def _render(args: argparse.Namespace) -> int:
-    from planner.export import drawing_from_plan, read_plan_folder
+    import strokes
+    from planner.export import cell_from_plan, drawing_from_plan, read_plan_folder
     from planner.plots import plot_joints
     from planner.preview import painted_image, side_by_side, write_png
     from planner.settings import BrushModel
-    from planner.export import cell_from_plan
-    import strokes
 
     plan_dir = Path(args.plan_dir)
     doc, trajectory = read_plan_folder(plan_dir)
     drawing = drawing_from_plan(doc)
     cell = cell_from_plan(doc)
     brush = BrushModel(**doc.get("settings", {}).get("plan", {}).get("brush", {}))
-    panels = [("strokes", strokes.render(drawing, 2000.0)),
-              ("painted (from the trajectory)", painted_image(trajectory, drawing, cell, brush))]
+    panels = [
+        ("strokes", strokes.render(drawing, 2000.0)),
+        ("painted (from the trajectory)", painted_image(trajectory, drawing, cell, brush)),
+    ]
     write_png(side_by_side(panels), plan_dir / "preview.png")
     plot_joints(trajectory, plan_dir / "joints.png")
     print(f"wrote {plan_dir / 'preview.png'} and {plan_dir / 'joints.png'}")

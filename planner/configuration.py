@@ -38,7 +38,9 @@ class Configuration:
         """The TCP z axis (brush direction) in the base frame."""
         return self.base_T_tcp[:3, 2]
 
-    def projected_point_jacobian(self, frame_id: int, point: np.ndarray, n: np.ndarray) -> np.ndarray:
+    def projected_point_jacobian(
+        self, frame_id: int, point: np.ndarray, n: np.ndarray
+    ) -> np.ndarray:
         """Row ``n^T J_p`` (6,) of a point fixed to a frame, along a direction ``n``.
 
         ``n^T (v_o + w x r) = [n; r x n]^T [v_o; w]`` with ``r = p - o``: one mat-vec.

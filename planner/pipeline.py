@@ -9,6 +9,7 @@ import hashlib
 import logging
 import os
 import time
+from collections.abc import Callable
 from dataclasses import asdict, dataclass, field
 from importlib import resources
 from pathlib import Path
@@ -113,8 +114,8 @@ def load_drawing(path: Path, cell: Cell, opts: StrokeOptions) -> Drawing:
         drawing = strokes.read_strokes_json(path)
         if abs(drawing.width - c.width) > 1e-6 or abs(drawing.height - c.height) > 1e-6:
             raise InputMismatchError(
-                f"{path}: canvas {drawing.width * 1e3:.0f} x {drawing.height * 1e3:.0f} mm does not "
-                f"match the cell's {c.width * 1e3:.0f} x {c.height * 1e3:.0f} mm"
+                f"{path}: canvas {drawing.width * 1e3:.0f} x {drawing.height * 1e3:.0f} mm "
+                f"does not match the cell's {c.width * 1e3:.0f} x {c.height * 1e3:.0f} mm"
             )
         return drawing
     drawing = strokes.load(
@@ -133,17 +134,28 @@ def load_drawing(path: Path, cell: Cell, opts: StrokeOptions) -> Drawing:
     return ordered
 
 
-def _preview_writer(job: PlanJob, drawing: Drawing, trajectory: Trajectory, source: Path):  # type: ignore[no-untyped-def]
+def _preview_writer(
+    job: PlanJob, drawing: Drawing, trajectory: Trajectory, source: Path
+) -> Callable[[Path], None]:
     def write(path: Path) -> None:
         panels = []
         if source.suffix.lower() not in (".json", ".svg"):
             pic = strokes.read_picture(source)
-            placed = strokes.place_picture(pic, (drawing.width, drawing.height), job.strokes.margin, 1000.0)
+            placed = strokes.place_picture(
+                pic, (drawing.width, drawing.height), job.strokes.margin, 1000.0
+            )
             from PIL import Image
 
-            panels.append(("input", Image.fromarray((np.clip(placed, 0, 1) * 255).astype(np.uint8))))
+            panels.append(
+                ("input", Image.fromarray((np.clip(placed, 0, 1) * 255).astype(np.uint8)))
+            )
         panels.append(("strokes", strokes.render(drawing, 2000.0)))
-        panels.append(("painted (from the trajectory)", painted_image(trajectory, drawing, job.cell, job.plan.brush)))
+        panels.append(
+            (
+                "painted (from the trajectory)",
+                painted_image(trajectory, drawing, job.cell, job.plan.brush),
+            )
+        )
         write_png(side_by_side(panels), path)
 
     return write
@@ -171,7 +183,9 @@ def run(job: PlanJob) -> PlanResult:
     trajectory = retime(plan, robot, job.retime)
     timings["retime"] = time.perf_counter() - t
     t = time.perf_counter()
-    vsettings = ValidationSettings(tracking_tolerance=job.plan.tracking_tolerance, tilt_tolerance=job.plan.tilt_tolerance)
+    vsettings = ValidationSettings(
+        tracking_tolerance=job.plan.tracking_tolerance, tilt_tolerance=job.plan.tilt_tolerance
+    )
     report = validate_plan(trajectory, plan, vsettings)
     timings["validate"] = time.perf_counter() - t
     timings["total"] = time.perf_counter() - t0
@@ -181,7 +195,10 @@ def run(job: PlanJob) -> PlanResult:
     exit_code = EXIT_OK if plan.complete else EXIT_INCOMPLETE
     out: Path | None = None
     if not report.ok:
-        log.error("plan failed validation; not exported: %s", "; ".join(str(v) for v in report.violations[:3]))
+        log.error(
+            "plan failed validation; not exported: %s",
+            "; ".join(str(v) for v in report.violations[:3]),
+        )
         exit_code = EXIT_INVALID
     else:
         t = time.perf_counter()

@@ -82,6 +82,7 @@ class Planner:
         self.base_T_canvas = cell.base_T_canvas
         self.axis = -self.base_T_canvas[:3, 2]  # tool z along canvas -z
         self.timings: dict[str, float] = {"seed": 0.0, "track": 0.0, "transition": 0.0}
+        self.warnings: list[str] = []
 
     # -- geometry -------------------------------------------------------------------------
     def to_base(self, xy: np.ndarray, z: float | np.ndarray) -> np.ndarray:
@@ -159,8 +160,14 @@ class Planner:
         )
         if choice is None:
             log.warning("pot %s cannot be reached upright: dip skipped", pot.color)
+            self.warnings.append(f"pot {pot.color} cannot be reached upright: dip skipped")
             return
-        self._travel(st, choice[0])
+        try:
+            self._travel(st, choice[0])
+        except BlockedMove:
+            log.warning("no free move to pot %s: dip skipped", pot.color)
+            self.warnings.append(f"no free move to pot {pot.color}: dip skipped")
+            return
         axis = self.axis
         self.axis = -up
         try:
@@ -195,7 +202,9 @@ class Planner:
             self._dip(st, pot, "paint")
         st.color, st.paint_left = color, self.settings.paint_load
 
-    def _seed_at(self, st: _State, targets: np.ndarray, start: int, depth: float) -> np.ndarray | None:
+    def _seed_at(
+        self, st: _State, targets: np.ndarray, start: int, depth: float
+    ) -> np.ndarray | None:
         """Hover configuration above ``targets[start]`` whose IK branch follows the next
         :data:`SEED_LOOKAHEAD` of the stroke (checked every :data:`SEED_CHECK_SPACING`)."""
         s = self.settings
@@ -211,7 +220,13 @@ class Planner:
         return None if choice is None else choice[0]
 
     def _paint_from(
-        self, st: _State, index: int, q_hover: np.ndarray, targets: np.ndarray, depth: float, start: int
+        self,
+        st: _State,
+        index: int,
+        q_hover: np.ndarray,
+        targets: np.ndarray,
+        depth: float,
+        start: int,
     ) -> tuple[int, str | None]:
         """Travel to ``q_hover``, press, track ``targets[start:]``, lift off.
 
@@ -227,7 +242,9 @@ class Planner:
             log.debug("stroke %d: no free move to the start of target %d", index, start)
             return start - 1, "collision"
         surface0 = targets[start] + depth * normal
-        if not self._vertical(probe, "approach", index, surface0, s.hover_height, -depth, surface0, normal):
+        if not self._vertical(
+            probe, "approach", index, surface0, s.hover_height, -depth, surface0, normal
+        ):
             log.debug("stroke %d: approach to target %d blocked", index, start)
             return start - 1, "collision"
         t0 = time.perf_counter()
@@ -240,7 +257,9 @@ class Planner:
         while True:
             lift = _State(q=res.q[n_ok - 1])
             surface1 = res.tcp[n_ok - 1] + depth * normal
-            if self._vertical(lift, "retreat", index, surface1, -depth, s.hover_height, surface1, normal):
+            if self._vertical(
+                lift, "retreat", index, surface1, -depth, s.hover_height, surface1, normal
+            ):
                 break
             if n_ok == 1:
                 return start - 1, res.failure or "collision"
@@ -250,7 +269,9 @@ class Planner:
         # Commit: travel, approach, paint, retreat.
         st.segments.extend(probe.segments)
         st.travel_length += probe.travel_length
-        st.segments.append(PathSegment("paint", index, res.q[:n_ok], res.tcp[:n_ok], np.ones(n_ok, bool)))
+        st.segments.append(
+            PathSegment("paint", index, res.q[:n_ok], res.tcp[:n_ok], np.ones(n_ok, bool))
+        )
         st.segments.extend(lift.segments)
         st.q = lift.q
         d = np.linalg.norm(targets[start:] - res.tcp[n_ok - 1], axis=1)
@@ -258,7 +279,9 @@ class Planner:
         failure = res.failure if n_ok == len(res.q) else (res.failure or "collision")
         return reached, (None if reached >= len(targets) - 1 else failure)
 
-    def _paint_stroke(self, st: _State, index: int, targets: np.ndarray, arc: np.ndarray, depth: float) -> None:
+    def _paint_stroke(
+        self, st: _State, index: int, targets: np.ndarray, arc: np.ndarray, depth: float
+    ) -> None:
         """Paint one stroke, splitting off (and reporting) the parts that cannot be painted."""
         s = self.settings
         last = len(targets) - 1
@@ -266,6 +289,7 @@ class Planner:
         start = 0
         while start < last:
             q_hover = self._seed_at(st, targets, start, depth)
+            failure: str | None
             if q_hover is None:
                 reached, failure = start - 1, "unreachable"
             else:
@@ -290,6 +314,7 @@ class Planner:
         s = self.settings
         st = _State(q=self.home())
         q_home = st.q.copy()
+        self.transitions.via = [q_home]
         for index, stroke in enumerate(drawing.strokes):
             depth = s.brush.depth_for_width(stroke.width)
             xy = densify(stroke.points, s.waypoint_spacing)
@@ -298,7 +323,12 @@ class Planner:
             self._refill(st, stroke.color, float(arc[-1]))
             self._paint_stroke(st, index, targets, arc, depth)
             st.paint_left -= float(arc[-1])
-        self._travel(st, q_home)
+        try:
+            self._travel(st, q_home)
+        except BlockedMove:
+            raise PlannerError(
+                "no free move back to the rest pose at the end of the plan"
+            ) from None
         self.timings["total"] = time.perf_counter() - t_start
         self.timings["qp_steps"] = float(self.tracker.steps)
         return JointPlan(
@@ -308,6 +338,7 @@ class Planner:
             skipped=tuple(_merge_skipped(st.skipped)),
             settings=s.to_dict(),
             timings=dict(self.timings, travel_length=st.travel_length),
+            warnings=tuple(self.warnings),
         )
 
 

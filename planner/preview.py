@@ -26,7 +26,11 @@ PX_PER_M = 2000.0  # 0.5 mm per pixel
 
 
 def painted_image(
-    trajectory: Trajectory, drawing: Drawing, cell: Cell, brush: BrushModel, px_per_m: float = PX_PER_M
+    trajectory: Trajectory,
+    drawing: Drawing,
+    cell: Cell,
+    brush: BrushModel,
+    px_per_m: float = PX_PER_M,
 ) -> Image.Image:
     """Rasterise what the brush paints along ``trajectory`` (canvas frame, y up)."""
     w = max(int(np.ceil(drawing.width * px_per_m)), 1)
@@ -45,7 +49,9 @@ def painted_image(
         width = brush.width_at_depth(-p[2]) * px_per_m
         x, y = p[0] * px_per_m, (drawing.height - p[1]) * px_per_m
         if prev is not None and prev[3] == k:
-            draw.line([(prev[0], prev[1]), (x, y)], fill=colors[int(k)], width=max(int(round(width)), 1))
+            draw.line(
+                [(prev[0], prev[1]), (x, y)], fill=colors[int(k)], width=max(int(round(width)), 1)
+            )
         r = width / 2
         draw.ellipse([x - r, y - r, x + r, y + r], fill=colors[int(k)])
         prev = (x, y, width, int(k))

@@ -83,6 +83,10 @@ logger = logging.getLogger(__name__)
 _DUPLICATE_STEP = 1e-9
 #: Kinds whose samples may carry a stroke index.
 _STROKE_KINDS = ("paint", "approach", "retreat")
+#: Turn of the TCP path [rad] above which a paint segment is split and the arm stops.
+TCP_CORNER_ANGLE = math.radians(8.0)
+#: Segments that move the brush into or out of paint (canvas or pot): ``contact_speed``.
+CONTACT_KINDS = ("approach", "retreat", "dip")
 
 
 class SegmentRetimingError(RetimingError):
@@ -147,6 +151,7 @@ class RetimeSettings:
     Attributes:
         dt: controller period [s]; the trajectory is sampled at ``k dt`` plus the final instant.
         tcp_speed: TCP speed limit on paint segments [m/s].
+        contact_speed: TCP speed limit on approach, retreat and dip segments [m/s].
         velocity_scale, acceleration_scale, torque_scale: fractions (0, 1] of the IRB120
             limits (``robot.irb120`` velocity/acceleration, the model's torque limits).
         grid: the gridpoint policy.
@@ -161,6 +166,7 @@ class RetimeSettings:
 
     dt: float = 0.004
     tcp_speed: float = 0.05
+    contact_speed: float = 0.1
     velocity_scale: float = 1.0
     acceleration_scale: float = 1.0
     torque_scale: float = 1.0
@@ -172,8 +178,9 @@ class RetimeSettings:
     def __post_init__(self) -> None:
         if not self.dt > 0:
             raise SettingsError(f"retime.dt: must be positive, got {self.dt!r}")
-        if not self.tcp_speed > 0:
-            raise SettingsError(f"retime.tcp_speed: must be positive, got {self.tcp_speed!r}")
+        for name in ("tcp_speed", "contact_speed"):
+            if not getattr(self, name) > 0:
+                raise SettingsError(f"retime.{name}: must be positive, got {getattr(self, name)!r}")
         for name in ("velocity_scale", "acceleration_scale", "torque_scale"):
             v = getattr(self, name)
             if not 0 < v <= 1:
@@ -340,9 +347,11 @@ def _static_profile(seg: PathSegment, knots: np.ndarray, press: np.ndarray) -> S
 
 def segment_constraints(
     robot: RobotModel, settings: RetimeSettings
-) -> tuple[list[object], list[object]]:
-    """The TOPP-RA constraints of (other, paint) segments; built once per plan, since
-    toppra's constructors are slow (they format their limits) and they hold no path state."""
+) -> tuple[list[object], list[object], list[object]]:
+    """The TOPP-RA constraints of (travel, paint, contact) segments; built once per plan,
+    since toppra's constructors are slow (they format their limits) and hold no path state.
+    Contact segments (approach, retreat, dip) move the brush into or out of paint: they get
+    the ``contact_speed`` TCP limit, so the bristles touch down gently."""
     v_lim, a_lim, tau_lim = settings.limits(robot)
     interp = tcon.DiscretizationType.Interpolation  # collocation misses violations (#198)
     common: list[object] = [
@@ -355,7 +364,11 @@ def segment_constraints(
             interp,
         ),
     ]
-    return common, [*common, TcpSpeedConstraint(robot, settings.tcp_speed)]
+    return (
+        common,
+        [*common, TcpSpeedConstraint(robot, settings.tcp_speed)],
+        [*common, TcpSpeedConstraint(robot, settings.contact_speed)],
+    )
 
 
 def retime_segment(
@@ -363,7 +376,7 @@ def retime_segment(
     robot: RobotModel,
     settings: RetimeSettings,
     index: int = 0,
-    constraints: tuple[list[object], list[object]] | None = None,
+    constraints: tuple[list[object], list[object], list[object]] | None = None,
 ) -> SegmentProfile:
     """TOPP-RA on one rest-to-rest segment (see the module docstring for the constraints).
 
@@ -378,8 +391,8 @@ def retime_segment(
     if path is None:
         return _static_profile(seg, knots, press)
     grid = settings.grid.gridpoints(path, knots)
-    common, paint = constraints or segment_constraints(robot, settings)
-    used = paint if seg.kind == "paint" else common
+    common, paint, contact = constraints or segment_constraints(robot, settings)
+    used = paint if seg.kind == "paint" else contact if seg.kind in CONTACT_KINDS else common
     try:
         algo = talgo.TOPPRA(used, path, gridpoints=grid, solver_wrapper=settings.solver)
         sdd, sd, _ = algo.compute_parameterization(0.0, 0.0)
@@ -516,7 +529,12 @@ def split_at_corners(seg: PathSegment, angle: float | None) -> list[PathSegment]
     waypoints; each piece is retimed rest to rest."""
     if angle is None or len(seg.q) < 3:
         return [seg]
-    cuts = [0, *corner_indices(seg.q, angle).tolist(), len(seg.q) - 1]
+    corners = set(corner_indices(seg.q, angle).tolist())
+    if seg.kind == "paint":
+        # Stroke corners in the TCP path too: a spline through a kink overshoots (0.14 mm
+        # at an 18 deg turn after a 1.8 mm edge), even where the joint path turns less.
+        corners |= set(corner_indices(seg.tcp, TCP_CORNER_ANGLE).tolist())
+    cuts = [0, *sorted(corners), len(seg.q) - 1]
     return [
         PathSegment(
             seg.kind, seg.stroke, seg.q[a : b + 1], seg.tcp[a : b + 1], seg.press[a : b + 1]
@@ -565,9 +583,10 @@ def constant_speed_profile(
     v_lim, a_lim, tau_lim = settings.limits(robot)
     q, qs = path(grid), path(grid, 1)
     x_c = float(np.min(v_lim / np.maximum(np.abs(qs), 1e-300))) ** 2
-    if seg.kind == "paint":
-        rate = TcpSpeedConstraint(robot, settings.tcp_speed).tcp_rate(q, qs)
-        x_c = min(x_c, settings.tcp_speed**2 / float(np.max(rate)) ** 2)
+    if seg.kind == "paint" or seg.kind in CONTACT_KINDS:
+        v_tcp = settings.tcp_speed if seg.kind == "paint" else settings.contact_speed
+        rate = TcpSpeedConstraint(robot, v_tcp).tcp_rate(q, qs)
+        x_c = min(x_c, v_tcp**2 / float(np.max(rate)) ** 2)
     if not ramps:
         sd = np.full(len(grid), math.sqrt(x_c))
         return SegmentProfile(

@@ -75,6 +75,7 @@ class JointPlan:
     skipped: tuple[SkippedPart, ...] = ()
     settings: dict[str, Any] = field(default_factory=dict)
     timings: dict[str, float] = field(default_factory=dict)
+    warnings: tuple[str, ...] = ()  #: e.g. a dip that had to be skipped
 
     @property
     def complete(self) -> bool:

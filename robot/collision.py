@@ -147,7 +147,8 @@ class CollisionModel:
         self._live_names = self.self_pairs + self.env_pairs
         # Per live pair: the moving objects (indices into self.moving) it involves.
         self._live_movers = [
-            {self._moving_index[n] for n in pair if n in self._moving_index} for pair in self._live_names
+            {self._moving_index[n] for n in pair if n in self._moving_index}
+            for pair in self._live_names
         ]
 
     @property
@@ -166,7 +167,9 @@ class CollisionModel:
             return int(name[5:])
         return 6 if name == "brush" else 0
 
-    def query_pairs(self, q: np.ndarray, indices: np.ndarray, kinematics_done: bool = False) -> Distances:
+    def query_pairs(
+        self, q: np.ndarray, indices: np.ndarray, kinematics_done: bool = False
+    ) -> Distances:
         """Distances of the live pairs ``indices`` (into :attr:`live_pair_names`) at ``q``,
         moving only the objects those pairs involve.
 

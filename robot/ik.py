@@ -123,7 +123,9 @@ def ik_flange_all(base_T_flange: np.ndarray, q4_seed: float = 0.0) -> list[list[
     return sols
 
 
-def ik_flange(base_T_flange: np.ndarray, seed: Sequence[float] | None = None) -> np.ndarray:
+def ik_flange(
+    base_T_flange: np.ndarray, seed: Sequence[float] | np.ndarray | None = None
+) -> np.ndarray:
     """All joint solutions within the limits for a flange pose, nearest to ``seed`` first.
 
     Returns an ``(n, 6)`` array [rad]; ``n = 0`` means out of reach. Each branch is also
@@ -151,7 +153,9 @@ def ik_flange(base_T_flange: np.ndarray, seed: Sequence[float] | None = None) ->
 
 
 def ik(
-    base_T_tcp: np.ndarray, flange_T_tcp: np.ndarray, seed: Sequence[float] | None = None
+    base_T_tcp: np.ndarray,
+    flange_T_tcp: np.ndarray,
+    seed: Sequence[float] | np.ndarray | None = None,
 ) -> np.ndarray:
     """All joint solutions within limits for a TCP pose, nearest to ``seed`` first.
 
@@ -167,12 +171,16 @@ class ToolIK:
     def __init__(self, flange_T_tcp: np.ndarray) -> None:
         self.tcp_T_flange = _inv_se3(np.asarray(flange_T_tcp, dtype=float))
 
-    def solve(self, base_T_tcp: np.ndarray, seed: Sequence[float] | None = None) -> np.ndarray:
+    def solve(
+        self, base_T_tcp: np.ndarray, seed: Sequence[float] | np.ndarray | None = None
+    ) -> np.ndarray:
         return ik_flange(base_T_tcp @ self.tcp_T_flange, seed)
 
 
 def ik_nearest(
-    base_T_tcp: np.ndarray, flange_T_tcp: np.ndarray, seed: Sequence[float] | None = None
+    base_T_tcp: np.ndarray,
+    flange_T_tcp: np.ndarray,
+    seed: Sequence[float] | np.ndarray | None = None,
 ) -> np.ndarray:
     """The solution nearest to ``seed``; raises :class:`UnreachableError` if there is none."""
     sols = ik(base_T_tcp, flange_T_tcp, seed)

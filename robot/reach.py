@@ -73,9 +73,7 @@ def check_cell_reachable(cell: Cell, grid: int = 7, hover: float = 0.03) -> None
             point = np.array([u * c.width, v * c.height])
             for h in (0.0, hover):
                 if (
-                    reachable_configuration(
-                        robot, c.base_T_canvas, point, h, coll, cell.clearance
-                    )
+                    reachable_configuration(robot, c.base_T_canvas, point, h, coll, cell.clearance)
                     is None
                 ):
                     raise ConfigError(

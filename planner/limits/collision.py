@@ -84,7 +84,9 @@ class CollisionDamper:
         self._idx = self._scan(q)
         return self._idx
 
-    def distances(self, q: np.ndarray, kinematics_done: bool = False) -> tuple[np.ndarray, Distances]:
+    def distances(
+        self, q: np.ndarray, kinematics_done: bool = False
+    ) -> tuple[np.ndarray, Distances]:
         """Exact distances of the candidate pairs (indices into ``names``, Distances)."""
         idx = self._candidates(q)
         res = self.collision.query_pairs(q, idx, kinematics_done)

@@ -24,5 +24,5 @@ class PostureTask(Task):
     def compute_objective(self, configuration: Configuration) -> Objective:
         # J = I: H = w I and c = gain w e, without the matrix products.
         n = len(self.q_ref)
-        w = float(self.weight)  # type: ignore[arg-type]
+        w = float(np.asarray(self.weight).mean())
         return Objective(w * np.eye(n), self.gain * w * self.compute_error(configuration))

@@ -26,7 +26,9 @@ class ToolAxisTask(Task):
         R = configuration.base_T_tcp[:3, :3]
         a, z = self.axis, R[:, 2]
         # w = a x z, written out: numpy's cross is slow for single 3-vectors.
-        w = np.array([a[1] * z[2] - a[2] * z[1], a[2] * z[0] - a[0] * z[2], a[0] * z[1] - a[1] * z[0]])
+        w = np.array(
+            [a[1] * z[2] - a[2] * z[1], a[2] * z[0] - a[0] * z[2], a[0] * z[1] - a[1] * z[0]]
+        )
         return R[:, :2].T @ w
 
     def compute_jacobian(self, configuration: Configuration) -> np.ndarray:

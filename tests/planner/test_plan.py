@@ -32,7 +32,9 @@ def dh_tcp(q: np.ndarray, flange_T_tcp: np.ndarray) -> np.ndarray:
 def _polyline_distance(p: np.ndarray, poly: np.ndarray) -> float:
     a, b = poly[:-1], poly[1:]
     ab = b - a
-    t = np.clip(np.einsum("ij,ij->i", p - a, ab) / np.maximum(np.einsum("ij,ij->i", ab, ab), 1e-18), 0, 1)
+    t = np.clip(
+        np.einsum("ij,ij->i", p - a, ab) / np.maximum(np.einsum("ij,ij->i", ab, ab), 1e-18), 0, 1
+    )
     return float(np.min(np.linalg.norm(a + t[:, None] * ab - p, axis=1)))
 
 
@@ -48,7 +50,10 @@ def check_plan(plan: JointPlan, tol: float = TOL) -> dict[int, float]:
         q = seg.q
         assert np.all(q >= robot.q_min - 1e-9) and np.all(q <= robot.q_max + 1e-9)
         # Joint-linear interpolation between waypoints, as the retimer's path follows it.
-        fine = np.vstack([a + u * (b - a) for a, b in zip(q[:-1], q[1:], strict=True) for u in (0.0, 0.5)] + [q[-1:]])
+        fine = np.vstack(
+            [a + u * (b - a) for a, b in zip(q[:-1], q[1:], strict=True) for u in (0.0, 0.5)]
+            + [q[-1:]]
+        )
         for qk in fine[:: max(len(fine) // 40, 1)]:
             assert coll.query(qk).distance.min() >= cell.clearance - 1e-6
         if seg.kind != "paint":
@@ -69,8 +74,16 @@ def check_plan(plan: JointPlan, tol: float = TOL) -> dict[int, float]:
         xy = np.asarray(stroke.points)
         n = max(int(stroke.length / 0.001), 2)
         # Sample the stroke every mm; a sample is covered if a painted TCP path passes by.
-        samples = np.vstack([a + t * (b - a) for a, b in zip(xy[:-1], xy[1:], strict=True)
-                             for t in np.linspace(0, 1, max(int(np.linalg.norm(b - a) / 0.001), 1), endpoint=False)] + [xy[-1:]])
+        samples = np.vstack(
+            [
+                a + t * (b - a)
+                for a, b in zip(xy[:-1], xy[1:], strict=True)
+                for t in np.linspace(
+                    0, 1, max(int(np.linalg.norm(b - a) / 0.001), 1), endpoint=False
+                )
+            ]
+            + [xy[-1:]]
+        )
         hits = np.zeros(len(samples), bool)
         for path in painted.get(i, []):
             for k, s in enumerate(samples):
@@ -87,11 +100,19 @@ def _skipped_fraction(plan: JointPlan, i: int) -> float:
 
 def _drawing() -> Drawing:
     t = np.linspace(0, 2 * np.pi, 40)
-    return Drawing(0.297, 0.21, (
-        Stroke(np.array([[0.02, 0.03], [0.27, 0.03], [0.27, 0.18]]), 0.003),
-        Stroke(np.column_stack([0.15 + 0.08 * np.cos(t), 0.105 + 0.06 * np.sin(t)]), 0.002, "#d62728"),
-        Stroke(np.array([[0.04, 0.19], [0.12, 0.12]]), 0.004),
-    ))
+    return Drawing(
+        0.297,
+        0.21,
+        (
+            Stroke(np.array([[0.02, 0.03], [0.27, 0.03], [0.27, 0.18]]), 0.003),
+            Stroke(
+                np.column_stack([0.15 + 0.08 * np.cos(t), 0.105 + 0.06 * np.sin(t)]),
+                0.002,
+                "#d62728",
+            ),
+            Stroke(np.array([[0.04, 0.19], [0.12, 0.12]]), 0.004),
+        ),
+    )
 
 
 @pytest.fixture(scope="module")
@@ -107,19 +128,27 @@ def test_every_stroke_covered_end_to_end(table_plan: JointPlan) -> None:
 
 def test_segments_are_labelled_and_continuous(table_plan: JointPlan) -> None:
     kinds = [s.kind for s in table_plan.segments]
-    assert kinds.count("paint") >= 3 and "approach" in kinds and "retreat" in kinds and "dip" in kinds
+    assert (
+        kinds.count("paint") >= 3 and "approach" in kinds and "retreat" in kinds and "dip" in kinds
+    )
     for a, b in zip(table_plan.segments[:-1], table_plan.segments[1:], strict=True):
-        np.testing.assert_allclose(a.q[-1], b.q[0], atol=1e-12)  # each segment starts where the last ended
+        np.testing.assert_allclose(
+            a.q[-1], b.q[0], atol=1e-12
+        )  # each segment starts where the last ended
     # Colour change (black -> red -> black) rinses and dips: at least 3 paint dips and a rinse.
     assert kinds.count("dip") >= 8
 
 
 def test_near_the_wrist_singularity_on_the_easel() -> None:
     cell = easel_cell()
-    drawing = Drawing(0.297, 0.21, (
-        Stroke(np.array([[0.03, 0.03], [0.27, 0.03], [0.27, 0.18], [0.03, 0.18]]), 0.003),
-        Stroke(np.array([[0.03, 0.105], [0.27, 0.105]]), 0.002),
-    ))
+    drawing = Drawing(
+        0.297,
+        0.21,
+        (
+            Stroke(np.array([[0.03, 0.03], [0.27, 0.03], [0.27, 0.18], [0.03, 0.18]]), 0.003),
+            Stroke(np.array([[0.03, 0.105], [0.27, 0.105]]), 0.002),
+        ),
+    )
     plan = plan_drawing(drawing, cell)
     covered = check_plan(plan)
     for i in covered:
@@ -128,11 +157,19 @@ def test_near_the_wrist_singularity_on_the_easel() -> None:
 
 
 def test_reach_boundary_is_reported_not_dropped() -> None:
-    cell = replace(default_cell(), canvas=Canvas(origin=(0.40, 0.1485, 0.005)))  # far edge out of reach
+    cell = replace(
+        default_cell(), canvas=Canvas(origin=(0.40, 0.1485, 0.005))
+    )  # far edge out of reach
     drawing = Drawing(0.297, 0.21, (Stroke(np.array([[0.15, 0.02], [0.15, 0.20]]), 0.003),))
     plan = plan_drawing(drawing, cell)
     assert not plan.complete
-    assert {p.reason for p in plan.skipped} <= {"unreachable", "joint limit", "singular", "tracking", "collision"}
+    assert {p.reason for p in plan.skipped} <= {
+        "unreachable",
+        "joint limit",
+        "singular",
+        "tracking",
+        "collision",
+    }
     covered = check_plan(plan)
     assert covered[0] + _skipped_fraction(plan, 0) >= 0.98
     assert covered[0] > 0.3  # the near part is painted

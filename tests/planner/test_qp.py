@@ -28,10 +28,14 @@ def _fd_jacobian(robot: RobotModel, task, q: np.ndarray, eps: float = 1e-7) -> n
     return np.array(cols).T
 
 
-def test_tcp_position_jacobian_matches_finite_differences(robot: RobotModel, rng: np.random.Generator) -> None:
+def test_tcp_position_jacobian_matches_finite_differences(
+    robot: RobotModel, rng: np.random.Generator
+) -> None:
     for q in random_q(rng, robot, 10):
         task = TcpPositionTask(np.array([0.3, 0.1, 0.2]))
-        np.testing.assert_allclose(task.compute_jacobian(Configuration(robot, q)), _fd_jacobian(robot, task, q), atol=1e-6)
+        np.testing.assert_allclose(
+            task.compute_jacobian(Configuration(robot, q)), _fd_jacobian(robot, task, q), atol=1e-6
+        )
 
 
 def test_tool_axis_jacobian_exact_at_alignment(robot: RobotModel, rng: np.random.Generator) -> None:
@@ -41,10 +45,14 @@ def test_tool_axis_jacobian_exact_at_alignment(robot: RobotModel, rng: np.random
         task = ToolAxisTask(axis)
         conf = Configuration(robot, q)
         np.testing.assert_allclose(task.compute_error(conf), 0.0, atol=1e-12)
-        np.testing.assert_allclose(task.compute_jacobian(conf), _fd_jacobian(robot, task, q), atol=1e-6)
+        np.testing.assert_allclose(
+            task.compute_jacobian(conf), _fd_jacobian(robot, task, q), atol=1e-6
+        )
 
 
-def test_point_jacobian_matches_finite_differences(robot: RobotModel, rng: np.random.Generator) -> None:
+def test_point_jacobian_matches_finite_differences(
+    robot: RobotModel, rng: np.random.Generator
+) -> None:
     fid = robot.model.getFrameId("link_4")
     for q in random_q(rng, robot, 10):
         local = rng.normal(size=3) * 0.1
@@ -65,7 +73,11 @@ def test_point_jacobian_matches_finite_differences(robot: RobotModel, rng: np.ra
 
 
 def _tasks(q: np.ndarray, target: np.ndarray, axis: np.ndarray) -> list:  # type: ignore[type-arg]
-    return [TcpPositionTask(target), ToolAxisTask(axis, weight=1e-2), PostureTask(q, weight=1e-6, gain=0.01)]
+    return [
+        TcpPositionTask(target),
+        ToolAxisTask(axis, weight=1e-2),
+        PostureTask(q, weight=1e-6, gain=0.01),
+    ]
 
 
 def test_satisfied_task_gives_zero_step(robot: RobotModel, rng: np.random.Generator) -> None:
@@ -86,7 +98,11 @@ def test_error_falls_step_after_step(robot: RobotModel) -> None:
     for _ in range(12):
         conf = Configuration(robot, q)
         errors.append(float(np.linalg.norm(conf.tcp_position - target)))
-        qp = build_qp(conf, _tasks(q, target, T[:3, 2]), [limits.compute_bounds(conf), vel.compute_bounds(conf)])
+        qp = build_qp(
+            conf,
+            _tasks(q, target, T[:3, 2]),
+            [limits.compute_bounds(conf), vel.compute_bounds(conf)],
+        )
         q = q + solve_daqp(qp)
     assert all(b < a for a, b in zip(errors[:6], errors[1:7], strict=True))
     assert errors[-1] < 1e-9
@@ -97,7 +113,9 @@ def collision() -> CollisionModel:
     return CollisionModel(RobotModel(), default_cell())
 
 
-def test_backends_agree_with_active_bounds_and_dampers(collision: CollisionModel, rng: np.random.Generator) -> None:
+def test_backends_agree_with_active_bounds_and_dampers(
+    collision: CollisionModel, rng: np.random.Generator
+) -> None:
     robot = collision.robot
     damper = CollisionDamper(collision, d_safe=0.01, influence=0.2, gain=0.05)
     limits = JointPositionLimit(robot.q_min, robot.q_max, np.deg2rad(2))
@@ -111,7 +129,12 @@ def test_backends_agree_with_active_bounds_and_dampers(collision: CollisionModel
         vel = JointVelocityLimit(irb120.VELOCITY_LIMITS, 0.01)  # bounds become active
         damper.reset()
         con = damper.compute_constraint(conf)
-        qp = build_qp(conf, _tasks(q, target, axis), [limits.compute_bounds(conf), vel.compute_bounds(conf)], [con])
+        qp = build_qp(
+            conf,
+            _tasks(q, target, axis),
+            [limits.compute_bounds(conf), vel.compute_bounds(conf)],
+            [con],
+        )
         x_fast, x_ref = solve_daqp(qp), solve_cvxpy(qp)
         # Both feasible, same optimal cost; the minimiser itself is only defined up to the
         # nearly flat directions of H (the damping is 1e-6), so compare it loosely.
@@ -142,8 +165,12 @@ def test_damper_keeps_clearance_while_pushed_into_the_table(collision: Collision
     for _ in range(200):
         conf = Configuration(robot, q)
         vel = JointVelocityLimit(irb120.VELOCITY_LIMITS, 0.01)
-        qp = build_qp(conf, _tasks(q, target, T[:3, 2]), [limits.compute_bounds(conf), vel.compute_bounds(conf)],
-                      [damper.compute_constraint(conf)])
+        qp = build_qp(
+            conf,
+            _tasks(q, target, T[:3, 2]),
+            [limits.compute_bounds(conf), vel.compute_bounds(conf)],
+            [damper.compute_constraint(conf)],
+        )
         q = q + solve_daqp(qp)
         assert collision.query(q).distance.min() >= d_safe - 2e-4
     # It did go down until stopped (not stuck at the start).
