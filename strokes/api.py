@@ -35,10 +35,11 @@ def _is_svg(path: Path) -> bool:
         return True
     try:
         with path.open("rb") as handle:
-            head = handle.read(512).lstrip()
+            head = handle.read(1024).lstrip()
     except OSError:
         return False
-    return head.startswith(b"<?xml") or head.startswith(b"<svg")
+    head = head.removeprefix(b"\xef\xbb\xbf").lower()
+    return head.startswith(b"<?xml") or b"<svg" in head
 
 
 def default_mode(path: str | Path) -> str:

@@ -99,7 +99,11 @@ def test_csv_fk_lies_on_the_strokes_of_plan_json(planned: Path) -> None:
         poly = strokes[stroke[k]]
         a, b = poly[:-1], poly[1:]
         ab = b - a
-        tt = np.clip(np.einsum("ij,ij->i", p[:2] - a, ab) / np.maximum(np.einsum("ij,ij->i", ab, ab), 1e-18), 0, 1)
+        tt = np.clip(
+            np.einsum("ij,ij->i", p[:2] - a, ab) / np.maximum(np.einsum("ij,ij->i", ab, ab), 1e-18),
+            0,
+            1,
+        )
         worst = max(worst, float(np.min(np.linalg.norm(a + tt[:, None] * ab - p[:2], axis=1))))
     assert worst <= 1e-4
 

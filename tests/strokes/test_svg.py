@@ -211,3 +211,12 @@ def test_use_hidden_and_transparent_elements(tmp_path: Path) -> None:
     """
     d = _load(tmp_path, _svg(body), fit=False)
     assert sorted(round(s.length / MM, 6) for s in d) == [10.0, 20.0]
+
+
+def test_svg_recognised_by_content(tmp_path: Path) -> None:
+    data = b"\xef\xbb\xbf<!-- drawn by hand -->\n" + _svg(
+        '<line x1="0" y1="0" x2="10" y2="0" stroke="black"/>'
+    )
+    path = _write(tmp_path, data, "drawing.xml")
+    assert strokes.default_mode(path) == "svg"
+    assert len(strokes.load(path)) == 1
