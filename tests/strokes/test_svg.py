@@ -219,4 +219,4 @@ def test_svg_recognised_by_content(tmp_path: Path) -> None:
     )
     path = _write(tmp_path, data, "drawing.xml")
     assert strokes.default_mode(path) == "svg"
-    assert len(strokes.load(path)) == 1
+    assert len(strokes.load(path, max_length=None)) == 1
