@@ -69,6 +69,7 @@ class _Body:
     frame_id: int  # pinocchio frame carrying the shape (-1: fixed in the base frame)
     frame_T_shape: np.ndarray
     obj: fcl.CollisionObject
+    shape: fcl.CollisionGeometry
 
 
 #: Pairs of the SRDF list that the conservative capsules cannot check: link 2's and link 4's
@@ -101,23 +102,27 @@ class CollisionModel:
         for name in irb120.LINK_NAMES[1:6]:
             cap = irb120.LINK_CAPSULES[name]
             shape, T = _capsule_shape(cap.radius, np.array(cap.p0, float), np.array(cap.p1, float))
-            moving.append(_Body(name, model.getFrameId(name), T, fcl.CollisionObject(shape)))
+            moving.append(_Body(name, model.getFrameId(name), T, fcl.CollisionObject(shape), shape))
         # Link 6: a disc at the flange, axis along link_6 x, from the flange face inward.
         T6 = np.eye(4)
         T6[:3, :3] = _z_to(np.array([1.0, 0.0, 0.0]))
         T6[:3, 3] = [-irb120.FLANGE_DISC_THICKNESS / 2, 0.0, 0.0]
         disc = fcl.Cylinder(irb120.FLANGE_DISC_RADIUS, irb120.FLANGE_DISC_THICKNESS)
-        moving.append(_Body("link_6", model.getFrameId("link_6"), T6, fcl.CollisionObject(disc)))
+        moving.append(
+            _Body("link_6", model.getFrameId("link_6"), T6, fcl.CollisionObject(disc), disc)
+        )
         b0, b1 = cell.brush.capsule_segment
         shape, T = _capsule_shape(cell.brush.radius, b0, b1)
-        moving.append(_Body("brush", model.getFrameId("flange"), T, fcl.CollisionObject(shape)))
+        moving.append(
+            _Body("brush", model.getFrameId("flange"), T, fcl.CollisionObject(shape), shape)
+        )
         self.moving = moving
 
         base_cap = irb120.LINK_CAPSULES["base"]
         shape, T = _capsule_shape(
             base_cap.radius, np.array(base_cap.p0, float), np.array(base_cap.p1, float)
         )
-        self.base = _Body("base", -1, T, fcl.CollisionObject(shape, _transform(T)))
+        self.base = _Body("base", -1, T, fcl.CollisionObject(shape, _transform(T)), shape)
         self.environment = [_static_body(n, s, T) for n, s, T in _cell_shapes(cell)]
 
         by_name = {b.name: b for b in self.moving}
@@ -323,7 +328,7 @@ def _transform(T: np.ndarray) -> fcl.Transform:
 
 
 def _static_body(name: str, shape: fcl.CollisionGeometry, T: np.ndarray) -> _Body:
-    return _Body(name, -1, T, fcl.CollisionObject(shape, _transform(T)))
+    return _Body(name, -1, T, fcl.CollisionObject(shape, _transform(T)), shape)
 
 
 def _cell_shapes(cell: Cell) -> list[tuple[str, fcl.CollisionGeometry, np.ndarray]]:

@@ -11,8 +11,9 @@ Tournassoud's velocity damper). Only pairs closer than ``influence`` get a row.
 Exact distances are expensive (python-fcl, ~2 us a pair), so each pair keeps the distance
 and configuration of its last exact query and a conservative bound on how far it can have
 closed since: a point on an object carried by joints 1..k moves at most
-``R * sum_{j<=k} |q_j - q_j'|`` where ``R`` bounds the distance of any point of the arm and
-brush from any joint axis. Pairs whose bound stays beyond ``influence`` are not queried.
+``sum_{j<=k} R_j |q_j - q_j'|`` where ``R_j`` bounds the distance of any point carried by
+joint j from its axis (:data:`LEVER_ARMS`). Pairs whose bound stays beyond ``influence``
+are not queried.
 """
 
 from __future__ import annotations
@@ -23,9 +24,15 @@ from planner.configuration import Configuration
 from planner.limits.limit import Constraint
 from robot.collision import CollisionModel, Distances
 
-#: Upper bound on the distance of any arm or brush point from any joint axis [m]
-#: (0.58 m wrist reach + 0.072 m flange + 0.2 m brush, rounded up).
-LEVER_ARM = 0.9
+#: Pairs up to this much beyond the influence distance are still queried exactly at every
+#: step [m], so that small motions do not force a rescan of every pair's bound.
+WATCH_BAND = 0.01
+#: Upper bounds [m] on the distance of any point carried by joint j from axis j, from the
+#: chain lengths (IRB120.md) with a brush up to 0.15 m: axes 1-2 reach the brush tip over
+#: 0.27 + 0.31 + 0.072 + 0.15 m; axis 3 over 0.31 + 0.072 + 0.15 m; axes 4-5 over
+#: 0.072 + 0.15 m; axis 6 carries the brush along itself (its capsule radius and the flange
+#: disc). Rounded up; a test checks them on random motions.
+LEVER_ARMS = np.array([0.85, 0.85, 0.56, 0.25, 0.25, 0.05])
 
 
 class CollisionDamper:
@@ -50,25 +57,23 @@ class CollisionDamper:
         self._q_scan: np.ndarray | None = None
         self._idx = np.zeros(0, dtype=int)
         self._slack = 0.0
-        self._fresh = False
         self.exact_queries = 0
 
     def reset(self) -> None:
         self._q_last[:] = np.nan
         self._d_last[:] = -np.inf
         self._q_scan = None
-        self._fresh = False
 
     def _scan(self, q: np.ndarray) -> np.ndarray:
         """Indices of pairs whose distance may be below ``influence`` now (per-pair bound)."""
-        moved = np.abs(q - self._q_last)
+        moved = np.abs(q - self._q_last) * LEVER_ARMS
         cum = np.concatenate([np.zeros((self._n, 1)), np.cumsum(moved, axis=1)], axis=1)
         rows = np.arange(self._n)
-        bound = self._d_last - LEVER_ARM * (cum[rows, self._ka] + cum[rows, self._kb])
+        bound = self._d_last - (cum[rows, self._ka] + cum[rows, self._kb])
         # NaN (never queried) compares False: those are candidates too.
-        far = bound > self.influence
+        far = bound > self.influence + WATCH_BAND
         # Slack of the pairs left out: how much more any of them may close before the scan
-        # must be redone (every point moves at most LEVER_ARM * sum |dq| per side).
+        # must be redone (every point moves at most sum_j R_j |dq_j| per side).
         self._slack = float(np.min(bound[far] - self.influence)) if far.any() else np.inf
         return np.flatnonzero(~far)
 
@@ -76,11 +81,10 @@ class CollisionDamper:
         """Pairs to query exactly: the last scan's set while no left-out pair can have
         closed its slack (one L1 norm per step), else a fresh scan."""
         if self._q_scan is not None:
-            closed = 2.0 * LEVER_ARM * float(np.abs(q - self._q_scan).sum())
+            closed = 2.0 * float(LEVER_ARMS @ np.abs(q - self._q_scan))
             if closed < self._slack:
                 return self._idx
         self._q_scan = np.array(q, dtype=float)
-        self._fresh = bool(np.isnan(self._q_last[:, 0]).any())
         self._idx = self._scan(q)
         return self._idx
 
@@ -90,13 +94,18 @@ class CollisionDamper:
         """Exact distances of the candidate pairs (indices into ``names``, Distances)."""
         idx = self._candidates(q)
         res = self.collision.query_pairs(q, idx, kinematics_done)
-        if self._fresh:
-            # Pairs queried for the first time: rescan once their distances are known.
-            self._q_scan = None
-            self._fresh = False
         self._q_last[idx] = q
         self._d_last[idx] = res.distance
         self.exact_queries += len(idx)
+        # Candidates found beyond the influence distance leave the set; their margin joins
+        # the slack, discounted by how far q already is from the scan's reference.
+        far = res.distance > self.influence + WATCH_BAND
+        if far.any() and self._q_scan is not None:
+            moved = 2.0 * float(LEVER_ARMS @ np.abs(q - self._q_scan))
+            self._slack = min(self._slack, float(res.distance[far].min()) - self.influence - moved)
+            self._idx = idx[~far]
+            if self._slack <= 0.0:
+                self._q_scan = None
         return idx, res
 
     def compute_constraint(self, configuration: Configuration) -> Constraint:

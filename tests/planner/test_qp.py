@@ -175,3 +175,27 @@ def test_damper_keeps_clearance_while_pushed_into_the_table(collision: Collision
         assert collision.query(q).distance.min() >= d_safe - 2e-4
     # It did go down until stopped (not stuck at the start).
     assert fk(robot, q, "tcp")[2, 3] < T[2, 3] - 0.05
+
+
+def test_lever_arms_bound_every_point_motion(
+    collision: CollisionModel, rng: np.random.Generator
+) -> None:
+    """|p(q') - p(q)| <= sum_{j<=k} R_j |q'_j - q_j| for points on every moving object."""
+    from planner.limits.collision import LEVER_ARMS
+
+    robot = collision.robot
+    for q in random_q(rng, robot, 50):
+        q2 = q + rng.normal(0, 0.05, 6)
+        for body in collision.moving:
+            k = collision.joint_count(body.name)
+            T1 = fk(robot, q, robot.model.frames[body.frame_id].name) @ body.frame_T_shape
+            T2 = fk(robot, q2, robot.model.frames[body.frame_id].name) @ body.frame_T_shape
+            geom = body.shape
+            half = getattr(geom, "lz", 0.0) / 2
+            radius = getattr(geom, "radius", 0.0)
+            for z in (-half, half):
+                for _ in range(4):
+                    d = rng.normal(size=3)
+                    local = np.array([0.0, 0.0, z]) + radius * d / np.linalg.norm(d)
+                    moved = np.linalg.norm((T2 - T1)[:3, :3] @ local + (T2 - T1)[:3, 3])
+                    assert moved <= LEVER_ARMS[:k] @ np.abs(q2 - q)[:k] + 1e-12, body.name
