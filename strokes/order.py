@@ -181,16 +181,16 @@ class _Tour:
         """Recompute edges lo..hi (inclusive) from A and B."""
         n = self.n
         lo, hi = max(lo, 0), min(hi, n)
-        e = np.arange(lo, hi + 1)
-        inner_l = e >= 1
-        self.L[e[inner_l]] = self.B[e[inner_l] - 1]
-        inner_r = e < n
-        self.R[e[inner_r]] = self.A[e[inner_r]]
+        a0 = max(lo, 1)
+        self.L[a0 : hi + 1] = self.B[a0 - 1 : hi]
+        b1 = min(hi, n - 1)
+        self.R[lo : b1 + 1] = self.A[lo : b1 + 1]
         if lo == 0:
             self.L[0] = self.start if self.start is not None else 0.0
         if hi == n:
             self.R[n] = 0.0
-        d = np.hypot(*(self.R[lo : hi + 1] - self.L[lo : hi + 1]).T)
+        diff = self.R[lo : hi + 1] - self.L[lo : hi + 1]
+        d = np.hypot(diff[:, 0], diff[:, 1])
         if lo == 0 and self.start is None:
             d[0] = 0.0
         if hi == n:
