@@ -203,6 +203,7 @@ def _batch(args: argparse.Namespace) -> int:
         "tolerance",
         "tilt",
         "backend",
+        "paint_speed",
     )
     options = {k: getattr(args, k) for k in keys}
     options["quiet"] = True

@@ -7,7 +7,9 @@ import logging
 import sys
 from pathlib import Path
 
+from planner.errors import SettingsError
 from planner.pipeline import EXIT_INVALID, PlanJob, StrokeOptions, run
+from planner.retime import RetimeSettings
 from planner.settings import PlanSettings
 from robot.cell import load_cell
 from strokes.units import parse_angle, parse_length
@@ -53,13 +55,16 @@ def add_job_options(p: argparse.ArgumentParser) -> None:
     p.add_argument("--tolerance", default="0.1mm", help="TCP tracking tolerance (default 0.1mm)")
     p.add_argument("--tilt", default="5deg", help="tool tilt tolerance (default 5deg)")
     p.add_argument("--backend", choices=["daqp", "cvxpy"], default="daqp", help="QP backend")
+    p.add_argument(
+        "--paint-speed", default="50mm/s", help="TCP speed while painting (default 50mm/s)"
+    )
     p.add_argument("--force", action="store_true", help="replace an existing output folder")
 
 
 def job_from_args(args: argparse.Namespace, input_path: Path | None, out: Path) -> PlanJob:
     cell = load_cell(args.config, preset=args.preset)
     if args.colors < 1:
-        raise ValueError("--colors must be at least 1")
+        raise SettingsError(f"--colors: must be at least 1, got {args.colors}")
     opts = StrokeOptions(
         mode=args.mode,
         margin=parse_length(args.margin),
@@ -73,7 +78,11 @@ def job_from_args(args: argparse.Namespace, input_path: Path | None, out: Path) 
         tilt_tolerance=parse_angle(args.tilt),
         qp_backend=args.backend,
     )
-    return PlanJob(input_path, out, cell, opts, settings, force=args.force)
+    speed = str(args.paint_speed).strip()
+    if not speed.endswith("/s"):
+        raise SettingsError(f"--paint-speed: expected a speed like 50mm/s, got {speed!r}")
+    retime = RetimeSettings(tcp_speed=parse_length(speed[:-2]))
+    return PlanJob(input_path, out, cell, opts, settings, retime, force=args.force)
 
 
 def _plan(args: argparse.Namespace) -> int:

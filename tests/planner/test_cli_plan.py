@@ -200,6 +200,7 @@ def _options() -> dict[str, object]:
         "tolerance": "0.1mm",
         "tilt": "5deg",
         "backend": "daqp",
+        "paint_speed": "50mm/s",
         "quiet": True,
     }
 
