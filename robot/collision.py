@@ -149,6 +149,8 @@ class CollisionModel:
         self._self_objs = [(by_name[a].obj, by_name[b].obj) for a, b in self.self_pairs]
         self._env_objs = [(by_name[a].obj, env_by_name[b].obj) for a, b in self.env_pairs]
         self._live = self._self_objs + self._env_objs
+        # Candidate subsets repeat from one QP step to the next: cache their object lists.
+        self._subset_cache: dict[bytes, tuple[list, list, list[int]]] = {}
         self._live_names = self.self_pairs + self.env_pairs
         # Per live pair: the moving objects (indices into self.moving) it involves.
         self._live_movers = [
@@ -181,8 +183,16 @@ class CollisionModel:
         ``kinematics_done``: the robot's data already holds the joint placements at ``q``
         (e.g. after ``pin.computeJointJacobians``), so forward kinematics is not redone.
         """
-        live, names, movers = self._live, self._live_names, self._live_movers
-        needed = set().union(*(movers[k] for k in indices)) if len(indices) else set()
+        key = indices.tobytes() if isinstance(indices, np.ndarray) else bytes(str(indices), "ascii")
+        plan = self._subset_cache.get(key)
+        if plan is None:
+            idx = [int(k) for k in indices]
+            needed = sorted(set().union(*(self._live_movers[k] for k in idx))) if idx else []
+            plan = ([self._live[k] for k in idx], [self._live_names[k] for k in idx], needed)
+            if len(self._subset_cache) > 256:
+                self._subset_cache.clear()
+            self._subset_cache[key] = plan
+        pairs, names, needed = plan
         if needed:
             model, data = self.robot.model, self.robot.data
             if not kinematics_done:
@@ -191,7 +201,7 @@ class CollisionModel:
                 body = self.moving[i]
                 M = pin.updateFramePlacement(model, data, body.frame_id) * self._frame_M_shape[i]
                 body.obj.setTransform(fcl.Transform(M.rotation, M.translation))
-        return self._run([live[k] for k in indices], [names[k] for k in indices], False)
+        return self._run(pairs, names, False)
 
     def object_frame(self, name: str) -> int:
         """Pinocchio frame id carrying object ``name`` (-1 for anything fixed)."""
