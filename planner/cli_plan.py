@@ -88,9 +88,26 @@ def job_from_args(args: argparse.Namespace, input_path: Path | None, out: Path) 
 def _plan(args: argparse.Namespace) -> int:
     out = Path(args.output)
     job = job_from_args(args, Path(args.input) if args.input else None, out)
-    result = run(job)
-    s = result.summary()
     quiet = getattr(args, "quiet", False)
+    from rich.console import Console
+    from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn
+
+    console = Console(stderr=True)
+    bar = Progress(
+        TextColumn("[bold]planning strokes"),
+        BarColumn(),
+        MofNCompleteColumn(),
+        TimeElapsedColumn(),
+        console=console,
+        transient=True,
+        disable=quiet or not console.is_terminal,
+    )
+    with bar:
+        task = bar.add_task("plan", total=None)
+        result = run(
+            job, progress=lambda done, total: bar.update(task, completed=done, total=total)
+        )
+    s = result.summary()
     if not quiet:
         lines = [
             f"strokes           {s['strokes']}"

@@ -161,7 +161,7 @@ def _preview_writer(
     return write
 
 
-def run(job: PlanJob) -> PlanResult:
+def run(job: PlanJob, progress: Callable[[int, int], None] | None = None) -> PlanResult:
     """Plan ``job`` end to end and write its plan folder (unless validation fails)."""
     from planner.export import write_plan_folder
     from planner.plots import plot_joints
@@ -176,7 +176,7 @@ def run(job: PlanJob) -> PlanResult:
         raise strokes.NothingToDrawError(f"{source}: nothing to paint")
 
     t = time.perf_counter()
-    plan = plan_drawing(drawing, job.cell, job.plan)
+    plan = plan_drawing(drawing, job.cell, job.plan, progress)
     timings["plan"] = time.perf_counter() - t
     t = time.perf_counter()
     robot = RobotModel(brush=job.cell.brush, payload_mass=job.cell.payload_mass)

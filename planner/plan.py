@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import logging
 import time
+from collections.abc import Callable
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -309,7 +310,10 @@ class Planner:
             st.skipped.append(SkippedPart(index, float(arc[gap_start]), float(arc[nxt]), failure))
             start = nxt
 
-    def plan(self, drawing: Drawing) -> JointPlan:
+    def plan(
+        self, drawing: Drawing, progress: Callable[[int, int], None] | None = None
+    ) -> JointPlan:
+        """Plan every stroke of ``drawing``; ``progress(done, total)`` after each stroke."""
         t_start = time.perf_counter()
         s = self.settings
         st = _State(q=self.home())
@@ -322,6 +326,8 @@ class Planner:
             targets = self.to_base(xy, -depth)
             self._refill(st, stroke.color, float(arc[-1]))
             self._paint_stroke(st, index, targets, arc, depth)
+            if progress is not None:
+                progress(index + 1, len(drawing.strokes))
             st.paint_left -= float(arc[-1])
         try:
             self._travel(st, q_home)
@@ -358,6 +364,11 @@ def _merge_skipped(parts: list[SkippedPart]) -> list[SkippedPart]:
     return out
 
 
-def plan_drawing(drawing: Drawing, cell: Cell, settings: PlanSettings | None = None) -> JointPlan:
+def plan_drawing(
+    drawing: Drawing,
+    cell: Cell,
+    settings: PlanSettings | None = None,
+    progress: Callable[[int, int], None] | None = None,
+) -> JointPlan:
     """Plan ``drawing`` (canvas frame, in painting order) in ``cell``."""
-    return Planner(cell, settings).plan(drawing)
+    return Planner(cell, settings).plan(drawing, progress)
