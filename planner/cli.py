@@ -21,12 +21,14 @@ def build_parser() -> argparse.ArgumentParser:
     from planner.cli_batch import add_parser as add_batch
     from planner.cli_check import add_parser as add_check
     from planner.cli_plan import add_parser as add_plan
+    from planner.cli_simulate import add_parser as add_simulate
     from robot.cli import add_parser as add_robot
     from strokes.cli import add_parser as add_strokes
 
     add_plan(sub)
     add_batch(sub)
     add_check(sub)
+    add_simulate(sub)
     add_strokes(sub)
     add_robot(sub)
     return parser

@@ -123,6 +123,14 @@ def test_check_passes_on_the_written_folder(planned: Path) -> None:
     assert proc.returncode == 0, proc.stdout + proc.stderr
 
 
+def test_simulate_tracks_the_plan(planned: Path) -> None:
+    exact = json.loads(paintplan("simulate", str(planned), "--json").stdout)
+    heavy = json.loads(paintplan("simulate", str(planned), "--mass-error", "10%", "--json").stdout)
+    assert exact["tcp_error_max_m"] < 5e-5  # the exact model: computed torque cancels it
+    assert exact["tcp_error_max_m"] < heavy["tcp_error_max_m"] < 3e-3
+    assert heavy["mass_scale"] == pytest.approx(1.1)
+
+
 def test_deterministic_output(tmp_path: Path) -> None:
     src = small_strokes(tmp_path / "s.json")
     outs = [tmp_path / "a", tmp_path / "b"]
