@@ -9,7 +9,6 @@ from __future__ import annotations
 
 import io
 import os
-import tempfile
 from pathlib import Path
 
 import numpy as np
@@ -20,6 +19,7 @@ from planner.types import Trajectory
 from robot.cell import Cell
 from robot.kinematics import fk
 from robot.model import RobotModel
+from strokes.io import atomic_write_bytes
 from strokes.types import Drawing
 
 PX_PER_M = 2000.0  # 0.5 mm per pixel
@@ -79,16 +79,6 @@ def side_by_side(panels: list[tuple[str, Image.Image]], height: int = 420) -> Im
 
 def write_png(image: Image.Image, path: str | os.PathLike[str]) -> Path:
     """Write a PNG atomically (temporary file in the same folder, then rename)."""
-    path = Path(path)
     buf = io.BytesIO()
     image.save(buf, format="PNG")
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", dir=path.parent)
-    try:
-        with os.fdopen(fd, "wb") as f:
-            f.write(buf.getvalue())
-        os.chmod(tmp, 0o644)  # mkstemp creates 0600
-        os.replace(tmp, path)
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise
-    return path
+    return atomic_write_bytes(Path(path), buf.getvalue())
