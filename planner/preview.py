@@ -2,7 +2,8 @@
 
 The painted panel is rendered from the trajectory itself: at every sample whose brush tip
 is at or below the canvas surface, the tip position (FK, canvas frame) and press depth give
-a footprint of width ``brush.width_at_depth(depth)``, swept from sample to sample.
+a footprint of width ``brush.width_at_depth(depth)``, swept from sample to sample, in the
+colour of the pot the brush was dipped in.
 """
 
 from __future__ import annotations
@@ -39,7 +40,14 @@ def painted_image(
     draw = ImageDraw.Draw(image)
     robot = RobotModel(brush=cell.brush)
     canvas_T_base = np.linalg.inv(cell.base_T_canvas)
-    colors = [s.color for s in drawing.strokes]
+    # The brush carries the paint of the pot it was dipped in (nearest colour), not the
+    # picture's exact colour.
+    from planner.plan import pot_for
+
+    pots = [pot_for(cell, s.color) for s in drawing.strokes]
+    colors = [
+        p.color if p is not None else s.color for p, s in zip(pots, drawing.strokes, strict=True)
+    ]
     prev: tuple[float, float, float, int] | None = None
     for q, k in zip(trajectory.q, trajectory.stroke, strict=True):
         if k < 0:
