@@ -35,6 +35,8 @@ log = logging.getLogger(__name__)
 SEED_CHECK_SPACING = 0.01
 #: How far ahead along a stroke the chosen branch must be followable [m].
 SEED_LOOKAHEAD = 0.05
+#: RGB distance beyond which a stroke's colour counts as not matched by its pot.
+COLOR_WARN_DISTANCE = 60.0
 #: Step along a stroke when looking for a place to restart after a failure [m].
 SKIP_STEP = 0.004
 
@@ -200,6 +202,10 @@ class Planner:
                 self._dip(st, rinse, "rinse")
         pot = pot_for(self.cell, color)
         if pot is not None:
+            if float(np.linalg.norm(_hex_rgb(pot.color) - _hex_rgb(color))) > COLOR_WARN_DISTANCE:
+                note = f"colour {color} has no pot of its own: painted with {pot.color}"
+                if note not in self.warnings:
+                    self.warnings.append(note)
             self._dip(st, pot, "paint")
         st.color, st.paint_left = color, self.settings.paint_load
 
