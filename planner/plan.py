@@ -130,63 +130,61 @@ class Planner:
         st: _State,
         kind: str,
         stroke: int | None,
-        base_xy: np.ndarray,
-        z0: float,
-        z1: float,
         surface: np.ndarray,
         normal: np.ndarray,
+        z0: float,
+        z1: float,
+        axis: np.ndarray | None = None,
+        paints: bool = True,
     ) -> bool:
-        """Track a straight move along ``normal`` from height ``z0`` to ``z1`` above
-        ``surface`` point; ``press`` marks heights <= 0."""
+        """Track a straight move along ``normal`` from height ``z0`` to ``z1`` above the
+        ``surface`` point (base frame [m]), tool z along ``axis`` (default: into the canvas).
+
+        Commits the segment to ``st`` only when every target is reached. ``press`` marks the
+        waypoints at or below the surface when the move ``paints`` (canvas), none otherwise.
+        """
         n = max(int(np.ceil(abs(z1 - z0) / self.settings.waypoint_spacing)), 1)
-        heights = np.linspace(z0, z1, n + 1)
-        targets = surface + heights[:, None] * normal
+        targets = surface + np.linspace(z0, z1, n + 1)[:, None] * normal
         t0 = time.perf_counter()
-        res = self.tracker.track(st.q, targets, self.axis)
+        res = self.tracker.track(st.q, targets, self.axis if axis is None else axis)
         self.timings["track"] += time.perf_counter() - t0
         if res.failure is not None:
             return False
-        h = (res.tcp - surface) @ normal
-        st.segments.append(PathSegment(kind, stroke, res.q, res.tcp, h <= 1e-9))
+        press = ((res.tcp - surface) @ normal <= 1e-9) & paints
+        st.segments.append(PathSegment(kind, stroke, res.q, res.tcp, press))
         st.q = res.q[-1]
         return True
 
-    def _dip(self, st: _State, pot: Pot, kind_note: str) -> None:
+    def _dip(self, st: _State, pot: Pot) -> None:
         """Travel above ``pot``, dip to ``dip_depth`` below its rim and come back up."""
         s = self.settings
         rim = pot.rim_center
         up = np.array([0.0, 0.0, 1.0])
-        above = rim + s.travel_height * up
-        pose = tool_pose(above, -up, self.base_T_canvas[:3, 0])
-        choice = self.seeder.choose(
-            [pose, tool_pose(rim - s.dip_depth * up, -up, self.base_T_canvas[:3, 0])], st.q
-        )
-        if choice is None:
-            log.warning("pot %s cannot be reached upright: dip skipped", pot.color)
-            self.warnings.append(f"pot {pot.color} cannot be reached upright: dip skipped")
-            return
+        poses = [
+            tool_pose(rim + h * up, -up, self.base_T_canvas[:3, 0])
+            for h in (s.travel_height, -s.dip_depth)
+        ]
+        choice = self.seeder.choose(poses, st.q)
         try:
-            self._travel(st, choice[0])
-        except BlockedMove:
-            log.warning("no free move to pot %s: dip skipped", pot.color)
-            self.warnings.append(f"no free move to pot {pot.color}: dip skipped")
+            if choice is None:
+                raise BlockedMove("cannot be reached upright")
+            probe = _State(q=st.q)
+            self._travel(probe, choice[0])
+            down = self._vertical(
+                probe, "dip", None, rim, up, s.travel_height, -s.dip_depth, -up, False
+            )
+            if not down or not self._vertical(
+                probe, "dip", None, rim, up, -s.dip_depth, s.travel_height, -up, False
+            ):
+                raise BlockedMove("the dip itself is blocked")
+        except BlockedMove as exc:
+            note = f"pot {pot.color}: {exc}; dip skipped"
+            log.warning(note)
+            self.warnings.append(note)
             return
-        axis = self.axis
-        self.axis = -up
-        try:
-            ok = self._vertical(st, "dip", None, rim, s.travel_height, -s.dip_depth, rim, up)
-            ok = ok and self._vertical(st, "dip", None, rim, -s.dip_depth, s.travel_height, rim, up)
-        finally:
-            self.axis = axis
-        if not ok:
-            log.warning("dip into pot %s (%s) failed", pot.color, kind_note)
-        # The dip's own samples are not painting: clear their press flags.
-        for i in range(len(st.segments) - 2, len(st.segments)):
-            seg = st.segments[i]
-            if seg.kind == "dip":
-                st.segments[i] = PathSegment(
-                    "dip", None, seg.q, seg.tcp, np.zeros(len(seg.q), bool)
-                )
+        st.segments.extend(probe.segments)
+        st.travel_length += probe.travel_length
+        st.q = probe.q
 
     def _refill(self, st: _State, color: str, length: float) -> None:
         """Dip when the load is spent or the colour changes (rinsing first)."""
@@ -199,14 +197,14 @@ class Planner:
         if changed:
             rinse = next((p for p in self.cell.pots if p.color == "rinse"), None)
             if rinse is not None:
-                self._dip(st, rinse, "rinse")
+                self._dip(st, rinse)
         pot = pot_for(self.cell, color)
         if pot is not None:
             if float(np.linalg.norm(_hex_rgb(pot.color) - _hex_rgb(color))) > COLOR_WARN_DISTANCE:
                 note = f"colour {color} has no pot of its own: painted with {pot.color}"
                 if note not in self.warnings:
                     self.warnings.append(note)
-            self._dip(st, pot, "paint")
+            self._dip(st, pot)
         st.color, st.paint_left = color, self.settings.paint_load
 
     def _seed_at(
@@ -249,9 +247,7 @@ class Planner:
             log.debug("stroke %d: no free move to the start of target %d", index, start)
             return start - 1, "collision"
         surface0 = targets[start] + depth * normal
-        if not self._vertical(
-            probe, "approach", index, surface0, s.hover_height, -depth, surface0, normal
-        ):
+        if not self._vertical(probe, "approach", index, surface0, normal, s.hover_height, -depth):
             log.debug("stroke %d: approach to target %d blocked", index, start)
             return start - 1, "collision"
         t0 = time.perf_counter()
@@ -264,9 +260,7 @@ class Planner:
         while True:
             lift = _State(q=res.q[n_ok - 1])
             surface1 = res.tcp[n_ok - 1] + depth * normal
-            if self._vertical(
-                lift, "retreat", index, surface1, -depth, s.hover_height, surface1, normal
-            ):
+            if self._vertical(lift, "retreat", index, surface1, normal, -depth, s.hover_height):
                 break
             if n_ok == 1:
                 return start - 1, res.failure or "collision"

@@ -518,6 +518,7 @@ label { user-select: none; white-space: nowrap; }
   <input id="scrub" type="range" min="0" max="1" step="any" value="0" title="time">
   <span id="time"></span>
   <label><input id="targets" type="checkbox" checked> target strokes</label>
+  <label><input id="ghost" type="checkbox"> see-through arm</label>
 </div>
 <script type="application/json" id="paintplan-data">__PAINTPLAN_DATA__</script>
 <script>
@@ -711,7 +712,7 @@ const board = { faces: boxFaces(boardCentre, cAx, [cw / 2, ch / 2, th / 2]),
   centre: boardCentre };
 const BOARD = rgb("#c9b48c"), PAPER = rgb("#ffffff");
 
-function pathWidth(width, p) { return Math.max(0.75, foc * width / Math.max(depth(p), NEAR)); }
+function pathWidth(width, p) { return Math.max(1.25, foc * width / Math.max(depth(p), NEAR)); }
 function drawSurface() {
   ctx.lineCap = "round"; ctx.lineJoin = "round";
   if (showTargets) {
@@ -780,6 +781,7 @@ function capsuleItem(name, a, b, r, color) {
     const pa = proj(a), pb = proj(b);
     if (pa[2] < NEAR || pb[2] < NEAR) return;
     const pr = foc * r / ((pa[2] + pb[2]) / 2);
+    ctx.globalAlpha = ghost && name !== "bristles" ? 0.3 : 1;
     if (Math.hypot(pb[0] - pa[0], pb[1] - pa[1]) < 0.01) pb[0] = pa[0] + 0.01;
     ctx.lineCap = "round";
     const seg = (dx, dy, w, style) => {
@@ -790,11 +792,12 @@ function capsuleItem(name, a, b, r, color) {
     seg(0, 0, 2 * pr, css(color, 0.78));
     seg(-0.12 * pr, -0.16 * pr, 1.45 * pr, css(color, 1));
     seg(-0.3 * pr, -0.38 * pr, 0.55 * pr, css(lighten(color, 0.55), 1));
+    ctx.globalAlpha = 1;
   } };
 }
 
 // ---- state -----------------------------------------------------------------------------
-let time = 0, playing = false, speed = 1, showTargets = true, dirty = true;
+let time = 0, playing = false, speed = 1, showTargets = true, ghost = false, dirty = true;
 function segmentAt(t) {
   let a = 0, b = segs.length;
   while (a < b) { const m = (a + b) >> 1; if (segs[m][2] <= t) a = m + 1; else b = m; }
@@ -827,8 +830,10 @@ function render() {
   for (const b of boxes) items.push(convexItem(b.faces, b.centre, (v) => drawBox(v, b.color)));
   items.push(convexItem(board.faces, board.centre, (v) => {
     for (const f of v) {
-      polygon(f.pts, shade(surface.match(f) ? PAPER : BOARD, f.n), "rgba(40,50,60,0.45)");
-      if (surface.match(f)) drawSurface();
+      const paper = surface.match(f);
+      const fill = paper ? css(PAPER, 0.9 + 0.1 * Math.max(0, dot(f.n, LIGHT))) : shade(BOARD, f.n);
+      polygon(f.pts, fill, "rgba(40,50,60,0.45)");
+      if (paper) drawSurface();
     }
   }));
   for (const p of cellD.pots) items.push(potItem(p));
@@ -849,7 +854,8 @@ function hud() {
   if (document.activeElement !== sc || playing) sc.value = String(time);
   const g = segmentAt(time);
   let text = "at rest", colour = null;
-  if (g) {
+  if (duration > 0 && time >= duration) text = "finished";
+  else if (g) {
     const [kind, s] = g;
     const st = s >= 0 && s < strokes.length ? s : -1;
     if (st >= 0) colour = strokes[st].color;
@@ -859,7 +865,7 @@ function hud() {
   }
   $("segtext").textContent = text;
   $("swatch").style.background = colour || "transparent";
-  $("swatch").style.visibility = colour ? "visible" : "hidden";
+  $("swatch").style.display = colour ? "inline-block" : "none";
   $("count").textContent = `strokes painted: ${paintedStrokes(time)} / ${strokes.length}`;
   $("play").innerHTML = playing ? "&#10074;&#10074; Pause" : "&#9654; Play";
 }
@@ -893,6 +899,7 @@ const scrub = $("scrub");
 scrub.max = String(duration);
 scrub.addEventListener("input", () => { time = Number(scrub.value); dirty = true; });
 $("targets").addEventListener("change", (e) => { showTargets = e.target.checked; dirty = true; });
+$("ghost").addEventListener("change", (e) => { ghost = e.target.checked; dirty = true; });
 let drag = null;
 cvs.addEventListener("contextmenu", (e) => e.preventDefault());
 cvs.addEventListener("pointerdown", (e) => {
