@@ -640,7 +640,7 @@ function resetCamera() {
   if (Math.abs(canvasNormal[2]) > 0.7) { cam.yaw = -0.5; cam.pitch = 0.8; }
   else { cam.yaw = Math.atan2(canvasNormal[1], canvasNormal[0]) - 0.9; cam.pitch = 0.42; }
   const aspect = Math.min(1, W / Math.max(H, 1));
-  cam.dist = Math.max(0.4, 1.02 * r / Math.sin(cam.fov / 2) / aspect);
+  cam.dist = Math.max(0.4, 0.92 * r / Math.sin(cam.fov / 2) / aspect);
 }
 function setupCamera() {
   const cp = Math.cos(cam.pitch), sp = Math.sin(cam.pitch), t = cam.target;
