@@ -61,11 +61,19 @@ def quality_failures(cases: list[dict[str, Any]]) -> list[str]:
                 f"{cv['timings']['plan']:.2f} s"
             )
         dls = c["baselines"].get("dls", {})
-        if "cycle_time" in dls and p["cycle_time"] > dls["cycle_time"] * (1 + 1e-6):
-            out.append(
-                f"{name}: cycle time {p['cycle_time']:.2f} s longer than the constant-speed "
-                f"baseline's {dls['cycle_time']:.2f} s"
-            )
+        if "cycle_time" in dls:
+            # Baseline 1 jumps to speed at every segment end; when that fails validation
+            # its cycle time is no bound, and the feasible constant-speed trapezoid on
+            # paintplan's own path is used instead.
+            if dls["valid"]:
+                bound, what = dls["cycle_time"], "the constant-speed baseline's"
+            else:
+                bound = p["constant_speed_ramps_cycle_time"]
+                what = "the feasible constant-speed (trapezoid) timing's"
+            if p["cycle_time"] > bound * (1 + 1e-6):
+                out.append(
+                    f"{name}: cycle time {p['cycle_time']:.2f} s longer than {what} {bound:.2f} s"
+                )
     return out
 
 

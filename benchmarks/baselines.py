@@ -26,6 +26,7 @@ import importlib.util
 import time
 from collections.abc import Callable
 from dataclasses import dataclass, field, replace
+from typing import TypeVar
 
 import numpy as np
 
@@ -53,6 +54,8 @@ __all__ = [
     "run_pink",
     "tool_axes",
 ]
+
+T = TypeVar("T")
 
 #: Stop iterating once the TCP is this close to its waypoint [m] ...
 POSITION_TOL = 1e-6
@@ -133,7 +136,7 @@ def replan_waypoints(
     is returned with the new plan."""
     q = plan.segments[0].q[0].copy()
     failures = 0
-    segments = []
+    segments: list[PathSegment] = []
     for seg in plan.segments:
         axes = tool_axes(seg.q, plan.cell)
         qs = np.empty_like(seg.q)
@@ -148,7 +151,7 @@ def replan_waypoints(
     return replace(plan, segments=tuple(segments), timings={}), failures
 
 
-def _timed(fn: Callable[[], object]) -> tuple[object, float]:
+def _timed(fn: Callable[[], T]) -> tuple[T, float]:
     t0 = time.perf_counter()
     out = fn()
     return out, time.perf_counter() - t0
@@ -159,9 +162,8 @@ def run_dls(plan: JointPlan, retime_settings: RetimeSettings) -> BaselineRun:
     robot = robot_for(plan.cell)
     (new, failures), t_plan = _timed(
         lambda: replan_waypoints(plan, lambda q, p, z: dls_ik(robot, q, p, z))
-    )  # type: ignore[misc]
+    )
     traj, t_time = _timed(lambda: constant_speed_timing(new, robot, retime_settings, ramps=False))
-    assert isinstance(traj, Trajectory) and isinstance(new, JointPlan)
     notes = [f"{failures} waypoints not converged"] if failures else []
     return BaselineRun(new, traj, {"plan": t_plan, "retime": t_time}, notes)
 
@@ -181,9 +183,8 @@ def run_closed_form(plan: JointPlan, retime_settings: RetimeSettings) -> Baselin
             return q, False
         return np.asarray(sols[0], dtype=float), True
 
-    (new, failures), t_plan = _timed(lambda: replan_waypoints(plan, solve))  # type: ignore[misc]
+    (new, failures), t_plan = _timed(lambda: replan_waypoints(plan, solve))
     traj, t_time = _timed(lambda: retime(new, robot, retime_settings))
-    assert isinstance(traj, Trajectory) and isinstance(new, JointPlan)
     notes = [f"{failures} waypoints without an IK solution"] if failures else []
     return BaselineRun(new, traj, {"plan": t_plan, "retime": t_time}, notes)
 
@@ -194,9 +195,7 @@ def run_cvxpy(
     """Baseline 2: paintplan's planner with every QP step solved by cvxpy."""
     cv = replace(settings, qp_backend="cvxpy")
     new, t_plan = _timed(lambda: plan_drawing(drawing, cell, cv))
-    assert isinstance(new, JointPlan)
     traj, t_time = _timed(lambda: retime(new, robot_for(cell), retime_settings))
-    assert isinstance(traj, Trajectory)
     notes = [f"{len(new.skipped)} skipped parts"] if new.skipped else []
     return BaselineRun(new, traj, {"plan": t_plan, "retime": t_time}, notes)
 
@@ -259,9 +258,8 @@ def run_pink(plan: JointPlan, retime_settings: RetimeSettings) -> BaselineRun:
     """Baseline 4: pink + DAQP per waypoint (no collisions), TOPP-RA."""
     robot = robot_for(plan.cell)
     solver = PinkIK(robot)
-    (new, failures), t_plan = _timed(lambda: replan_waypoints(plan, solver.solve))  # type: ignore[misc]
+    (new, failures), t_plan = _timed(lambda: replan_waypoints(plan, solver.solve))
     traj, t_time = _timed(lambda: retime(new, robot, retime_settings))
-    assert isinstance(traj, Trajectory) and isinstance(new, JointPlan)
     notes = [f"{failures} waypoints not converged"] if failures else []
     return BaselineRun(new, traj, {"plan": t_plan, "retime": t_time}, notes)
 

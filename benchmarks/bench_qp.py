@@ -157,7 +157,7 @@ def run(calls: int = 1000) -> dict[str, Any]:
 
         def pink_step() -> None:
             k = nxt()
-            pk.frame.set_target(targets[k])  # type: ignore[arg-type]
+            pk.frame.set_target(targets[k])
             pk.posture.set_target(samples[k][0])
             pink.solve_ik(
                 pconfs[k], [pk.frame, pk.posture], dt, solver="daqp", limits=pk.limits,
@@ -170,7 +170,7 @@ def run(calls: int = 1000) -> dict[str, Any]:
         }
     else:
         print("note: pin-pink is not installed: pink step timing skipped")
-        results["pink_daqp_no_collision"] = {"skipped": "pin-pink not installed"}
+        results["pink_daqp_no_collision"] = {"unavailable": "pin-pink not installed"}
     ik = ToolIK(robot.brush.flange_T_tcp)
     poses = [
         tool_pose(p, z, c.base_T_tcp[:3, 0]) for (_, p, z), c in zip(samples, confs, strict=True)
@@ -218,11 +218,11 @@ def _rtb(
             bot = rtb_irb120(robot.brush.flange_T_tcp)
     except ImportError:
         print("note: roboticstoolbox-python is not installed: ik_LM timing skipped")
-        return {"skipped": "roboticstoolbox-python not installed"}
+        return {"unavailable": "roboticstoolbox-python not installed"}
     q0 = samples[0][0]
     fk_ours = Configuration(robot, q0).base_T_tcp
     if not np.allclose(np.asarray(bot.fkine(q0).A), fk_ours, atol=1e-9):
-        return {"skipped": "RTB model does not match the DH table's FK"}
+        return {"unavailable": "RTB model does not match the DH table's FK"}
     mask = np.array([1.0, 1.0, 1.0, 1.0, 1.0, 0.0])  # spin about the tool z left free
 
     def lm() -> None:

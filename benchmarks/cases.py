@@ -100,7 +100,7 @@ def _text(message: str) -> Callable[[Path], Path]:
     def write(folder: Path) -> Path:
         font = ImageFont.load_default()
         box = ImageDraw.Draw(Image.new("L", (1, 1))).textbbox((0, 0), message, font=font)
-        small = Image.new("L", (box[2] + 4, box[3] + 4), 255)
+        small = Image.new("L", (int(box[2]) + 4, int(box[3]) + 4), 255)
         ImageDraw.Draw(small).text((2, 2), message, fill=0, font=font)
         big = small.resize((small.width * 8, small.height * 8), Image.Resampling.NEAREST)
         path = folder / "text.png"

@@ -68,7 +68,7 @@ def _r(x: Any) -> str:
 
 
 def _ok(entry: dict[str, Any], expect_complete: bool) -> str:
-    if "skipped" in entry:
+    if "unavailable" in entry:
         return "n/a"
     if "error" in entry:
         return "error"
@@ -130,8 +130,8 @@ def markdown(data: dict[str, Any]) -> str:
     ]
     for c in data["cases"]:
         for name, b in c["baselines"].items():
-            if "skipped" in b or "error" in b:
-                why = b.get("skipped") or b.get("error", "")
+            if "unavailable" in b or "error" in b:
+                why = b.get("unavailable") or b.get("error", "")
                 lines.append(
                     f"| {c['case']} | {name} | {_ok(b, c['expect_complete'])} | "
                     f"- | - | - | - | - | - | - | - | {why[:80]} |"
@@ -154,7 +154,7 @@ def markdown(data: dict[str, Any]) -> str:
         base = qp["results"].get("paintplan_qp_collision", {}).get("us")
         for name, entry in qp["results"].items():
             if "us" not in entry:
-                lines.append(f"| {name} | - ({entry.get('skipped', '')}) | - |")
+                lines.append(f"| {name} | - ({entry.get('unavailable', '')}) | - |")
                 continue
             ratio = entry["us"] / base if base else None
             lines.append(f"| {name}: {entry['what']} | {entry['us']:.1f} | {_r(ratio)} |")

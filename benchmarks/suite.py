@@ -33,7 +33,7 @@ from benchmarks.baselines import (
 from benchmarks.cases import Case, case_by_name
 from benchmarks.metrics import painting_similarity, quality_metrics
 from planner.plan import plan_drawing
-from planner.retime import RetimeSettings, retime
+from planner.retime import RetimeSettings, constant_speed_timing, retime
 from planner.types import JointPlan, Trajectory
 from planner.validate import ValidationReport, ValidationSettings, validate_plan
 from robot.model import RobotModel
@@ -143,9 +143,13 @@ def run_case(
         }  # fmt: skip
         figures["planning_time"] = t_plan + t_retime
         figures["memory_mb"] = memory
+        # The feasible constant-speed trapezoid on paintplan's own path: TOPP-RA's bound.
+        figures["constant_speed_ramps_cycle_time"] = constant_speed_timing(
+            plan, robot, rs, ramps=True
+        ).duration
         figures["qp_steps"] = plan.timings.get("qp_steps", 0.0)
         figures["waypoints"] = int(sum(len(s.q) for s in plan.segments))
-        figures["skipped"] = [
+        figures["skipped_part_list"] = [
             {"stroke": p.stroke, "start": p.start, "end": p.end, "reason": p.reason}
             for p in plan.skipped
         ]
@@ -167,7 +171,7 @@ def run_case(
                     raise ValueError(f"unknown baseline {name!r}")
                 if run is None:
                     print(f"note: pin-pink is not installed: baseline 'pink' skipped ({case.name})")
-                    result["baselines"][name] = {"skipped": "pin-pink not installed"}
+                    result["baselines"][name] = {"unavailable": "pin-pink not installed"}
                     continue
                 result["baselines"][name] = _baseline_entry(case, run, picture, figures)
             except Exception as exc:  # a baseline failing is a result, not a crash
