@@ -22,6 +22,7 @@ def build_parser() -> argparse.ArgumentParser:
     from planner.cli_check import add_parser as add_check
     from planner.cli_plan import add_parser as add_plan
     from planner.cli_simulate import add_parser as add_simulate
+    from planner.cli_view import add_parser as add_view
     from robot.cli import add_parser as add_robot
     from strokes.cli import add_parser as add_strokes
 
@@ -29,6 +30,7 @@ def build_parser() -> argparse.ArgumentParser:
     add_batch(sub)
     add_check(sub)
     add_simulate(sub)
+    add_view(sub)
     add_strokes(sub)
     add_robot(sub)
     return parser

@@ -165,6 +165,7 @@ def run(job: PlanJob, progress: Callable[[int, int], None] | None = None) -> Pla
     """Plan ``job`` end to end and write its plan folder (unless validation fails)."""
     from planner.export import write_plan_folder
     from planner.plots import plot_joints
+    from planner.replay import replay_writer
 
     check_output(job.out, job.force)
     timings: dict[str, float] = {}
@@ -226,6 +227,7 @@ def run(job: PlanJob, progress: Callable[[int, int], None] | None = None) -> Pla
             extra_files=[
                 ("preview.png", _preview_writer(job, drawing, trajectory, source)),
                 ("joints.png", lambda p: plot_joints(trajectory, p)),
+                ("replay.html", replay_writer(trajectory, drawing, job.cell, title=job.out.name)),
             ],
             force=job.force,
         )
