@@ -15,29 +15,42 @@ subject to, for every k (waypoints) and every chord midpoint
 
 .. math::
 
-    \\|p(q_k) - r_k\\|^2 \\le \\rho_w^2, \\qquad
-    \\|(I - t_k t_k^T)(p(\\bar q_k) - \\tfrac12 (r_k + r_{k+1}))\\|^2 \\le \\rho_{m,k}^2,
+    \\|p(q_k) - r_k\\|_\\infty \\le \\rho_w / \\sqrt 3, \\qquad
+    \\left|n_{i,k}^T \\big(p(\\bar q_k) - \\tfrac12 (r_k + r_{k+1})\\big)\\right|
+        \\le \\rho_m / \\sqrt 2 \\quad (i = 1, 2),
 
-    z(q_k)^T a \\ge \\cos\\theta_{max}, \\qquad z(\\bar q_k)^T a \\ge \\cos\\theta_{max},
+    |u_i^T z(q_k)| \\le \\sin(\\theta_{nlp}) / \\sqrt 2, \\qquad
+    |u_i^T z(\\bar q_k)| \\le \\sin(\\theta_{nlp}) / \\sqrt 2 \\quad (i = 1, 2),
 
     q_{min} + m \\le q_k \\le q_{max} - m, \\qquad \\|q_k - q_k^0\\|_\\infty \\le \\delta,
 
     d_{ij}(q_k^0) + \\nabla d_{ij}(q_k^0)^T (q_k - q_k^0) \\ge d_{safe}
-        \\quad \\text{for pairs with } d_{ij}(q_k^0) < d_{infl},
+        \\quad \\text{for the closest pairs with } d_{ij}(q_k^0) < d_{infl},
 
     q_0 = q_0^0, \\qquad q_{n-1} = q_{n-1}^0 .
 
 ``p(q)``, ``z(q)`` are the TCP position and brush axis from the DH product
-``A_1(q_1) \\cdots A_6(q_6)\\, {}^{flange}T_{tcp}`` (casadi, :func:`robot.lagrangian.dh_factors`),
-``t_k`` the unit chord ``r_k -> r_{k+1}``, ``a`` the painting axis (canvas -z), ``m`` the
-planner's joint margin. The distance gradient is ``\\nabla d = n^T (J_b(p_b) - J_a(p_a))`` with
-fcl's witness points ``p_a, p_b`` and unit normal ``n`` (a -> b): a first-order model, valid
-near the warm start only, hence the trust region ``\\delta``.
+``A_1(q_1) \\cdots A_6(q_6)\\, {}^{flange}T_{tcp}`` (casadi, :func:`robot.lagrangian.dh_factors`);
+``n_{1,k}`` (in the canvas plane) and ``n_{2,k}`` (the canvas normal) are the directions
+across the reference chord ``r_k -> r_{k+1}``; ``u_1, u_2`` the canvas x and y axes, across
+the painting axis ``a`` (canvas -z); ``m`` the planner's joint margin. The boxes lie inside
+the balls ``|p - r| <= rho_w``, ``|e_perp| <= rho_m`` and the cone of half-angle
+``theta_nlp``; each is widened to the warm start's own value where that is larger, so the
+QP path is always feasible. Components rather than squared norms: ``z^T a >= cos theta`` and
+``|e|^2 <= rho^2`` have zero gradients (and huge curvature after scaling) at the warm start,
+which stalled ipopt at its iteration limit; the component form converges in 10-20
+iterations. The distance gradient is ``\\nabla d = n^T (J_b(p_b) - J_a(p_a))`` with fcl's
+witness points ``p_a, p_b`` and unit normal ``n`` (a -> b): a first-order model, valid near
+the warm start only, hence the trust region ``delta``.
 
-The problem is built once per *bucket* of path lengths (``n`` rounded up to a multiple of
-:attr:`RefineSettings.bucket`) with everything path-specific as parameters, and re-solved:
-waypoints beyond ``n`` are pinned to ``q_{n-1}^0`` by their bounds and their cost terms
-switched off by per-term weights. Warm start: the QP path.
+The problem is parametric: refs, chord directions, clearance rows, cost weights and scale,
+tolerance and tilt axes are parameters, constraint bounds are per-solve arguments, so a
+solver is built once per *size* (``bucket * 2^j`` waypoints, up to ``max_size``) and
+re-solved for every segment and plan in the process. Waypoints beyond ``n`` repeat the last
+one, pinned by their bounds, with their cost terms switched off by per-term weights. Paths
+longer than ``max_size`` are solved in overlapping windows, each pinning the two refined
+waypoints it starts on (so the curvature terms across the seam are those of the refined
+path) and its last one. Warm start: the QP path.
 
 A refined path is accepted only when an independent numpy check (the DH product of
 :func:`planner.validate.fk_batch`, exact fcl distances) confirms every constraint with the
