@@ -96,7 +96,9 @@ __all__ = [
     "jerk_integral",
     "refine_plan",
     "refine_segment",
+    "plan_settings_of",
     "score_plan",
+    "tcp_points",
 ]
 
 log = logging.getLogger(__name__)
@@ -564,18 +566,10 @@ class SegmentRefiner:
         ubg = np.concatenate([b_w.ravel(), b_m.ravel(), b_t.ravel(), np.full(h.size, np.inf)])
         return lbg, ubg
 
-    def _midpoint_errors(self, q: np.ndarray, ref: np.ndarray, line: bool = False) -> np.ndarray:
-        """Distance of ``p((q_k + q_{k+1})/2)`` to the segment ``r_k r_{k+1}`` (or its line) [m]."""
+    def _midpoint_errors(self, q: np.ndarray, ref: np.ndarray) -> np.ndarray:
+        """Distance of ``p((q_k + q_{k+1})/2)`` to the segment ``r_k r_{k+1}`` [m], (n-1,)."""
         pm, _ = tcp_points(0.5 * (q[1:] + q[:-1]), self.flange_T_tcp)
-        a, b = ref[:-1], ref[1:]
-        if not line:
-            return _segment_distances(pm, a, b)
-        chord = b - a
-        ln = np.linalg.norm(chord, axis=1, keepdims=True)
-        t = np.where(ln > 1e-12, chord / np.maximum(ln, 1e-12), 0.0)
-        e = pm - 0.5 * (a + b)
-        e = e - np.einsum("ij,ij->i", e, t)[:, None] * t
-        return np.linalg.norm(e, axis=1)
+        return _segment_distances(pm, ref[:-1], ref[1:])
 
     def check(self, q: np.ndarray, ref: np.ndarray) -> str | None:
         """Independent check of a joint path against the planner's tolerances.
