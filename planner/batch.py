@@ -196,6 +196,7 @@ def _batch(args: argparse.Namespace) -> int:
         "tilt",
         "backend",
         "paint_speed",
+        "refine",
     )
     options = {k: getattr(args, k) for k in keys}
     options["quiet"] = True

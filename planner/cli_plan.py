@@ -58,6 +58,9 @@ def add_job_options(p: argparse.ArgumentParser) -> None:
     p.add_argument(
         "--paint-speed", default="50mm/s", help="TCP speed while painting (default 50mm/s)"
     )
+    p.add_argument(
+        "--refine", action="store_true", help="also smooth strokes with the casadi/ipopt NLP"
+    )
     p.add_argument("--force", action="store_true", help="replace an existing output folder")
 
 
@@ -77,6 +80,7 @@ def job_from_args(args: argparse.Namespace, input_path: Path | None, out: Path) 
         tracking_tolerance=parse_length(args.tolerance),
         tilt_tolerance=parse_angle(args.tilt),
         qp_backend=args.backend,
+        refine=bool(getattr(args, "refine", False)),
     )
     speed = str(args.paint_speed).strip()
     if not speed.endswith("/s"):

@@ -179,16 +179,33 @@ def run(job: PlanJob, progress: Callable[[int, int], None] | None = None) -> Pla
     t = time.perf_counter()
     plan = plan_drawing(drawing, job.cell, job.plan, progress)
     timings["plan"] = time.perf_counter() - t
-    t = time.perf_counter()
     robot = RobotModel(brush=job.cell.brush, payload_mass=job.cell.payload_mass)
-    trajectory = retime(plan, robot, job.retime)
-    timings["retime"] = time.perf_counter() - t
-    t = time.perf_counter()
     vsettings = ValidationSettings(
         tracking_tolerance=job.plan.tracking_tolerance, tilt_tolerance=job.plan.tilt_tolerance
     )
-    report = validate_plan(trajectory, plan, vsettings)
-    timings["validate"] = time.perf_counter() - t
+    if job.plan.refine:
+        # Smooth each stroke with the NLP, then keep whichever plan validates better
+        # (retimed and validated both; planner.refine.choose_plan states the rule).
+        from planner.refine import choose_plan, refine_plan
+
+        t = time.perf_counter()
+        refined = refine_plan(plan, robot, settings=job.plan)
+        timings["refine"] = time.perf_counter() - t
+        t = time.perf_counter()
+        choice = choose_plan(plan, refined, robot, job.retime, vsettings)
+        log.info("refinement: kept the %s plan (%s)", choice.chosen, choice.reason)
+        plan = choice.best.plan
+        timings["retime+validate both"] = time.perf_counter() - t
+    best = choice.best if job.plan.refine else None
+    if best is None or best.trajectory is None or best.report is None:
+        t = time.perf_counter()
+        trajectory = retime(plan, robot, job.retime)
+        timings["retime"] = time.perf_counter() - t
+        t = time.perf_counter()
+        report = validate_plan(trajectory, plan, vsettings)
+        timings["validate"] = time.perf_counter() - t
+    else:
+        trajectory, report = best.trajectory, best.report
     timings["total"] = time.perf_counter() - t0
     for stage, seconds in timings.items():
         log.info("stage %-9s %7.3f s", stage, seconds)
@@ -220,7 +237,9 @@ def run(job: PlanJob, progress: Callable[[int, int], None] | None = None) -> Pla
             report=report,
             validation=vsettings,
             metrics={
-                "planning_time": timings["strokes"] + timings["plan"] + timings["retime"],
+                "planning_time": sum(
+                    v for k, v in timings.items() if k not in ("validate", "total")
+                ),
                 "travel_length": plan.timings.get("travel_length", 0.0),
             },
             settings=settings,

@@ -209,6 +209,7 @@ def _options() -> dict[str, object]:
         "tilt": "5deg",
         "backend": "daqp",
         "paint_speed": "50mm/s",
+        "refine": False,
         "quiet": True,
     }
 
