@@ -261,3 +261,11 @@ def test_batch_cli_summary(tmp_path: Path) -> None:
     assert "error" in proc.stdout and "ok" in proc.stdout
     assert (tmp_path / "out" / "a" / "plan.json").exists()
     assert isinstance(BatchItem("x", "y"), BatchItem)
+
+
+def test_refine_option_plans_and_records_it(tmp_path: Path) -> None:
+    src = small_strokes(tmp_path / "s.json")
+    assert main(["-q", "plan", str(src), "-o", str(tmp_path / "out"), "--refine"]) == 0
+    doc = json.loads((tmp_path / "out" / "plan.json").read_text())
+    assert doc["settings"]["plan"]["refine"] is True
+    assert doc["metrics"]["max_tracking_error"] <= 1e-4
