@@ -2,15 +2,17 @@
 
 Runs every case (or the ``--quick`` subset, or the named ones) through paintplan and the
 baselines, the QP step timing and the scaling series, and writes
-``benchmarks/results/latest.json`` (``latest-quick.json`` for ``--quick``), ``latest.md``
-and the plots ``scaling.png`` and ``cycle_time.png``. With ``--quick`` it also asserts
-quality and exits 1 with one line per failed check.
+``benchmarks/results/latest.json``, ``latest.md`` and the plots ``scaling.png`` and
+``cycle_time.png`` (``--quick``: ``latest-quick.json``, ``latest-quick.md``, ...);
+``--render JSON`` rewrites the Markdown and plots from a results file. With ``--quick`` it
+also asserts quality and exits 1 with one line per failed check.
 """
 
 from __future__ import annotations
 
 import argparse
 import datetime
+import json
 import logging
 import sys
 import time
@@ -77,6 +79,16 @@ def quality_failures(cases: list[dict[str, Any]]) -> list[str]:
     return out
 
 
+def write_outputs(data: dict[str, Any], out: Path) -> None:
+    """latest.md, scaling.png (when scaling ran) and cycle_time.png in ``out`` (each with
+    ``-quick`` before the suffix for the quick suite, so it never replaces the full one's)."""
+    tag = "-quick" if data["quick"] else ""
+    (out / f"latest{tag}.md").write_text(markdown(data))
+    if data.get("scaling"):
+        plot_scaling(data["scaling"], out / f"scaling{tag}.png")
+    plot_cycle_times(data["cases"], out / f"cycle_time{tag}.png")
+
+
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(
         prog="python -m benchmarks", description=__doc__.splitlines()[0]
@@ -87,9 +99,15 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--out", type=Path, default=RESULTS, help="results folder")
     parser.add_argument("--no-qp", action="store_true", help="skip the QP step timing")
     parser.add_argument("--no-scaling", action="store_true", help="skip the scaling series")
+    parser.add_argument(
+        "--render", type=Path, metavar="JSON", help="only rewrite latest.md and plots from JSON"
+    )
     parser.add_argument("-v", "--verbose", action="store_true")
     args = parser.parse_args(argv)
     logging.basicConfig(level=logging.INFO if args.verbose else logging.WARNING)
+    if args.render is not None:
+        write_outputs(json.loads(args.render.read_text()), args.out)
+        return 0
     started = datetime.datetime.now(datetime.UTC).strftime("%Y-%m-%d %H:%M")
     t0 = time.perf_counter()
     try:
@@ -136,11 +154,8 @@ def main(argv: list[str] | None = None) -> int:
     out: Path = args.out
     name = "latest-quick.json" if args.quick else "latest.json"
     write_json(data, out / name)
-    (out / "latest.md").write_text(markdown(data))
-    if "scaling" in data:
-        plot_scaling(data["scaling"], out / "scaling.png")
-    plot_cycle_times(results, out / "cycle_time.png")
-    print(f"wrote {out / name}, {out / 'latest.md'} ({data['wall_time']:.0f} s)")
+    write_outputs(data, out)
+    print(f"wrote {out / name} and the Markdown and plots beside it ({data['wall_time']:.0f} s)")
     if failures and args.quick:
         print("quality checks FAILED:", file=sys.stderr)
         for f in failures:

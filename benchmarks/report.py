@@ -9,6 +9,7 @@ import json
 import math
 import os
 import platform
+import subprocess
 from pathlib import Path
 from typing import Any
 
@@ -16,7 +17,7 @@ import numpy as np
 
 from benchmarks.baselines import BASELINES
 
-__all__ = ["machine", "markdown", "plot_cycle_times", "plot_scaling", "write_json"]
+__all__ = ["machine", "markdown", "source_commit", "plot_cycle_times", "plot_scaling", "write_json"]
 
 
 def machine() -> dict[str, Any]:
@@ -32,10 +33,29 @@ def machine() -> dict[str, Any]:
     return {
         "platform": platform.platform(),
         "cpu": cpu,
+        "commit": source_commit(),
         "cores": os.cpu_count(),
         "python": platform.python_version(),
         "numpy": np.__version__,
     }
+
+
+def source_commit() -> str | None:
+    """The git commit of the code measured, with ``+dirty`` when the library's packages
+    (planner, robot, strokes) differ from it; None outside a git checkout."""
+    root = Path(__file__).resolve().parent.parent
+    try:
+        head = subprocess.run(
+            ["git", "rev-parse", "--short", "HEAD"], cwd=root, capture_output=True, text=True,
+            check=True, timeout=10,
+        ).stdout.strip()  # fmt: skip
+        dirty = subprocess.run(
+            ["git", "status", "--porcelain", "--", "planner", "robot", "strokes"], cwd=root,
+            capture_output=True, text=True, check=True, timeout=10,
+        ).stdout.strip()  # fmt: skip
+    except (OSError, subprocess.SubprocessError):
+        return None
+    return head + ("+dirty" if dirty else "")
 
 
 def _jsonable(x: Any) -> Any:
@@ -84,14 +104,15 @@ def markdown(data: dict[str, Any]) -> str:
         f"# paintplan benchmark results ({'quick' if data['quick'] else 'full'} suite)",
         "",
         f"Machine: {m['cpu']}, {m['cores']} cores; {m['platform']}; Python {m['python']}, "
-        f"numpy {m['numpy']}. Run at {data['started']} UTC, {data['wall_time']:.0f} s.",
+        f"numpy {m['numpy']}. Code at commit {m.get('commit') or '?'}. "
+        f"Run at {data['started']} UTC, {data['wall_time']:.0f} s.",
         "",
         "## paintplan per case",
         "",
         "Success: every stroke painted and the validator ok (cases marked * are built to have "
-        "unpaintable parts: every stroke painted *or reported*, validator ok). Errors in mm, "
-        "tilt in deg, times in s; plan time = plan + retime (medians); memory = peak-RSS growth "
-        "(ru_maxrss) over paintplan's stages in a fresh process.",
+        "unpaintable parts: every stroke painted *or reported*, validator ok). Errors in um, "
+        "clearance in mm, tilt in deg, times in s; plan time = plan + retime (medians); "
+        "memory = peak-RSS growth (ru_maxrss) over paintplan's stages in a fresh process.",
         "",
         "| case | strokes | waypoints | ok | skipped | max err | rms err | max tilt | "
         "min clear | cycle | paint | travel | pen-up m | joint rad | torque | jerk int | "
@@ -106,7 +127,7 @@ def markdown(data: dict[str, Any]) -> str:
         lines.append(
             f"| {c['case']}{star} | {c['strokes']} | {p['waypoints']} | "
             f"{_ok(p, c['expect_complete'])} | {p['skipped_parts']} | "
-            f"{_f(p['max_tracking_error'], 1e3, 4)} | {_f(p['rms_tracking_error'], 1e3, 4)} | "
+            f"{_f(p['max_tracking_error'], 1e6, 1)} | {_f(p['rms_tracking_error'], 1e6, 1)} | "
             f"{_f(p['max_tilt'], 180 / math.pi, 3)} | {_f(p['min_clearance'], 1e3, 2)} | "
             f"{_f(p['cycle_time'], 1, 1)} | {_f(p['paint_time'], 1, 1)} | "
             f"{_f(p['travel_time'], 1, 1)} | {_f(p['pen_up_travel'])} | "
@@ -124,7 +145,7 @@ def markdown(data: dict[str, Any]) -> str:
         "Ratios are baseline / paintplan: max tracking error, min clearance, cycle time, "
         "planning time (plan + retime). ok: the same success criterion as paintplan's.",
         "",
-        "| case | baseline | ok | max err mm | err ratio | clearance ratio | cycle s | "
+        "| case | baseline | ok | max err um | err ratio | clearance ratio | cycle s | "
         "cycle ratio | plan s | plan-time ratio | violations | notes |",
         "|" + "---|" * 12,
     ]
@@ -142,7 +163,7 @@ def markdown(data: dict[str, Any]) -> str:
             vio = f"{b['violations']} ({kinds})" if b["violations"] else "0"
             lines.append(
                 f"| {c['case']} | {name} | {_ok(b, c['expect_complete'])} | "
-                f"{_f(b['max_tracking_error'], 1e3, 4)} | {_r(r.get('max_tracking_error'))} | "
+                f"{_f(b['max_tracking_error'], 1e6, 1)} | {_r(r.get('max_tracking_error'))} | "
                 f"{_r(r.get('min_clearance'))} | {_f(b['cycle_time'], 1, 1)} | "
                 f"{_r(r.get('cycle_time'))} | {_f(b['planning_time'])} | "
                 f"{_r(r.get('planning_time'))} | {vio} | {'; '.join(b['notes'])} |"
@@ -173,37 +194,36 @@ def markdown(data: dict[str, Any]) -> str:
                 f"- against {label}: {pts}; fitted exponent p = {series['exponent']:.2f} "
                 f"(time ~ n^p, log-log least squares)"
             )
+    lines += ["", "## Quality checks (those `--quick` asserts)", ""]
     if data.get("failures"):
-        lines += ["", "## Failed quality checks", ""]
-        lines += [f"- {f}" for f in data["failures"]]
+        lines += [f"- FAILED: {f}" for f in data["failures"]]
     else:
-        lines += ["", "All quality checks passed." if data["quick"] else ""]
+        lines += ["All passed."]
     return "\n".join(lines).rstrip() + "\n"
 
 
 def plot_scaling(scaling: dict[str, Any], path: Path) -> Path:
-    """Planning time against waypoints, log-log, with the fitted power law."""
+    """Planning time against waypoints (and, beside it, against strokes at a fixed total
+    length), log-log, each with its fitted power law."""
     import matplotlib
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    fig, ax = plt.subplots(figsize=(6, 4.2))
-    for key, marker in (("waypoints", "o"), ("strokes", "s")):
-        s = scaling.get(key)
-        if not s:
-            continue
+    keys = [k for k in ("waypoints", "strokes") if scaling.get(k)]
+    fig, axes = plt.subplots(1, len(keys), figsize=(5.5 * len(keys), 4.2), squeeze=False)
+    for ax, key in zip(axes[0], keys, strict=True):
+        s = scaling[key]
         n, t = np.asarray(s["n"], float), np.asarray(s["time"], float)
-        x = s["waypoints_of_points"] if key == "strokes" else n
-        x = np.asarray(x, float)
-        ax.loglog(x, t, marker, label=f"{key} series (measured)")
-        fit = np.exp(s["intercept"]) * n ** s["exponent"]
-        ax.loglog(x, fit, "-", label=f"fit: time ~ {key}^{s['exponent']:.2f}")
-    ax.set_xlabel("waypoints planned")
-    ax.set_ylabel("planning time (plan + retime) [s]")
-    ax.set_title("paintplan planning time")
-    ax.grid(True, which="both", alpha=0.3)
-    ax.legend(fontsize=8)
+        ax.loglog(n, t, "o", label="measured (median)")
+        grid = np.geomspace(n.min(), n.max(), 50)
+        ax.loglog(grid, np.exp(s["intercept"]) * grid ** s["exponent"], "-",
+                  label=f"fit: time ~ n^{s['exponent']:.2f}")  # fmt: skip
+        ax.set_xlabel("waypoints planned" if key == "waypoints" else "strokes (same total length)")
+        ax.set_ylabel("planning time (plan + retime) [s]")
+        ax.set_title(f"paintplan planning time vs {key}")
+        ax.grid(True, which="both", alpha=0.3)
+        ax.legend(fontsize=8)
     fig.tight_layout()
     fig.savefig(path, dpi=120)
     plt.close(fig)
@@ -219,15 +239,19 @@ def plot_cycle_times(cases: list[dict[str, Any]], path: Path) -> Path:
 
     names = ["paintplan", *BASELINES]
     fig, ax = plt.subplots(figsize=(max(6.0, 1.1 * len(cases)), 4.2))
+    from matplotlib.patches import Patch
+
     width = 0.8 / len(names)
     xs = np.arange(len(cases))
+    handles = []
     for j, name in enumerate(names):
         vals, valid = [], []
         for c in cases:
             e = c["paintplan"] if name == "paintplan" else c["baselines"].get(name, {})
             vals.append(e.get("cycle_time", np.nan))
             valid.append(bool(e.get("valid", False)))
-        bars = ax.bar(xs + (j - (len(names) - 1) / 2) * width, vals, width, label=name)
+        bars = ax.bar(xs + (j - (len(names) - 1) / 2) * width, vals, width, color=f"C{j}")
+        handles.append(Patch(color=f"C{j}", label=name))
         for bar, ok in zip(bars, valid, strict=True):
             if not ok:
                 bar.set_hatch("//")
@@ -236,7 +260,8 @@ def plot_cycle_times(cases: list[dict[str, Any]], path: Path) -> Path:
     ax.set_ylabel("cycle time [s]")
     ax.set_yscale("log")
     ax.set_title("cycle time per case (hatched: failed validation)")
-    ax.legend(fontsize=8)
+    handles.append(Patch(facecolor="white", edgecolor="black", hatch="//", label="invalid"))
+    ax.legend(handles=handles, fontsize=8)
     fig.tight_layout()
     fig.savefig(path, dpi=120)
     plt.close(fig)

@@ -4,8 +4,8 @@ Two series of generated hatch drawings on the table cell without paint pots (no 
 only tracking, transitions and retiming are measured), waypoint spacing fixed at the default
 2 mm:
 
-* against waypoints: 10, 100, 1000 lines of 0.2 m (about 1k, 10k, 100k waypoints;
-  ``--quick``: 1k and 5k);
+* against waypoints: 10, 100, 1000 lines of 0.2 m (1k, 10k, 100k paint waypoints, plus
+  about a third more for approach, retreat and travel; ``--quick``: 1k and 5k);
 * against strokes: the same total length (20 m, about 10k waypoints; ``--quick`` 4 m) cut
   into 10, 100, 1000 serpentine strokes (``--quick``: 10, 100).
 
@@ -18,7 +18,6 @@ from __future__ import annotations
 import argparse
 import dataclasses
 import json
-import math
 import statistics
 import time
 from typing import Any
@@ -47,18 +46,19 @@ def fit_exponent(n: list[float], t: list[float]) -> tuple[float, float]:
 def lines_drawing(
     count: int, length: float, canvas: tuple[float, float] = (0.297, 0.21)
 ) -> Drawing:
-    """``count`` horizontal lines of ``length`` [m] (wrapped into columns, alternating
-    direction), 1.5 mm apart, 2 mm wide."""
+    """``count`` horizontal lines of ``length`` [m] (at most the canvas width less 2 cm),
+    centred, 1.5 mm apart, alternating direction, 2 mm wide; past the top row they start
+    again at the bottom, shifted by half a row."""
     w, h = canvas
-    rows = int((h - 0.02) / 0.0015)
-    cols = max(math.ceil(count / rows), 1)
-    col_w = (w - 0.02) / cols
+    length = min(length, w - 0.02)
+    gap = 0.0015
+    rows = int((h - 0.02) / gap)
+    x0 = 0.5 * (w - length)
     out = []
     for k in range(count):
-        col, row = divmod(k, rows)
-        y = 0.01 + row * 0.0015
-        x0 = 0.01 + col * col_w + 0.5 * max(col_w - min(length, col_w), 0.0)
-        xs = np.array([x0, x0 + min(length, col_w - 0.002)])
+        lap, row = divmod(k, rows)
+        y = 0.01 + row * gap + (lap % 2) * 0.5 * gap
+        xs = np.array([x0, x0 + length])
         if k % 2:
             xs = xs[::-1]
         out.append(Stroke(np.column_stack([xs, [y, y]]), 0.002))
