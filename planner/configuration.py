@@ -28,6 +28,7 @@ class Configuration:
         pin.computeJointJacobians(model, data, self.q)
         self.base_T_tcp = pin.updateFramePlacement(model, data, robot.tcp_id).homogeneous
         self.J_tcp = pin.getFrameJacobian(model, data, robot.tcp_id, _WORLD)
+        self._frames: dict[int, tuple[np.ndarray, np.ndarray]] = {}
 
     @property
     def tcp_position(self) -> np.ndarray:
@@ -38,6 +39,16 @@ class Configuration:
         """The TCP z axis (brush direction) in the base frame."""
         return self.base_T_tcp[:3, 2]
 
+    def frame_jacobian(self, frame_id: int) -> tuple[np.ndarray, np.ndarray]:
+        """Jacobian (6 x 6, base axes) and origin [m] of a frame, computed once per step."""
+        cached = self._frames.get(frame_id)
+        if cached is None:
+            model, data = self.robot.model, self.robot.data
+            J = pin.getFrameJacobian(model, data, frame_id, _WORLD)
+            cached = (J, pin.updateFramePlacement(model, data, frame_id).translation.copy())
+            self._frames[frame_id] = cached
+        return cached
+
     def projected_point_jacobian(
         self, frame_id: int, point: np.ndarray, n: np.ndarray
     ) -> np.ndarray:
@@ -45,9 +56,8 @@ class Configuration:
 
         ``n^T (v_o + w x r) = [n; r x n]^T [v_o; w]`` with ``r = p - o``: one mat-vec.
         """
-        model, data = self.robot.model, self.robot.data
-        J = pin.getFrameJacobian(model, data, frame_id, _WORLD)
-        rx, ry, rz = point - pin.updateFramePlacement(model, data, frame_id).translation
+        J, origin = self.frame_jacobian(frame_id)
+        rx, ry, rz = point - origin
         nx, ny, nz = n
         w = np.array([nx, ny, nz, ry * nz - rz * ny, rz * nx - rx * nz, rx * ny - ry * nx])
         return w @ J

@@ -310,7 +310,7 @@ class Distances:
     def witness(self, k: int) -> tuple[np.ndarray, np.ndarray]:
         """Witness points of pair ``k`` (a's, b's) without building the full arrays."""
         pa, pb = self._points[k]
-        return np.asarray(pa, dtype=float), np.asarray(pb, dtype=float)
+        return pa, pb
 
     def pair(self, k: int) -> PairDistance:
         a, b = self.names[k]

@@ -24,9 +24,6 @@ from planner.configuration import Configuration
 from planner.limits.limit import Constraint
 from robot.collision import CollisionModel, Distances
 
-#: Pairs up to this much beyond the influence distance are still queried exactly at every
-#: step [m], so that small motions do not force a rescan of every pair's bound.
-WATCH_BAND = 0.01
 #: Upper bounds [m] on the distance of any point carried by joint j from axis j, from the
 #: chain lengths (IRB120.md) with a brush up to 0.15 m: axes 1-2 reach the brush tip over
 #: 0.27 + 0.31 + 0.072 + 0.15 m; axis 3 over 0.31 + 0.072 + 0.15 m; axes 4-5 over
@@ -54,39 +51,25 @@ class CollisionDamper:
         self._kb = np.array([chain(b) for _, b in names])
         self._q_last = np.full((self._n, 6), np.nan)
         self._d_last = np.full(self._n, -np.inf)
-        self._q_scan: np.ndarray | None = None
-        self._idx = np.zeros(0, dtype=int)
-        self._slack = 0.0
+        self._rows = np.arange(self._n)
         self.exact_queries = 0
 
     def reset(self) -> None:
+        """Forget every distance (the next step queries all pairs)."""
         self._q_last[:] = np.nan
         self._d_last[:] = -np.inf
-        self._q_scan = None
-
-    def _scan(self, q: np.ndarray) -> np.ndarray:
-        """Indices of pairs whose distance may be below ``influence`` now (per-pair bound)."""
-        moved = np.abs(q - self._q_last) * LEVER_ARMS
-        cum = np.concatenate([np.zeros((self._n, 1)), np.cumsum(moved, axis=1)], axis=1)
-        rows = np.arange(self._n)
-        bound = self._d_last - (cum[rows, self._ka] + cum[rows, self._kb])
-        # NaN (never queried) compares False: those are candidates too.
-        far = bound > self.influence + WATCH_BAND
-        # Slack of the pairs left out: how much more any of them may close before the scan
-        # must be redone (every point moves at most sum_j R_j |dq_j| per side).
-        self._slack = float(np.min(bound[far] - self.influence)) if far.any() else np.inf
-        return np.flatnonzero(~far)
 
     def _candidates(self, q: np.ndarray) -> np.ndarray:
-        """Pairs to query exactly: the last scan's set while no left-out pair can have
-        closed its slack (one L1 norm per step), else a fresh scan."""
-        if self._q_scan is not None:
-            closed = 2.0 * float(LEVER_ARMS @ np.abs(q - self._q_scan))
-            if closed < self._slack:
-                return self._idx
-        self._q_scan = np.array(q, dtype=float)
-        self._idx = self._scan(q)
-        return self._idx
+        """Pairs whose distance may be below ``influence`` at ``q``.
+
+        ``d(q) >= d(q') - sum_{j<=k_a} R_j |dq_j| - sum_{j<=k_b} R_j |dq_j|`` for the last exact
+        query at ``q'``; one vectorised pass over all pairs (about 10 us).
+        """
+        moved = np.abs(q - self._q_last) * LEVER_ARMS
+        cum = np.concatenate([np.zeros((self._n, 1)), np.cumsum(moved, axis=1)], axis=1)
+        bound = self._d_last - (cum[self._rows, self._ka] + cum[self._rows, self._kb])
+        # NaN (never queried) compares False: those are candidates too.
+        return np.flatnonzero(~(bound > self.influence))
 
     def distances(
         self, q: np.ndarray, kinematics_done: bool = False
@@ -97,15 +80,6 @@ class CollisionDamper:
         self._q_last[idx] = q
         self._d_last[idx] = res.distance
         self.exact_queries += len(idx)
-        # Candidates found beyond the influence distance leave the set; their margin joins
-        # the slack, discounted by how far q already is from the scan's reference.
-        far = res.distance > self.influence + WATCH_BAND
-        if far.any() and self._q_scan is not None:
-            moved = 2.0 * float(LEVER_ARMS @ np.abs(q - self._q_scan))
-            self._slack = min(self._slack, float(res.distance[far].min()) - self.influence - moved)
-            self._idx = idx[~far]
-            if self._slack <= 0.0:
-                self._q_scan = None
         return idx, res
 
     def compute_constraint(self, configuration: Configuration) -> Constraint:
