@@ -6,6 +6,9 @@ collision velocity dampers are active (a pair within the influence distance). Ea
 a configuration, the next waypoint as target and the tool axis. Timed (median of 7 batches
 of the mean per call):
 
+* ``paintplan_qp_collision_sequence``: the same step as the tracker takes it, waypoint
+  after waypoint along one stroke (the damper's distance bounds carry over from step to
+  step, so only pairs that may be near are queried exactly);
 * ``paintplan_qp_collision``: :meth:`planner.track.Tracker.solve_step` (tasks, joint
   position and velocity bounds, collision dampers from an fcl distance query, DAQP) on a
   prebuilt :class:`planner.configuration.Configuration`;
@@ -66,6 +69,13 @@ def painting_samples(count: int = 64) -> dict[str, Any]:
             every.append(sample)
             if not tracker.damper.compute_constraint(Configuration(robot, seg.q[i])).inactive:
                 rows.append(sample)
+    # The longest paint segment's waypoints in order: steps as the tracker takes them, one
+    # after the other (the collision damper keeps its distance bounds from step to step).
+    longest = max((s for s in plan.segments if s.kind == "paint"), key=lambda s: len(s.q))
+    axes_l = tool_axes(longest.q, cell)
+    sequence = [
+        (longest.q[i], longest.tcp[i + 1], axes_l[i + 1]) for i in range(len(longest.q) - 1)
+    ]
     chosen = rows if len(rows) >= 8 else every
     pick = np.linspace(0, len(chosen) - 1, min(count, len(chosen))).astype(int)
     return {
@@ -73,6 +83,7 @@ def painting_samples(count: int = 64) -> dict[str, Any]:
         "robot": robot,
         "tracker": tracker,
         "samples": [chosen[i] for i in pick],
+        "sequence": sequence,
         "active_fraction": len(rows) / max(len(every), 1),
     }
 
@@ -135,9 +146,31 @@ def run(calls: int = 1000) -> dict[str, Any]:
         robot, tracker.damper.collision, replace(tracker.settings, qp_backend="cvxpy")
     )
     results["paintplan_qp_collision"] = {
-        "what": "Tracker.solve_step, collision dampers, DAQP",
+        "what": "Tracker.solve_step, collision dampers, DAQP, configurations out of order (cold)",
         "us": per_call_us(lambda: step_with(tracker), calls)[0],
     }
+    seq = setup["sequence"]
+    seq_confs = [Configuration(robot, q) for q, _, _ in seq]
+    seq_tracker = Tracker(robot, tracker.damper.collision, tracker.settings)
+    seq_state = {"k": -1}
+
+    def step_in_sequence() -> None:
+        # Along the stroke in order; the wrap back to its start is one cold step per lap.
+        seq_state["k"] = (seq_state["k"] + 1) % len(seq)
+        k = seq_state["k"]
+        q, p, z = seq[k]
+        seq_tracker.solve_step(seq_confs[k], p, z, q, dt)
+
+    results["paintplan_qp_collision_sequence"] = {
+        "what": (
+            f"Tracker.solve_step along one stroke in order ({len(seq)} waypoints), dampers, DAQP"
+        ),
+        "us": per_call_us(step_in_sequence, calls)[0],
+        "exact_pairs_per_step": 0.0,
+    }
+    results["paintplan_qp_collision_sequence"]["exact_pairs_per_step"] = (
+        seq_tracker.damper.exact_queries / max(seq_tracker.steps, 1)
+    )
     results["paintplan_qp_no_collision"] = {
         "what": "the same QP without dampers, DAQP",
         "us": per_call_us(no_collision, calls)[0],

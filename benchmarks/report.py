@@ -172,7 +172,9 @@ def markdown(data: dict[str, Any]) -> str:
     if qp:
         lines += ["", "## One IK step (median per call, side by side in one run)", ""]
         lines += ["| method | us per call | ratio to paintplan |", "|---|---|---|"]
-        base = qp["results"].get("paintplan_qp_collision", {}).get("us")
+        base = qp["results"].get("paintplan_qp_collision_sequence", {}).get("us") or (
+            qp["results"].get("paintplan_qp_collision", {}).get("us")
+        )
         for name, entry in qp["results"].items():
             if "us" not in entry:
                 lines.append(f"| {name} | - ({entry.get('unavailable', '')}) | - |")

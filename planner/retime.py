@@ -106,7 +106,8 @@ class GridPolicy:
     Attributes:
         max_step: largest interval of joint-space arc length [rad].
         chord_tol: chord-error bound ``0.5 |q''| ds^2`` [rad].
-        per_waypoint: minimum intervals per waypoint interval (0 disables the term).
+        per_waypoint: minimum intervals per waypoint interval; when positive, every
+            waypoint is also a gridpoint (0 disables both).
         min_intervals: fewest intervals of any segment.
         max_intervals: most intervals of any segment (caps pathological inputs).
         fixed: if set, exactly this many gridpoints, uniform in ``s`` (benchmarks, tests).
@@ -140,6 +141,13 @@ class GridPolicy:
         cum = np.concatenate(([0.0], np.cumsum(rho * ds)))
         n = int(np.clip(math.ceil(cum[-1] - 1e-9), self.min_intervals, self.max_intervals))
         grid = np.interp(np.linspace(0.0, cum[-1], n + 1), cum, knots)
+        # Every waypoint is a gridpoint too: then no interval straddles a spline knot, where
+        # q'' peaks, so the limits checked at gridpoints hold between them (uneven waypoint
+        # steps otherwise let joint accelerations overshoot by a few per cent mid-interval).
+        # (With ``per_waypoint = 0`` the grid ignores the waypoints altogether.)
+        if self.per_waypoint > 0:
+            grid = np.union1d(grid, knots)
+            grid = grid[np.concatenate(([True], np.diff(grid) > 1e-9 * max(s_end, 1e-9)))]
         grid[0], grid[-1] = 0.0, s_end
         return grid
 
