@@ -349,7 +349,8 @@ def skipped_from_plan(plan: Mapping[str, Any]) -> list[SkippedPart]:
         raise PlanFormatError(f"plan.json: malformed skipped: {exc!r}") from exc
 
 
-def _segments_from_plan(plan: Mapping[str, Any]) -> tuple[SegmentTiming, ...]:
+def segments_from_plan(plan: Mapping[str, Any]) -> tuple[SegmentTiming, ...]:
+    """The ``segments`` of a plan.json document as :class:`SegmentTiming` records."""
     try:
         return tuple(
             SegmentTiming(
@@ -804,5 +805,5 @@ def read_plan_folder(plan_dir: str | os.PathLike[str]) -> tuple[dict[str, Any], 
         raise PlanFormatError(f"{d}: not a plan folder (no such directory)")
     plan = read_plan_json(d / "plan.json")
     tr = read_trajectory_csv(d / "trajectory.csv")
-    segments = _segments_from_plan(plan)
+    segments = segments_from_plan(plan)
     return plan, Trajectory(tr.t, tr.q, tr.qd, tr.qdd, tr.tau, tr.stroke, segments)

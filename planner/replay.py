@@ -37,7 +37,7 @@ from robot.lagrangian import dh_T_link_frames
 from strokes.types import Drawing
 
 from .errors import PlanFormatError
-from .types import SegmentTiming, Trajectory
+from .types import Trajectory
 
 __all__ = [
     "REPLAY_FORMAT",
@@ -391,21 +391,6 @@ def replay_writer(
     return write
 
 
-def _segments(plan: Mapping[str, Any]) -> tuple[SegmentTiming, ...]:
-    try:
-        return tuple(
-            SegmentTiming(
-                str(g["kind"]),
-                None if g["stroke"] is None else int(g["stroke"]),
-                float(g["t_start"]),
-                float(g["t_end"]),
-            )
-            for g in plan.get("segments", [])
-        )
-    except (KeyError, TypeError, ValueError) as exc:
-        raise PlanFormatError(f"plan.json: malformed segments: {exc!r}") from exc
-
-
 def write_replay(
     plan_dir: str | os.PathLike[str],
     path: str | os.PathLike[str] | None = None,
@@ -426,12 +411,15 @@ def write_replay(
         read_plan_folder,
         read_plan_json,
         read_trajectory_npz,
+        segments_from_plan,
     )
 
     d = Path(plan_dir)
     if (d / "trajectory.npz").is_file():
         plan = read_plan_json(d / "plan.json")
-        trajectory = replace(read_trajectory_npz(d / "trajectory.npz"), segments=_segments(plan))
+        trajectory = replace(
+            read_trajectory_npz(d / "trajectory.npz"), segments=segments_from_plan(plan)
+        )
     else:
         plan, trajectory = read_plan_folder(d)
     name = d.resolve().name
