@@ -199,3 +199,38 @@ def test_lever_arms_bound_every_point_motion(
                     local = np.array([0.0, 0.0, z]) + radius * d / np.linalg.norm(d)
                     moved = np.linalg.norm((T2 - T1)[:3, :3] @ local + (T2 - T1)[:3, 3])
                     assert moved <= LEVER_ARMS[:k] @ np.abs(q2 - q)[:k] + 1e-12, body.name
+
+
+def test_damper_rows_are_the_distance_rate(
+    collision: CollisionModel, rng: np.random.Generator
+) -> None:
+    """G dq = -d_dot dq: each row against point Jacobians and a finite difference."""
+    robot = collision.robot
+    damper = CollisionDamper(collision, d_safe=0.0, influence=0.3, gain=0.5)
+    checked = 0
+    for q in random_q(rng, robot, 30):
+        if collision.query(q).distance.min() < 0.005:
+            continue
+        damper.reset()
+        conf = Configuration(robot, q)
+        con = damper.compute_constraint(conf)
+        dq = rng.normal(size=6) * 1e-4
+
+        def dist(qq: np.ndarray) -> dict[tuple[str, str], float]:
+            return {
+                n: d.distance
+                for n, d in zip(collision.pair_names, collision.distances(qq), strict=True)
+            }
+
+        after, before = dist(q + dq), dist(q - dq)  # central difference over 2 dq
+        env = {b for _, b in collision.env_pairs}
+        for row, name in zip(con.G, con.names, strict=True):
+            # Along dq the distance changes by -row @ dq (first order). Capsule pairs are
+            # exact in fcl; against boxes and cylinders fcl's GJK witness points are only
+            # approximate (up to ~3 % in the rate next to a pot), hence the looser bound.
+            change = (after[name] - before[name]) / 2
+            gjk = name[1] in env or "link_6" in name  # box, cylinder or the flange disc
+            rel, tol = (6e-2, 2e-7) if gjk else (1e-3, 2e-9)
+            assert -row @ dq == pytest.approx(change, rel=rel, abs=tol), name
+            checked += 1
+    assert checked > 50
