@@ -85,41 +85,31 @@ class CollisionDamper:
     def compute_constraint(self, configuration: Configuration) -> Constraint:
         # The configuration has just computed the joint placements at q.
         _, res = self.distances(configuration.q, kinematics_done=True)
-        d = res.distance
-        near = np.flatnonzero(d < self.influence)
-        if len(near) == 0:
-            return _EMPTY
-        witness = np.array([res.witness(int(k)) for k in near], dtype=float)  # (m, 2, 3)
-        pa, pb = witness[:, 0], witness[:, 1]
-        diff = pb - pa
-        norm = np.sqrt(np.einsum("ij,ij->i", diff, diff))
-        keep = norm >= 1e-9  # touching pairs give no direction to damp along
-        if not keep.all():
-            near, pa, pb, diff, norm = near[keep], pa[keep], pb[keep], diff[keep], norm[keep]
-            if len(near) == 0:
-                return _EMPTY
-        # Overlapping pairs report crossed witness points: keep n pointing a -> b.
-        n = diff * (np.where(d[near] >= 0.0, 1.0, -1.0) / norm)[:, None]
-        names = tuple(res.names[k] for k in near)
-        G = np.zeros((len(near), 6))
+        influence, d_safe, gain = self.influence, self.d_safe, self.gain
+        rows, h, names = [], [], []
         frame = self.collision.object_frame
-        # d_dot = n^T (v_b(p_b) - v_a(p_a)); for a point p on frame f,
-        # n^T v(p) = [n; (p - o_f) x n]^T J_f qd. Rows sharing a frame go in one product.
-        for side, points, sign in ((1, pb, -1.0), (0, pa, 1.0)):
-            frames = np.array([frame(pair[side]) for pair in names])
-            for f in np.unique(frames):
-                if f < 0:
-                    continue  # fixed objects do not move
-                rows = np.flatnonzero(frames == f)
-                J, origin = configuration.frame_jacobian(int(f))
-                r, nr = points[rows] - origin, n[rows]
-                rxn = np.column_stack([
-                    r[:, 1] * nr[:, 2] - r[:, 2] * nr[:, 1],
-                    r[:, 2] * nr[:, 0] - r[:, 0] * nr[:, 2],
-                    r[:, 0] * nr[:, 1] - r[:, 1] * nr[:, 0],
-                ])  # fmt: skip
-                G[rows] += sign * (np.hstack([nr, rxn]) @ J)
-        return Constraint(G, self.gain * (d[near] - self.d_safe), names)
+        for k, dk in enumerate(res.distance.tolist()):
+            if dk >= influence:
+                continue
+            pa, pb = res.witness(k)
+            diff = pb - pa
+            norm = float(np.sqrt(diff @ diff))
+            if norm < 1e-9:
+                continue  # touching: no direction to damp along
+            # Overlapping pairs report crossed witness points: keep n pointing a -> b.
+            n = diff / norm if dk >= 0.0 else -diff / norm
+            a, b = res.names[k]
+            fa, fb = frame(a), frame(b)
+            # n^T v(p) for a point p on frame f: [n; (p - o_f) x n]^T J_f qd.
+            row = -configuration.projected_point_jacobian(fb, pb, n) if fb >= 0 else np.zeros(6)
+            if fa >= 0:
+                row += configuration.projected_point_jacobian(fa, pa, n)
+            rows.append(row)
+            h.append(gain * (dk - d_safe))
+            names.append((a, b))
+        if not rows:
+            return _EMPTY
+        return Constraint(np.array(rows), np.array(h), tuple(names))
 
 
 _EMPTY = Constraint(np.zeros((0, 6)), np.zeros(0))
