@@ -24,5 +24,5 @@ class PostureTask(Task):
     def compute_objective(self, configuration: Configuration) -> Objective:
         # J = I: H = w I and c = gain w e, without the matrix products.
         n = len(self.q_ref)
-        w = float(np.asarray(self.weight).mean())
+        w = self.weight if isinstance(self.weight, float | int) else float(np.mean(self.weight))
         return Objective(w * np.eye(n), self.gain * w * self.compute_error(configuration))
