@@ -47,7 +47,7 @@ def build_qp(
 ) -> QP:
     """Sum the tasks' objectives and intersect the limits' bounds at ``configuration``."""
     n = len(configuration.q)
-    H = damping * np.eye(n)
+    H = damping * _EYE[n]
     c = np.zeros(n)
     for task in tasks:
         Ht, ct = task.compute_objective(configuration)
@@ -67,6 +67,7 @@ def build_qp(
     return QP(H, c, lower, upper, G, h)
 
 
+_EYE = {n: np.eye(n) for n in range(1, 13)}
 _NO_ROWS = {n: np.zeros((0, n)) for n in range(1, 13)}
 _NO_H = np.zeros(0)
 

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 
 from planner.configuration import Configuration
@@ -20,7 +22,8 @@ class ToolAxisTask(Task):
 
     def __init__(self, axis: np.ndarray, weight: float = 1.0, gain: float = 1.0) -> None:
         super().__init__(weight, gain)
-        self.axis = np.asarray(axis, dtype=float) / np.linalg.norm(axis)
+        a = np.asarray(axis, dtype=float)
+        self.axis = a / math.sqrt(float(a @ a))  # np.linalg.norm costs more than the task
 
     def compute_error(self, configuration: Configuration) -> np.ndarray:
         R = configuration.base_T_tcp[:3, :3]
