@@ -18,6 +18,8 @@ are not queried.
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 
 from planner.configuration import Configuration
@@ -93,17 +95,20 @@ class CollisionDamper:
                 continue
             pa, pb = res.witness(k)
             diff = pb - pa
-            norm = float(np.sqrt(diff @ diff))
+            norm = math.sqrt(float(diff @ diff))
             if norm < 1e-9:
                 continue  # touching: no direction to damp along
             # Overlapping pairs report crossed witness points: keep n pointing a -> b.
-            n = diff / norm if dk >= 0.0 else -diff / norm
+            n = diff * ((1.0 if dk >= 0.0 else -1.0) / norm)
             a, b = res.names[k]
             fa, fb = frame(a), frame(b)
             # n^T v(p) for a point p on frame f: [n; (p - o_f) x n]^T J_f qd.
-            row = -configuration.projected_point_jacobian(fb, pb, n) if fb >= 0 else np.zeros(6)
-            if fa >= 0:
-                row += configuration.projected_point_jacobian(fa, pa, n)
+            if fb >= 0:
+                row = -configuration.projected_point_jacobian(fb, pb, n)
+                if fa >= 0:
+                    row += configuration.projected_point_jacobian(fa, pa, n)
+            else:
+                row = configuration.projected_point_jacobian(fa, pa, n)
             rows.append(row)
             h.append(gain * (dk - d_safe))
             names.append((a, b))
