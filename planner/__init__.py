@@ -1,0 +1,48 @@
+"""paintplan.planner: strokes to a validated, timed joint trajectory for the IRB120.
+
+>>> from planner import PlanSettings, plan_drawing, retime, validate_plan
+>>> plan = plan_drawing(drawing, cell, PlanSettings())
+>>> trajectory = retime(plan, RobotModel(brush=cell.brush))
+>>> report = validate_plan(trajectory, plan)
+
+Names are imported on first use, so that ``import planner.types`` stays light.
+"""
+
+from __future__ import annotations
+
+import importlib
+from typing import Any
+
+_EXPORTS = {
+    "PlanSettings": "planner.settings",
+    "BrushModel": "planner.settings",
+    "plan_drawing": "planner.plan",
+    "Planner": "planner.plan",
+    "JointPlan": "planner.types",
+    "PathSegment": "planner.types",
+    "SkippedPart": "planner.types",
+    "Trajectory": "planner.types",
+    "retime": "planner.retime",
+    "RetimeSettings": "planner.retime",
+    "validate_plan": "planner.validate",
+    "validate_files": "planner.validate",
+    "ValidationSettings": "planner.validate",
+    "refine_plan": "planner.refine",
+    "choose_plan": "planner.refine",
+    "simulate": "planner.simulate",
+    "SimSettings": "planner.simulate",
+    "write_plan_folder": "planner.export",
+    "read_plan_folder": "planner.export",
+    "PlanJob": "planner.pipeline",
+    "run": "planner.pipeline",
+    "PlannerError": "planner.errors",
+}
+
+__all__ = sorted(_EXPORTS)
+
+
+def __getattr__(name: str) -> Any:
+    module = _EXPORTS.get(name)
+    if module is None:
+        raise AttributeError(f"module 'planner' has no attribute {name!r}")
+    return getattr(importlib.import_module(module), name)
