@@ -40,6 +40,7 @@ from robot.cell import Box, Canvas, Cell, Pot
 from robot.tool import Brush
 from strokes.types import Drawing, Stroke
 
+from .decimate import greedy_keep
 from .errors import PlanFormatError
 from .types import SegmentTiming, SkippedPart, Trajectory
 
@@ -554,22 +555,7 @@ def rapid_targets(
         lin = q[a] + u[:, None] * (q[b] - q[a])
         return bool(np.all(np.abs(q[a + 1 : b] - lin) <= o.tolerance))
 
-    kept: list[int] = [0]
-    for a, end in zip(marks[:-1], marks[1:], strict=True):
-        while a < end:
-            limit = min(end, a + o.max_span)
-            good, probe = a + 1, a + 2  # a single step always fits
-            while probe <= limit and fits(a, probe):
-                good, probe = probe, a + 2 * (probe - a)
-            bad = min(probe, limit + 1)  # first span known not to fit (or past the limit)
-            while bad - good > 1:
-                mid = (good + bad) // 2
-                if fits(a, mid):
-                    good = mid
-                else:
-                    bad = mid
-            kept.append(good)
-            a = good
+    kept = greedy_keep(marks, fits, o.max_span)
     # Drop targets on the same 0.1 ms tick as the previous kept one (the last sample wins).
     out: list[int] = []
     for k in kept:

@@ -36,6 +36,7 @@ from robot.cell import Cell
 from robot.lagrangian import dh_T_link_frames
 from strokes.types import Drawing
 
+from .decimate import greedy_keep
 from .errors import PlanFormatError
 from .types import Trajectory
 
@@ -175,22 +176,7 @@ def _decimate(
         return bool(np.max(np.sum((pts[a + 1 : b] - lin) ** 2, axis=-1)) <= tol2)
 
     bounds = sorted({0, n - 1, *(int(m) for m in marks if 0 <= m < n)})
-    kept = [0]
-    for a, end in zip(bounds[:-1], bounds[1:], strict=True):
-        while a < end:
-            good, probe = a + 1, a + 2
-            while probe <= end and fits(a, probe):
-                good, probe = probe, a + 2 * (probe - a)
-            bad = min(probe, end + 1)
-            while bad - good > 1:
-                mid = (good + bad) // 2
-                if fits(a, mid):
-                    good = mid
-                else:
-                    bad = mid
-            kept.append(good)
-            a = good
-    return np.array(kept, dtype=int)
+    return np.array(greedy_keep(bounds, fits), dtype=int)
 
 
 def _paint_runs(stroke: np.ndarray) -> list[tuple[int, int, int]]:
