@@ -1,11 +1,14 @@
 """paintplan.planner: strokes to a validated, timed joint trajectory for the IRB120.
 
->>> from planner import PlanSettings, plan_drawing, retime, validate_plan
+>>> from planner import PlanSettings, plan_drawing, validate_plan
+>>> from planner.retime import retime
 >>> plan = plan_drawing(drawing, cell, PlanSettings())
 >>> trajectory = retime(plan, RobotModel(brush=cell.brush))
 >>> report = validate_plan(trajectory, plan)
 
-Names are imported on first use, so that ``import planner.types`` stays light.
+Names are imported on first use, so that ``import planner.types`` stays light. Functions
+named like their module (``planner.retime.retime``, ``planner.simulate.simulate``) are
+imported from the module: the package attribute is the module once it is loaded.
 """
 
 from __future__ import annotations
@@ -22,14 +25,12 @@ _EXPORTS = {
     "PathSegment": "planner.types",
     "SkippedPart": "planner.types",
     "Trajectory": "planner.types",
-    "retime": "planner.retime",
     "RetimeSettings": "planner.retime",
     "validate_plan": "planner.validate",
     "validate_files": "planner.validate",
     "ValidationSettings": "planner.validate",
     "refine_plan": "planner.refine",
     "choose_plan": "planner.refine",
-    "simulate": "planner.simulate",
     "SimSettings": "planner.simulate",
     "write_plan_folder": "planner.export",
     "read_plan_folder": "planner.export",
