@@ -183,21 +183,10 @@ def _batch(args: argparse.Namespace) -> int:
     outdir = Path(args.output)
     if outdir.exists() and not outdir.is_dir():
         raise SettingsError(f"{outdir}: exists and is not a folder")
-    keys = (
-        "config",
-        "preset",
-        "mode",
-        "colors",
-        "margin",
-        "width",
-        "spacing",
-        "angle",
-        "tolerance",
-        "tilt",
-        "backend",
-        "paint_speed",
-        "refine",
-    )
+    from planner.cli_plan import job_option_names
+
+    # Every per-job option (minus --force: reruns replace what they plan).
+    keys = [k for k in job_option_names() if k != "force"]
     options = {k: getattr(args, k) for k in keys}
     options["quiet"] = True
     # Check the shared options once, up front (a typo'd config fails the batch, not each input).

@@ -38,6 +38,13 @@ def add_parser(subparsers: argparse._SubParsersAction[argparse.ArgumentParser]) 
     r.set_defaults(func=_render)
 
 
+def job_option_names() -> list[str]:
+    """The ``args`` attributes :func:`add_job_options` defines (what a batch job carries)."""
+    probe = argparse.ArgumentParser(add_help=False)
+    add_job_options(probe)
+    return [a.dest for a in probe._actions]
+
+
 def add_job_options(p: argparse.ArgumentParser) -> None:
     """Options shared by ``plan`` and ``batch``."""
     p.add_argument("--config", metavar="TOML", help="cell file (default: built-in table cell)")
