@@ -39,7 +39,7 @@ from pathlib import Path
 import numpy as np
 
 from planner.check.rapid import MAIN_MODULE, RapidMove, RapidProgram, read_program
-from planner.io.decimate import greedy_keep
+from planner.io.decimate import chord_distance2, split_keep
 from planner.types import Trajectory
 from robot import irb120
 from robot.cell import Cell
@@ -271,9 +271,11 @@ def write_modules(folder: Path, main_text: str, parts: Sequence[tuple[str, str]]
 # The Cartesian program
 
 
-def _sample_at(t: np.ndarray, tb: float) -> int:
-    k = int(np.clip(np.searchsorted(t, tb), 0, len(t) - 1))
-    return k - 1 if k > 0 and abs(t[k - 1] - tb) < abs(t[k] - tb) else k
+def _samples_at(t: np.ndarray, tb: np.ndarray) -> np.ndarray:
+    """The sample nearest each time ``tb`` (the earlier one on a tie)."""
+    k = np.clip(np.searchsorted(t, tb), 0, len(t) - 1)
+    prev = np.maximum(k - 1, 0)
+    return np.where((k > 0) & (np.abs(t[prev] - tb) < np.abs(t[k] - tb)), prev, k)
 
 
 def thin_path(p: np.ndarray, tol: float) -> list[int]:
@@ -283,52 +285,73 @@ def thin_path(p: np.ndarray, tol: float) -> list[int]:
     n = len(p)
     if n <= 2:
         return list(range(n))
+    return split_keep(np.array([0]), np.array([n - 1]), chord_distance2(p), tol).tolist()
 
-    def fits(a: int, b: int) -> bool:
-        if b - a < 2:
-            return True
-        d = p[b] - p[a]
-        L2 = float(d @ d)
-        x = p[a + 1 : b] - p[a]
-        u = np.clip(x @ d / L2, 0.0, 1.0) if L2 > 0 else np.zeros(len(x))
-        return bool(np.max(np.sum((x - u[:, None] * d) ** 2, axis=1)) <= tol * tol)
 
-    return greedy_keep([0, n - 1], fits)
+#: Samples per forward-kinematics chunk (its (6, n, 4, 4) frames stay at ~40 MB).
+_CHUNK = 50_000
+_CARTESIAN = ("paint", "approach", "retreat")
 
 
 def cartesian_moves(
     trajectory: Trajectory, cell: Cell, tolerance: float, o: ProgramOptions
 ) -> list[tuple[str, str]]:
-    """``(declaration, instruction)`` per move of the Cartesian program (see the module)."""
+    """``(declaration, instruction)`` per move of the Cartesian program (see the module).
+
+    Every segment is thinned at once (:func:`planner.io.decimate.split_keep`): the
+    Cartesian ones on the TCP positions, the air moves on the joints; forward kinematics
+    runs on the Cartesian segments' samples only, in chunks.
+    """
     from robot.kinematics import fk_batch
 
     t = np.asarray(trajectory.t, float)
     q = np.asarray(trajectory.q, float)
+    # Rounded as trajectory.csv writes them: the targets are those of the file's joints.
+    q9 = np.round(q, 9)
+    segs = trajectory.segments
+    ta = _samples_at(t, np.array([g.t_start for g in segs], float))
+    tb = _samples_at(t, np.array([g.t_end for g in segs], float))
+    spans = [(g.kind, int(a), int(b)) for g, a, b in zip(segs, ta, tb, strict=True) if b > a]
+    cart = np.array([(a, b) for kind, a, b in spans if kind in _CARTESIAN], int).reshape(-1, 2)
+    air = np.array([(a, b) for kind, a, b in spans if kind not in _CARTESIAN], int).reshape(-1, 2)
+    # The canvas-frame TCP of the Cartesian segments' samples (NaN elsewhere: never read).
+    inside = np.zeros(len(t) + 1, dtype=np.int64)
+    np.add.at(inside, cart[:, 0], 1)
+    np.add.at(inside, cart[:, 1] + 1, -1)
+    idx = np.flatnonzero(np.cumsum(inside[:-1]) > 0)
+    tcp = np.full((len(t), 3), np.nan)
+    canvas_T_base = np.linalg.inv(cell.base_T_canvas)
+    tip = cell.brush.flange_T_tcp[:, 3]
+    for c in range(0, len(idx), _CHUNK):
+        k = idx[c : c + _CHUNK]
+        tcp[k] = (canvas_T_base @ (fk_batch(q9[k])[5] @ tip)[..., None])[:, :3, 0]
+    kept_cart = split_keep(cart[:, 0], cart[:, 1], chord_distance2(tcp), tolerance)
+    kept_air = split_keep(air[:, 0], air[:, 1], chord_distance2(q), o.air_tolerance)
+    # Poses, quaternions and confdata of the kept Cartesian samples only.
+    dh = fk_batch(q9[kept_cart])
+    poses = canvas_tcp_poses(q9[kept_cart], cell, dh)
+    conf = confdata(q[kept_cart], dh)
+    rots = quaternions(poses[:, :3, :3])
+
     tw = f"{o.tool}\\WObj:={o.wobj}"
     first = f"CONST jointtarget j{0:06d} := {jointtarget_value(q[0])};"
     out = [(first, f"MoveAbsJ j{0:06d}\\NoEOffs, v100, fine, {o.tool};")]
-    for g in trajectory.segments:
-        a, b = _sample_at(t, g.t_start), _sample_at(t, g.t_end)
-        if b <= a:
-            continue
-        if g.kind not in ("paint", "approach", "retreat"):
-            keep = [a + k for k in thin_path(q[a : b + 1], o.air_tolerance)][1:]
-            for k in keep:
+    for kind, a, b in spans:
+        if kind not in _CARTESIAN:
+            for k in kept_air[
+                np.searchsorted(kept_air, a, "right") : np.searchsorted(kept_air, b, "right")
+            ]:
                 decl = f"CONST jointtarget j{k:06d} := {jointtarget_value(q[k])};"
                 out.append((decl, f"MoveAbsJ j{k:06d}\\NoEOffs, vmax, z1, {o.tool};"))
             continue
-        dh = fk_batch(np.round(q[a : b + 1], 9))  # per segment: memory stays small
-        poses = canvas_tcp_poses(q[a : b + 1], cell, dh)
-        keep = thin_path(poses[:, :3, 3], tolerance)[1:]
-        conf = confdata(q[a + np.array(keep, dtype=int)], dh[:, keep])
-        rots = quaternions(poses[keep, :3, :3])
-        speed = "vPaint" if g.kind == "paint" else "vContact"
-        for i, k in enumerate(keep):
-            zone = "zPaint" if g.kind == "paint" else "z1"
-            if i == len(keep) - 1 and g.kind in ("paint", "approach"):
+        lo, hi = np.searchsorted(kept_cart, a, "right"), np.searchsorted(kept_cart, b, "right")
+        speed = "vPaint" if kind == "paint" else "vContact"
+        for i in range(lo, hi):
+            zone = "zPaint" if kind == "paint" else "z1"
+            if i == hi - 1 and kind in ("paint", "approach"):
                 zone = "fine"  # lift-off / touch-down
-            name = f"p{a + k:06d}"
-            decl = f"CONST robtarget {name} := {robtarget_value(poses[k], conf[i], rots[i])};"
+            name = f"p{kept_cart[i]:06d}"
+            decl = f"CONST robtarget {name} := {robtarget_value(poses[i], conf[i], rots[i])};"
             out.append((decl, f"MoveL {name}, {speed}, {zone}, {tw};"))
     return out
 

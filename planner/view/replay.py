@@ -33,7 +33,7 @@ import numpy as np
 
 from planner.errors import PlanFormatError
 from planner.io.cell import cell_to_dict
-from planner.io.decimate import greedy_keep
+from planner.io.decimate import lerp_distance2, split_keep
 from planner.io.jsonfile import plain
 from planner.types import Trajectory
 from robot import irb120
@@ -158,23 +158,51 @@ def _frame_points(frames: np.ndarray, capsules: Sequence[Mapping[str, Any]]) -> 
     return np.stack(pts, axis=1)
 
 
-def _tracked_points(dh: np.ndarray, capsules: Sequence[Mapping[str, Any]]) -> np.ndarray:
+def _tracked_points(
+    dh: np.ndarray, capsules: Sequence[Mapping[str, Any]], unique: bool = False
+) -> np.ndarray:
     """Base-frame positions (N, K, 3) of every moving capsule end point (TCP included), from
     the DH frames ``dh`` (6, N, 4, 4): each point is first put in its DH frame (link ``i``
     is DH frame ``i`` times ``dh_i_T_link_i``, the flange is DH frame 6), so no (N, 7, 4, 4)
-    array of link poses is built for every sample."""
+    array of link poses is built for every sample. ``unique``: each point once (capsules
+    that meet share an end point), grouped by frame."""
     dh_T_link = dh_T_link_frames()
-    pts = []
+    local: list[tuple[int, tuple[float, ...]]] = []
     for c in capsules:
         f = int(c["frame"])
         if f < 0:
             continue
         M = dh_T_link[f] if f < 6 else np.eye(4)
-        frame = dh[min(f, 5)]
         for end in ("p0", "p1"):
             p = M[:3, :3] @ np.asarray(c[end], float) + M[:3, 3]
-            pts.append(frame[:, :3, :3] @ p + frame[:, :3, 3])
-    return np.stack(pts, axis=1)
+            local.append((min(f, 5), tuple(p)))
+    if unique:
+        local = sorted({(f, tuple(np.round(p, 12))) for f, p in local})
+    return np.stack([dh[f][:, :3, :3] @ p + dh[f][:, :3, 3] for f, p in local], axis=1)
+
+
+#: Samples per forward-kinematics chunk (its (6, n, 4, 4) frames stay at ~40 MB).
+_CHUNK = 50_000
+
+
+def _points_and_tcp(
+    q: np.ndarray, capsules: Sequence[Mapping[str, Any]], cell: Cell
+) -> tuple[np.ndarray, np.ndarray]:
+    """:func:`_tracked_points` (N, K, 3; each point once) and the canvas-frame TCP (N, 3) of
+    every sample,
+    from DH forward kinematics in chunks (the frames of all samples at once would be
+    768 bytes a sample)."""
+    from robot.kinematics import fk_batch
+
+    canvas_T_base = np.linalg.inv(cell.base_T_canvas)
+    tcp_in_flange = cell.brush.flange_T_tcp[:, 3]
+    pts, tcp = [], []
+    for c in range(0, len(q), _CHUNK):
+        dh = fk_batch(q[c : c + _CHUNK])
+        pts.append(_tracked_points(dh, capsules, unique=True))
+        flange_tcp = dh[5][:, :3, :3] @ tcp_in_flange[:3] + dh[5][:, :3, 3]
+        tcp.append(flange_tcp @ canvas_T_base[:3, :3].T + canvas_T_base[:3, 3])
+    return np.concatenate(pts), np.concatenate(tcp)
 
 
 def _decimate(
@@ -183,26 +211,20 @@ def _decimate(
     """Indices of samples to keep so that linear interpolation in time between kept samples
     stays within ``tol`` of every point ``pts`` (N, K, 3), gaps at most ``max_gap`` [s].
 
-    ``marks`` (and the first and last samples) are always kept. Greedy: from each kept
-    sample the farthest next one that fits (exponential, then binary search).
+    ``marks`` (and the first and last samples) are always kept. Douglas-Peucker on all the
+    intervals between marks at once (:func:`planner.io.decimate.split_keep`).
     """
     n = len(t)
     if n <= 2:
         return np.arange(n)
-    tol2 = tol * tol
-
-    def fits(a: int, b: int) -> bool:
-        if b - a < 2:
-            return True
-        span = t[b] - t[a]
-        if span > max_gap or span <= 0.0:
-            return False
-        u = (t[a + 1 : b] - t[a]) / span
-        lin = pts[a] + u[:, None, None] * (pts[b] - pts[a])
-        return bool(np.max(np.sum((pts[a + 1 : b] - lin) ** 2, axis=-1)) <= tol2)
-
-    bounds = sorted({0, n - 1, *(int(m) for m in marks if 0 <= m < n)})
-    return np.array(greedy_keep(bounds, fits), dtype=int)
+    bounds = np.array(sorted({0, n - 1, *(int(m) for m in marks if 0 <= m < n)}))
+    return split_keep(
+        bounds[:-1],
+        bounds[1:],
+        lerp_distance2(t, pts),
+        tol,
+        too_long=lambda a, b: t[b] - t[a] > max_gap,
+    )
 
 
 def _paint_runs(stroke: np.ndarray) -> list[tuple[int, int, int]]:
@@ -268,30 +290,26 @@ def replay_data(
     stroke = np.asarray(trajectory.stroke).astype(int)
     if len(t) == 0:
         raise ValueError("replay of an empty trajectory")
-    from robot.kinematics import fk_batch
-
-    dh = fk_batch(q)
     capsules = _capsules(cell)
+    pts, tcp = _points_and_tcp(q, capsules, cell)
     runs = _paint_runs(stroke)
     marks = sorted({k for a, b, _ in runs for k in (a, b - 1)})
-    keep = _decimate(t, _tracked_points(dh, capsules), o.pose_tolerance, o.max_pose_gap, marks)
+    keep = _decimate(t, pts, o.pose_tolerance, o.max_pose_gap, marks)
+    del pts
     frames = replay_frames(q[keep])  # the embedded poses only
 
-    # The TCP on the canvas while painting.
-    flange_T_tcp = cell.brush.flange_T_tcp
-    canvas_T_base = np.linalg.inv(cell.base_T_canvas)
-    tcp = (canvas_T_base @ dh[5] @ flange_T_tcp)[:, :3, 3]
+    # The TCP on the canvas while painting: every run at once, its ends kept.
     flat = tcp.copy()
     flat[:, 2] = 0.0
-    paint_idx: list[np.ndarray] = []
-    paint_runs: list[list[int]] = []
-    count = 0
-    for a, b, s in runs:
-        k = a + _decimate(t[a:b], flat[a:b, None, :], o.paint_tolerance, o.max_paint_gap)
-        paint_idx.append(k)
-        paint_runs.append([count, count + len(k), s])
-        count += len(k)
-    pidx = np.concatenate(paint_idx) if paint_idx else np.zeros(0, dtype=int)
+    ra = np.array([a for a, _, _ in runs], dtype=int)
+    rb = np.array([b for _, b, _ in runs], dtype=int)
+    pidx = (
+        split_keep(ra, rb - 1, lerp_distance2(t, flat[:, None, :]), o.paint_tolerance,
+                   too_long=lambda a, b: t[b] - t[a] > o.max_paint_gap)
+        if runs else np.zeros(0, dtype=int)
+    )  # fmt: skip
+    lo, hi = np.searchsorted(pidx, ra), np.searchsorted(pidx, rb)
+    paint_runs = [[int(x), int(y), s] for x, y, (_, _, s) in zip(lo, hi, runs, strict=True)]
 
     segments = [
         [g.kind, -1 if g.stroke is None else int(g.stroke), round(g.t_start, 6), round(g.t_end, 6)]
