@@ -23,6 +23,7 @@ __all__ = [
     "CSV_COLUMNS",
     "CSV_DECIMALS",
     "check_trajectory",
+    "format_fixed",
     "write_trajectory_csv",
     "read_trajectory_csv",
     "write_trajectory_npz",
@@ -58,19 +59,11 @@ def check_trajectory(tr: Trajectory) -> None:
 #: qdd 1e-6 rad/s^2, tau 1e-6 N m (far below what a controller or the checks resolve: the
 #: period check allows 1e-6 s, the torque model check 1 % of the limit).
 CSV_DECIMALS = {"t": 9, "q": 9, "qd": 9, "qdd": 6, "tau": 6}
-_CSV_ROW = (
-    ",".join(
-        f"%.{CSV_DECIMALS[name]}f"
-        for name in ("t", "q", "qd", "qdd", "tau")
-        for _ in range(1 if name == "t" else 6)
-    )
-    + ",%d"
-)
 
 
 def write_trajectory_csv(path: str | os.PathLike[str], trajectory: Trajectory) -> None:
     """Write ``trajectory.csv``: header row, then ``t, q1..6, qd1..6, qdd1..6, tau1..6, stroke``
-    in fixed point with :data:`CSV_DECIMALS` decimals (one ``%`` format per row)."""
+    in fixed point with :data:`CSV_DECIMALS` decimals (:func:`format_fixed`)."""
     check_trajectory(trajectory)
     data = np.column_stack(
         [
@@ -81,11 +74,81 @@ def write_trajectory_csv(path: str | os.PathLike[str], trajectory: Trajectory) -
             np.asarray(trajectory.tau, float),
             np.asarray(trajectory.stroke).astype(float),
         ]
-    ).tolist()
-    fmt = _CSV_ROW
-    body = "\n".join([fmt % tuple(row) for row in data])
-    text = ",".join(CSV_COLUMNS) + "\n" + body + ("\n" if data else "")
-    Path(path).write_bytes(text.encode("ascii"))
+    )
+    with open(path, "wb") as f:
+        f.write((",".join(CSV_COLUMNS) + "\n").encode("ascii"))
+        for c in range(0, len(data), _CSV_CHUNK):
+            f.write(format_fixed(data[c : c + _CSV_CHUNK], _CSV_DIGITS))
+
+
+#: Decimals of each CSV column (0: an integer, no decimal point).
+_CSV_DIGITS = np.array(
+    [
+        CSV_DECIMALS[name]
+        for name in ("t", "q", "qd", "qdd", "tau")
+        for _ in range(1 if name == "t" else 6)
+    ]
+    + [0]
+)
+#: Rows formatted at a time (byte planes of ~20 bytes a value: ~10 MB).
+_CSV_CHUNK = 16384
+#: Largest ``|x| * 10**digits`` formatted through int64 (beyond: the ``%`` fallback).
+_INT_LIMIT = 2.0**62
+
+
+def format_fixed(data: np.ndarray, digits: np.ndarray) -> bytes:
+    """CSV rows of ``data`` (N, C): column ``j`` in fixed point with ``digits[j]`` decimals
+    (as ``"%.{d}f"``; ``d = 0``: an integer), comma-separated, one line per row.
+
+    Vectorised: each value is rounded to an integer count of ``10**-d`` (``rint(x * 10**d)``,
+    half to even; it can differ from the exact decimal rounding ``%`` does in the last digit
+    when ``x * 10**d`` is within a few ulp of a half, both are within ``0.5 * 10**-d`` of
+    ``x`` up to that ulp), its characters laid out one byte plane per place (sign and
+    integer digits right-aligned to the widest, ".", the decimals, the separator), the
+    unused places (zero bytes) dropped. ``-0`` is written ``0``. A block with a value that is
+    not finite or too large for int64 goes through ``%`` formatting instead (same text).
+    """
+    x = np.asarray(data, dtype=float)
+    d = np.asarray(digits, dtype=np.int64)
+    m, ncol = x.shape
+    if m == 0:
+        return b""
+    scaled = np.rint(x * 10.0**d)
+    if not np.all(np.isfinite(scaled)) or np.max(np.abs(scaled)) >= _INT_LIMIT:
+        row = ",".join(f"%.{k}f" for k in d) + "\n"
+        return "".join(row % tuple(r) for r in x.tolist()).encode("ascii")
+    v = scaled.astype(np.int64).reshape(-1)
+    neg = v < 0
+    np.abs(v, out=v)
+    dd = np.tile(d, m)  # the decimals of each value, row-major
+    p = 10**dd
+    ip = v // p
+    places = int(d.max())
+    frac = ((v % p) * 10 ** (places - dd)).astype(np.int32)  # < 1e9: left-aligned decimals
+    n = len(v)
+    w = len(str(int(ip.max()))) + 1  # integer places, one more for the sign
+    planes = np.zeros((w + places + 2, n), dtype=np.uint8)  # 0: a place that is dropped
+    digit = np.empty(n, dtype=np.int64)
+    np.divmod(ip, 10, out=(ip, digit))
+    planes[w - 1] = digit + 48  # the units digit, always written
+    sign_at = np.full(n, w - 2)
+    for k in range(1, w - 1):  # higher digits while the number has them
+        has = ip > 0
+        np.divmod(ip, 10, out=(ip, digit))
+        np.copyto(planes[w - 1 - k], digit + 48, where=has, casting="unsafe")
+        sign_at -= has
+    at = np.flatnonzero(neg)
+    planes[sign_at[at], at] = ord("-")
+    planes[w] = np.where(dd > 0, ord("."), 0)
+    digit32 = np.empty(n, dtype=np.int32)
+    for j in range(places - 1, -1, -1):
+        np.divmod(frac, 10, out=(frac, digit32))
+        np.copyto(planes[w + 1 + j], digit32 + 48, where=dd > j, casting="unsafe")
+    planes[-1] = ord(",")
+    planes[-1, ncol - 1 :: ncol] = ord("\n")
+    flat = planes.T.reshape(-1)
+    out: bytes = flat[flat != 0].tobytes()
+    return out
 
 
 def read_trajectory_csv(path: str | os.PathLike[str]) -> Trajectory:

@@ -43,6 +43,7 @@ from planner.io.export import (
 )
 from planner.io.rapid import _marks
 from planner.io.rapid_program import ProgramOptions
+from planner.io.trajectory import format_fixed
 from planner.types import SkippedPart, Trajectory
 from robot.cell import Cell
 from strokes.types import Drawing, Stroke
@@ -119,6 +120,43 @@ def test_csv_round_trip_within_the_stated_digits(case: Case, tmp_path: Path) -> 
     np.testing.assert_array_equal(back.stroke, case.trajectory.stroke)
     assert back.stroke.dtype.kind == "i"
     assert re.fullmatch(r"-?\d+\.\d{9}", lines[1].split(",")[1])  # q1: 1e-9 rad
+
+
+def _percent(x: np.ndarray, digits: list[int]) -> str:
+    """The reference: Python's ``%`` formatting, row by row (``-0`` written ``0``)."""
+    row = ",".join(f"%.{k}f" for k in digits) + "\n"
+    text = "".join(row % tuple(r) for r in x.tolist())
+    return re.sub(r"(?<![\d.])-(0(\.0*)?)(?=[,\n])", r"\1", text)
+
+
+def test_vectorised_csv_format_equals_percent_formatting() -> None:
+    rng = np.random.default_rng(7)
+    n = 3000
+    digits = [9, 6, 3, 0]
+    x = np.column_stack(
+        [
+            rng.normal(size=(n, 3)) * 10.0 ** rng.integers(-12, 6, (n, 3)),
+            rng.integers(-1, 3000, n),
+        ]
+    )
+    x[:4, :3] = [[0.0, -1e-12, 123456.5], [-0.0, 0.25, -5e-7], [-7.5e-10, 2.0**-7, 0.0625],
+                 [2.0**-10, -(2.0**-11), 3.0]]  # fmt: skip
+    got = format_fixed(x, np.array(digits)).decode("ascii")
+    want = _percent(x, digits)
+    assert got.count("\n") == n
+    # Identical where x * 10**d is exact (the first rows, powers of two); elsewhere a last
+    # digit may differ when x * 10**d lies within a few ulp of a half: both round correctly.
+    mismatched = [a for a, b in zip(got.splitlines(), want.splitlines(), strict=True) if a != b]
+    assert got.splitlines()[:4] == want.splitlines()[:4]
+    assert len(mismatched) <= n // 100
+    back = np.loadtxt(got.splitlines(), delimiter=",")
+    for j, d in enumerate(digits):
+        bound = 0.5 * 10.0**-d + 4e-16 * np.abs(x[:, j])
+        assert np.all(np.abs(back[:, j] - x[:, j]) <= bound), j
+    # Not finite: the same text through the fallback.
+    odd = np.array([[np.nan, 1.0], [np.inf, -2.0]])
+    assert format_fixed(odd, np.array([3, 0])) == b"nan,1\ninf,-2\n"
+    assert format_fixed(np.zeros((0, 2)), np.array([3, 0])) == b""
 
 
 def test_npz_round_trip_is_exact(case: Case, tmp_path: Path) -> None:
