@@ -3,8 +3,9 @@
 * ``trajectory.csv``: header ``t,q1..q6,qd1..qd6,qdd1..qdd6,tau1..tau6,stroke``, one row per
   sample, SI, fixed point with :data:`CSV_DECIMALS` (deterministic: the same input gives the
   same bytes); ``stroke`` is an integer.
-* ``trajectory.npz``: arrays ``t, q, qd, qdd, tau, stroke``, exact float64, deflated, zip
-  entries with a fixed date so the bytes are deterministic.
+* ``trajectory.npz``: arrays ``t, q, qd, qdd, tau, stroke``, exact float64 (``stroke``
+  int64), ``t`` and ``stroke`` deflated (:data:`NPZ_DEFLATED`), zip entries with a fixed
+  date so the bytes are deterministic.
 """
 
 from __future__ import annotations
@@ -23,6 +24,7 @@ __all__ = [
     "CSV_COLUMNS",
     "CSV_DECIMALS",
     "check_trajectory",
+    "NPZ_DEFLATED",
     "format_fixed",
     "write_trajectory_csv",
     "read_trajectory_csv",
@@ -208,9 +210,16 @@ def read_trajectory_csv(path: str | os.PathLike[str]) -> Trajectory:
     )
 
 
+#: Arrays of trajectory.npz that are deflated: the time grid and the stroke column shrink to
+#: 25 % and 1 % of their size in milliseconds. The joint arrays (float64 noise in the low
+#: bytes) shrink only to 85-96 % at level 1 for ~0.4 s of CPU each per 300k samples
+#: (benchmarks/bench_export.py), so they are stored.
+NPZ_DEFLATED = ("t", "stroke")
+
+
 def write_trajectory_npz(path: str | os.PathLike[str], trajectory: Trajectory) -> None:
-    """Write ``trajectory.npz``: deflated ``.npy`` entries (level 1: most of the size gain of
-    higher levels at a fraction of the time), fixed zip dates."""
+    """Write ``trajectory.npz``: ``.npy`` entries (:data:`NPZ_DEFLATED` deflated at level 1,
+    the others stored), fixed zip dates; :func:`numpy.load` reads it."""
     check_trajectory(trajectory)
     with zipfile.ZipFile(path, "w") as zf:
         for name in _ARRAYS:
@@ -220,8 +229,9 @@ def write_trajectory_npz(path: str | os.PathLike[str], trajectory: Trajectory) -
             np.lib.format.write_array(buf, np.ascontiguousarray(a), allow_pickle=False)
             info = zipfile.ZipInfo(f"{name}.npy", date_time=_ZIP_DATE)
             info.external_attr = 0o644 << 16
-            info.compress_type = zipfile.ZIP_DEFLATED  # a ZipInfo defaults to stored
-            zf.writestr(info, buf.getvalue(), compresslevel=1)
+            deflate = name in NPZ_DEFLATED
+            info.compress_type = zipfile.ZIP_DEFLATED if deflate else zipfile.ZIP_STORED
+            zf.writestr(info, buf.getvalue(), compresslevel=1 if deflate else None)
 
 
 def read_trajectory_npz(path: str | os.PathLike[str]) -> Trajectory:

@@ -165,6 +165,15 @@ def test_npz_round_trip_is_exact(case: Case, tmp_path: Path) -> None:
     _assert_same_arrays(read_trajectory_npz(path), case.trajectory)
     with np.load(path) as z:
         assert sorted(z.files) == sorted(["t", "q", "qd", "qdd", "tau", "stroke"])
+    import zipfile
+
+    with zipfile.ZipFile(path) as zf:  # the time grid and the stroke column deflated
+        kinds = {i.filename: i.compress_type for i in zf.infolist()}
+        t, stroke = zf.getinfo("t.npy"), zf.getinfo("stroke.npy")
+        assert t.compress_size < t.file_size / 2 and stroke.compress_size < stroke.file_size / 4
+    deflated = {n: zipfile.ZIP_DEFLATED for n in ("t.npy", "stroke.npy")}
+    stored = {f"{n}.npy": zipfile.ZIP_STORED for n in ("q", "qd", "qdd", "tau")}
+    assert kinds == deflated | stored
 
 
 def test_plan_json_round_trip(case: Case, tmp_path: Path) -> None:
