@@ -27,8 +27,10 @@ if TYPE_CHECKING:
 __all__ = ["plot_arm_3d", "plot_joints"]
 
 #: Most points drawn per curve; longer series are reduced to a min/max envelope per bucket
-#: (a scope's peak-detect mode), so limit violations stay visible.
-MAX_PLOT_POINTS = 20000
+#: (a scope's peak-detect mode), so limit violations stay visible. 3,000 buckets are still
+#: about 7 per pixel column of a panel of the default 1500-pixel-wide figure, so the line
+#: looks the same as with every sample.
+MAX_PLOT_POINTS = 6000
 PAINT_SHADE = "#ffd54f"
 
 
@@ -49,30 +51,31 @@ def _save(fig: Figure, path: str | Path) -> Path:
 
 
 def _envelope(t: np.ndarray, y: np.ndarray, max_points: int) -> tuple[np.ndarray, np.ndarray]:
-    """Min/max per bucket of ``y`` (N, k) when N > max_points, else the data itself."""
+    """Min/max per bucket of ``y`` (N, k) when N > max_points, else the data itself: each
+    bucket becomes two points at its middle time, its minimum then its maximum."""
     n = len(t)
     if n <= max_points:
         return t, y
-    buckets = max_points // 2
-    size = -(-n // buckets)
-    pad = buckets * size - n
-    yp = np.concatenate([y, np.repeat(y[-1:], pad, 0)]).reshape(buckets, size, -1)
-    tp = np.concatenate([t, np.repeat(t[-1:], pad)]).reshape(buckets, size)
-    tt = np.repeat(tp[:, [0, -1]].mean(1), 2)
-    yy = np.stack([yp.min(1), yp.max(1)], axis=1).reshape(2 * buckets, -1)
+    size = -(-n // (max_points // 2))
+    starts = np.arange(0, n, size)
+    ends = np.minimum(starts + size - 1, n - 1)
+    tt = np.repeat((t[starts] + t[ends]) / 2, 2)
+    lo, hi = np.minimum.reduceat(y, starts, axis=0), np.maximum.reduceat(y, starts, axis=0)
+    yy = np.stack([lo, hi], axis=1).reshape(2 * len(starts), -1)
     return tt, yy
 
 
-def _paint_mask(traj: Trajectory) -> np.ndarray:
-    """Samples inside a paint segment (``t_start <= t <= t_end``), by sorted search."""
-    t = np.asarray(traj.t)
-    paint = [(s.t_start, s.t_end) for s in traj.segments if s.kind == "paint"]
-    count = np.zeros(len(t) + 1, dtype=np.int64)
-    if paint:
-        a, b = np.array(paint).T
-        np.add.at(count, np.searchsorted(t, a, side="left"), 1)
-        np.add.at(count, np.searchsorted(t, b, side="right"), -1)
-    return np.cumsum(count[:-1]) > 0
+def paint_spans(traj: Trajectory, merge: float = 0.0) -> np.ndarray:
+    """``[t_start, t_end]`` rows (k, 2) of the paint segments, sorted, overlapping ones and
+    those less than ``merge`` [s] apart joined."""
+    spans = sorted((s.t_start, s.t_end) for s in traj.segments if s.kind == "paint")
+    out: list[list[float]] = []
+    for a, b in spans:
+        if out and a - out[-1][1] <= merge:
+            out[-1][1] = max(out[-1][1], b)
+        else:
+            out.append([a, b])
+    return np.array(out, dtype=float).reshape(-1, 2)
 
 
 def plot_joints(
@@ -99,24 +102,21 @@ def plot_joints(
          irb120.VELOCITY_LIMITS * deg),
         ("torque [N m]", traj.tau, -tau_lim, tau_lim),
     ]  # fmt: skip
-    paint = _paint_mask(traj)
-    # The shading only needs the samples where painting starts or stops (a step fill), not
-    # every sample: 18 panels of a 20-minute plan would draw 5 million vertices.
-    edges = np.unique(np.r_[0, np.flatnonzero(np.diff(paint.astype(np.int8))) + 1, len(paint) - 1])
-    t_edges, paint_edges = np.asarray(traj.t)[edges], paint[edges]
+    # The shading: one rectangle per paint segment, segments closer than a tenth of a pixel
+    # merged (a fill_between over the samples made ~2,000 polygons per panel out of masked
+    # arrays: seconds for a 20-minute plan).
+    px = float(traj.duration) / max(figsize[0] * dpi / 3.0, 1.0)  # seconds per pixel
+    spans = paint_spans(traj, merge=0.1 * px)
     for c, (label, data, lo, hi) in enumerate(columns):
         t_plot, y_plot = _envelope(traj.t, data, MAX_PLOT_POINTS)
         for j in range(6):
             ax = axes[j, c]
-            if paint.any():
-                ax.fill_between(
-                    t_edges,
-                    0,
-                    1,
-                    where=paint_edges,
-                    step="post",
+            if len(spans):
+                ax.broken_barh(
+                    [(a, b - a) for a, b in spans],
+                    (0.0, 1.0),
                     transform=ax.get_xaxis_transform(),
-                    color=PAINT_SHADE,
+                    facecolor=PAINT_SHADE,
                     alpha=0.35,
                     linewidth=0,
                 )
