@@ -18,8 +18,6 @@ from PIL import Image, ImageDraw
 from planner.settings import BrushModel
 from planner.types import Trajectory
 from robot.cell import Cell
-from robot.kinematics import fk
-from robot.model import RobotModel
 from strokes.io import atomic_write_bytes
 from strokes.types import Drawing
 
@@ -38,8 +36,7 @@ def painted_image(
     h = max(int(np.ceil(drawing.height * px_per_m)), 1)
     image = Image.new("RGB", (w, h), "white")
     draw = ImageDraw.Draw(image)
-    robot = RobotModel.for_cell(cell)
-    canvas_T_base = np.linalg.inv(cell.base_T_canvas)
+    tips = canvas_tips(trajectory, cell)
     # The brush carries the paint of the pot it was dipped in (nearest colour), not the
     # picture's exact colour.
     from planner.path.plan import pot_for
@@ -49,11 +46,10 @@ def painted_image(
         p.color if p is not None else s.color for p, s in zip(pots, drawing.strokes, strict=True)
     ]
     prev: tuple[float, float, float, int] | None = None
-    for q, k in zip(trajectory.q, trajectory.stroke, strict=True):
+    for p, k in zip(tips, trajectory.stroke, strict=True):
         if k < 0:
             prev = None
             continue
-        p = canvas_T_base[:3, :3] @ fk(robot, q, "tcp")[:3, 3] + canvas_T_base[:3, 3]
         width = brush.width_at_depth(-p[2]) * px_per_m
         x, y = p[0] * px_per_m, (drawing.height - p[1]) * px_per_m
         if prev is not None and prev[3] == k:
@@ -64,6 +60,26 @@ def painted_image(
         draw.ellipse([x - r, y - r, x + r, y + r], fill=colors[int(k)])
         prev = (x, y, width, int(k))
     return image
+
+
+def canvas_tips(trajectory: Trajectory, cell: Cell, chunk: int = 50_000) -> np.ndarray:
+    """The brush tip (TCP) in the canvas frame (N, 3) at every sample that paints
+    (``stroke >= 0``; NaN elsewhere): DH forward kinematics of those samples at once, in
+    chunks (:func:`robot.kinematics.fk_batch`, the chain pinocchio's model is built from).
+    """
+    from robot.kinematics import fk_batch
+
+    q = np.asarray(trajectory.q, float)
+    tips = np.full((len(q), 3), np.nan)
+    idx = np.flatnonzero(np.asarray(trajectory.stroke) >= 0)
+    canvas_T_base = np.linalg.inv(cell.base_T_canvas)
+    tcp = cell.brush.flange_T_tcp
+    for c in range(0, len(idx), chunk):
+        k = idx[c : c + chunk]
+        T = fk_batch(q[k])[5]
+        base = T[:, :3, :3] @ tcp[:3, 3] + T[:, :3, 3]
+        tips[k] = base @ canvas_T_base[:3, :3].T + canvas_T_base[:3, 3]
+    return tips
 
 
 def side_by_side(panels: list[tuple[str, Image.Image]], height: int = 420) -> Image.Image:

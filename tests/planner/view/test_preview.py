@@ -1,0 +1,27 @@
+"""preview.png's brush-tip positions: the batched DH kinematics against pinocchio's model."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from benchmarks.bench_retime import plan_from_strokes, robot_for
+from planner.retime import retime
+from planner.view.preview import canvas_tips
+from robot.cell import default_cell
+from robot.kinematics import fk
+
+
+def test_canvas_tips_equal_pinocchio_fk_where_painting() -> None:
+    cell = default_cell()
+    robot = robot_for(cell)
+    plan = plan_from_strokes(robot, cell, [np.array([[0.08, 0.06], [0.12, 0.09]])])
+    traj = retime(plan, robot)
+    painting = np.flatnonzero(traj.stroke >= 0)
+    assert 10 < len(painting) < len(traj.t)
+    tips = canvas_tips(traj, cell, chunk=7)  # several chunks
+    canvas_T_base = np.linalg.inv(cell.base_T_canvas)
+    for i in painting[:: max(len(painting) // 25, 1)]:
+        want = canvas_T_base[:3, :3] @ fk(robot, traj.q[i], "tcp")[:3, 3] + canvas_T_base[:3, 3]
+        np.testing.assert_allclose(tips[i], want, atol=1e-12)
+    assert np.all(np.isnan(tips[traj.stroke < 0]))
+    assert np.all(tips[painting, 2] < 1e-3)  # on the canvas
