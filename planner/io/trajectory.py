@@ -92,8 +92,9 @@ _CSV_DIGITS = np.array(
     ]
     + [0]
 )
-#: Rows formatted at a time (byte planes of ~20 bytes a value: ~10 MB).
-_CSV_CHUNK = 16384
+#: Rows formatted at a time: byte planes of ~20 bytes a value, ~1.3 MB (in cache: faster
+#: than bigger blocks).
+_CSV_CHUNK = 2048
 #: Largest ``|x| * 10**digits`` formatted through int64 (beyond: the ``%`` fallback).
 _INT_LIMIT = 2.0**62
 
@@ -119,33 +120,37 @@ def format_fixed(data: np.ndarray, digits: np.ndarray) -> bytes:
     if not np.all(np.isfinite(scaled)) or np.max(np.abs(scaled)) >= _INT_LIMIT:
         row = ",".join(f"%.{k}f" for k in d) + "\n"
         return "".join(row % tuple(r) for r in x.tolist()).encode("ascii")
-    v = scaled.astype(np.int64).reshape(-1)
-    neg = v < 0
+    v = scaled.astype(np.int64)
+    neg = (v < 0).reshape(-1)
     np.abs(v, out=v)
-    dd = np.tile(d, m)  # the decimals of each value, row-major
-    p = 10**dd
-    ip = v // p
     places = int(d.max())
-    frac = ((v % p) * 10 ** (places - dd)).astype(np.int32)  # < 1e9: left-aligned decimals
-    n = len(v)
+    p = 10**d
+    ip = (v // p).reshape(-1)
+    frac = ((v % p) * 10 ** (places - d)).astype(np.int32).reshape(-1)  # < 1e9, left-aligned
+    n = m * ncol
     w = len(str(int(ip.max()))) + 1  # integer places, one more for the sign
-    planes = np.zeros((w + places + 2, n), dtype=np.uint8)  # 0: a place that is dropped
+    planes = np.empty((w + places + 2, n), dtype=np.uint8)  # a zero byte: a dropped place
+    planes[: w - 1] = 0
     digit = np.empty(n, dtype=np.int64)
     np.divmod(ip, 10, out=(ip, digit))
-    planes[w - 1] = digit + 48  # the units digit, always written
+    np.add(digit, 48, out=planes[w - 1], casting="unsafe")  # the units digit, always there
     sign_at = np.full(n, w - 2)
     for k in range(1, w - 1):  # higher digits while the number has them
         has = ip > 0
         np.divmod(ip, 10, out=(ip, digit))
-        np.copyto(planes[w - 1 - k], digit + 48, where=has, casting="unsafe")
+        digit += 48
+        np.multiply(digit, has, out=planes[w - 1 - k], casting="unsafe")
         sign_at -= has
     at = np.flatnonzero(neg)
     planes[sign_at[at], at] = ord("-")
-    planes[w] = np.where(dd > 0, ord("."), 0)
+    planes[w] = ord(".")
     digit32 = np.empty(n, dtype=np.int32)
     for j in range(places - 1, -1, -1):
         np.divmod(frac, 10, out=(frac, digit32))
-        np.copyto(planes[w + 1 + j], digit32 + 48, where=dd > j, casting="unsafe")
+        np.add(digit32, 48, out=planes[w + 1 + j], casting="unsafe")
+    for k in np.unique(d[d < places]):  # columns with fewer decimals: blank the rest
+        start = w + 1 + k if k else w  # (no decimal point for an integer)
+        planes[start : w + 1 + places].reshape(-1, m, ncol)[:, :, d == k] = 0
     planes[-1] = ord(",")
     planes[-1, ncol - 1 :: ncol] = ord("\n")
     flat = planes.T.reshape(-1)
