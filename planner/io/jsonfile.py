@@ -26,8 +26,13 @@ def plain(x: Any, digits: int | None = None) -> Any:
     if isinstance(x, Mapping):
         return {str(k): plain(v, digits) for k, v in x.items()}
     if isinstance(x, np.ndarray):
-        return plain(x.tolist(), digits)
+        kind = x.dtype.kind
+        exact = digits is None and (kind in "iu" or kind == "f" and bool(np.isfinite(x).all()))
+        # tolist() gives Python ints / floats already: only non-finite or rounding needs more.
+        return x.tolist() if exact else plain(x.tolist(), digits)
     if isinstance(x, list | tuple):
+        if digits is None and _plain_numbers(x):
+            return list(x)
         return [plain(v, digits) for v in x]
     if isinstance(x, bool | np.bool_):
         return bool(x)
@@ -45,6 +50,11 @@ def plain(x: Any, digits: int | None = None) -> Any:
     if is_dataclass(x) and not isinstance(x, type):
         return plain(asdict(x), digits)
     raise TypeError(f"cannot write {type(x).__name__} as JSON")
+
+
+def _plain_numbers(x: list[Any] | tuple[Any, ...]) -> bool:
+    """Only finite Python floats and ints (not bools): nothing to clean (fast path)."""
+    return all(type(v) is int or type(v) is float and math.isfinite(v) for v in x)
 
 
 def _is_flat(x: Any) -> bool:
