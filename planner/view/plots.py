@@ -147,7 +147,13 @@ def plot_joints(
     fig.suptitle(
         f"{len(traj)} samples, {traj.duration:.2f} s (paint segments shaded, limits dashed)"
     )
-    fig.tight_layout()
+    # Fixed margins in inches (the fonts are in points, so they fit any figure size) instead
+    # of tight_layout, which draws the whole figure once more only to measure it.
+    w, h = figsize
+    fig.subplots_adjust(
+        left=0.8 / w, right=1.0 - 0.15 / w, bottom=0.55 / h, top=1.0 - 0.7 / h,
+        wspace=0.75 / ((w - 0.95) / 3), hspace=0.25 / ((h - 1.25) / 6),
+    )  # fmt: skip
     return _save(fig, path)
 
 
