@@ -62,7 +62,7 @@ def painted_image(
     return image
 
 
-def canvas_tips(trajectory: Trajectory, cell: Cell, chunk: int = 50_000) -> np.ndarray:
+def canvas_tips(trajectory: Trajectory, cell: Cell, chunk: int = 8192) -> np.ndarray:
     """The brush tip (TCP) in the canvas frame (N, 3) at every sample that paints
     (``stroke >= 0``; NaN elsewhere): DH forward kinematics of those samples at once, in
     chunks (:func:`robot.kinematics.fk_batch`, the chain pinocchio's model is built from).

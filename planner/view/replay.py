@@ -178,31 +178,57 @@ def _tracked_points(
             local.append((min(f, 5), tuple(p)))
     if unique:
         local = sorted({(f, tuple(np.round(p, 12))) for f, p in local})
-    return np.stack([dh[f][:, :3, :3] @ p + dh[f][:, :3, 3] for f, p in local], axis=1)
+    out = np.empty((dh.shape[1], len(local), 3))
+    for f in sorted({f for f, _ in local}):  # one product per frame for all its points
+        cols = [k for k, (g, _) in enumerate(local) if g == f]
+        P = np.array([local[k][1] for k in cols]).T  # (3, k)
+        out[:, cols] = (dh[f][:, :3, :3] @ P).transpose(0, 2, 1) + dh[f][:, None, :3, 3]
+    return out
 
 
-#: Samples per forward-kinematics chunk (its (6, n, 4, 4) frames stay at ~40 MB).
-_CHUNK = 50_000
+#: Samples per forward-kinematics chunk: its (6, n, 4, 4) frames (6 MB) stay in cache, twice
+#: as fast as 50,000-sample chunks.
+_CHUNK = 8192
 
 
-def _points_and_tcp(
-    q: np.ndarray, capsules: Sequence[Mapping[str, Any]], cell: Cell
+def _decimated_poses(
+    t: np.ndarray,
+    q: np.ndarray,
+    capsules: Sequence[Mapping[str, Any]],
+    cell: Cell,
+    marks: Sequence[int],
+    tol: float,
+    max_gap: float,
 ) -> tuple[np.ndarray, np.ndarray]:
-    """:func:`_tracked_points` (N, K, 3; each point once) and the canvas-frame TCP (N, 3) of
-    every sample,
-    from DH forward kinematics in chunks (the frames of all samples at once would be
-    768 bytes a sample)."""
+    """:func:`_decimate` of the tracked points of every sample (``marks`` kept) and the
+    canvas-frame TCP (N, 3) of every sample.
+
+    Block by block of about :data:`_CHUNK` samples cut at the marks (the intervals between
+    marks are independent): forward kinematics, points and their thinning stay in cache,
+    and no (N, K, 3) array of all points is ever made (100 MB for 300k samples, whose first
+    touch alone costs more than the thinning).
+    """
     from robot.kinematics import fk_batch
 
+    n = len(t)
     canvas_T_base = np.linalg.inv(cell.base_T_canvas)
-    tcp_in_flange = cell.brush.flange_T_tcp[:, 3]
-    pts, tcp = [], []
-    for c in range(0, len(q), _CHUNK):
-        dh = fk_batch(q[c : c + _CHUNK])
-        pts.append(_tracked_points(dh, capsules, unique=True))
-        flange_tcp = dh[5][:, :3, :3] @ tcp_in_flange[:3] + dh[5][:, :3, 3]
-        tcp.append(flange_tcp @ canvas_T_base[:3, :3].T + canvas_T_base[:3, 3])
-    return np.concatenate(pts), np.concatenate(tcp)
+    tcp_in_flange = cell.brush.flange_T_tcp[:3, 3]
+    bounds = np.array(sorted({0, n - 1, *(int(m) for m in marks if 0 <= m < n)}))
+    tcp = np.empty((n, 3))
+    keep = [bounds[:1]]
+    i = 0
+    while i < len(bounds) - 1:
+        # The block: from bounds[i] to the farthest bound within _CHUNK samples (one at least).
+        j = max(int(np.searchsorted(bounds, bounds[i] + _CHUNK, side="right")) - 1, i + 1)
+        s, e = int(bounds[i]), int(bounds[j])
+        dh = fk_batch(q[s : e + 1])
+        flange_tcp = dh[5][:, :3, :3] @ tcp_in_flange + dh[5][:, :3, 3]
+        tcp[s : e + 1] = flange_tcp @ canvas_T_base[:3, :3].T + canvas_T_base[:3, 3]
+        pts = _tracked_points(dh, capsules, unique=True)
+        local = (bounds[i : j + 1] - s).tolist()
+        keep.append(s + _decimate(t[s : e + 1], pts, tol, max_gap, local))
+        i = j
+    return np.unique(np.concatenate(keep)), tcp
 
 
 def _decimate(
@@ -291,11 +317,9 @@ def replay_data(
     if len(t) == 0:
         raise ValueError("replay of an empty trajectory")
     capsules = _capsules(cell)
-    pts, tcp = _points_and_tcp(q, capsules, cell)
     runs = _paint_runs(stroke)
     marks = sorted({k for a, b, _ in runs for k in (a, b - 1)})
-    keep = _decimate(t, pts, o.pose_tolerance, o.max_pose_gap, marks)
-    del pts
+    keep, tcp = _decimated_poses(t, q, capsules, cell, marks, o.pose_tolerance, o.max_pose_gap)
     frames = replay_frames(q[keep])  # the embedded poses only
 
     # The TCP on the canvas while painting: every run at once, its ends kept.
