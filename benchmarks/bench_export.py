@@ -8,8 +8,9 @@ a big timed plan: the cached 2,053-stroke paint plan (``benchmarks.motion``'s
 :func:`planner.io.export.write_plan_folder` with the pipeline's extra files, as ``paintplan
 plan`` calls it.
 
-Prints per step the median wall and CPU time of ``--repeats`` runs [s] (CPU time is the
-steadier figure on a shared machine: every writer runs on one core), the file size [MB],
+Prints per step the median wall and CPU time of ``--repeats`` runs [s], each run in a fresh
+Python process (``--warm``: all in this one), as ``paintplan plan`` writes a folder once (CPU
+time is the steadier figure on a shared machine: every writer runs on one core), its size [MB],
 the total, the export time per 100k samples and the folder size per minute of cycle, as JSON on the
 last line. The validation report handed to the writer is a stand-in (no violations): the
 export does not validate, it only records the report's metrics in plan.json.
@@ -21,6 +22,8 @@ import argparse
 import json
 import pickle
 import statistics
+import subprocess
+import sys
 import tempfile
 import time
 from collections.abc import Callable
@@ -136,22 +139,42 @@ def _size(folder: Path) -> int:
     return sum(p.stat().st_size for p in folder.rglob("*") if p.is_file())
 
 
-def _timed(write: Callable[[Path], object], repeats: int) -> dict[str, Any]:
-    """Median wall and CPU time [s] of ``write(fresh temporary folder)``, and the size [MB]
-    of what it wrote."""
-    walls, cpus = [], []
-    for _ in range(repeats):
-        with tempfile.TemporaryDirectory() as tmp:
-            t0, c0 = time.perf_counter(), time.process_time()
-            write(Path(tmp))
-            walls.append(time.perf_counter() - t0)
-            cpus.append(time.process_time() - c0)
-            size = _size(Path(tmp))
+FOLDER = "write_plan_folder"
+
+
+def _run_once(plan: JointPlan, tr: Trajectory, name: str) -> dict[str, float]:
+    """One run of step ``name`` (or the whole folder) into a fresh temporary folder: wall
+    and CPU time [s], bytes written."""
+    write = (
+        (lambda d: write_folder(plan, tr, d / "plan"))
+        if name == FOLDER
+        else steps(plan, tr)[name][1]
+    )
+    with tempfile.TemporaryDirectory() as tmp:
+        t0, c0 = time.perf_counter(), time.process_time()
+        write(Path(tmp))
+        wall, cpu = time.perf_counter() - t0, time.process_time() - c0
+        return {"s": wall, "cpu_s": cpu, "bytes": _size(Path(tmp))}
+
+
+def _timed(name: str, args: argparse.Namespace, plan: JointPlan, tr: Trajectory) -> dict[str, Any]:
+    """Medians over ``--repeats`` runs of step ``name``; each run in a fresh Python process
+    (unless ``--warm``), as ``paintplan plan`` writes a folder once: its first touch of new
+    memory is part of the cost (page faults of a 100 MB array take ~0.7 s on a loaded VM)."""
+    runs = []
+    for _ in range(args.repeats):
+        if args.warm:
+            runs.append(_run_once(plan, tr, name))
+            continue
+        cmd = [sys.executable, "-m", "benchmarks.bench_export", "--one", name,
+               "--cache", str(args.cache), "--plans", str(args.plans)]  # fmt: skip
+        out = subprocess.run(cmd, check=True, capture_output=True, text=True).stdout
+        runs.append(json.loads(out.strip().splitlines()[-1]))
     return {
-        "s": round(statistics.median(walls), 3),
-        "cpu_s": round(statistics.median(cpus), 3),
-        "MB": round(size / 1e6, 3),
-        "runs_s": [round(x, 3) for x in walls],
+        "s": round(statistics.median(r["s"] for r in runs), 3),
+        "cpu_s": round(statistics.median(r["cpu_s"] for r in runs), 3),
+        "MB": round(runs[-1]["bytes"] / 1e6, 3),
+        "runs_s": [round(r["s"], 3) for r in runs],
     }
 
 
@@ -167,27 +190,36 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--repeats", type=int, default=3)
     ap.add_argument("--step", action="append", help="only these steps (repeatable)")
     ap.add_argument("--no-folder", action="store_true", help="skip the whole-folder run")
+    ap.add_argument("--warm", action="store_true", help="every run in this process")
+    ap.add_argument("--one", help=argparse.SUPPRESS)  # a child process: one run of one step
     args = ap.parse_args(argv)
 
     import planner
 
     plan, tr = timed_plan(args.cache, args.plans)
+    if args.one:
+        print(json.dumps(_run_once(plan, tr, args.one)))
+        return 0
     n, minutes = len(tr.t), tr.duration / 60.0
     print(f"planner from {Path(planner.__file__).parent}")
     print(f"{CASE}: {n} samples, {tr.duration:.1f} s cycle, {len(plan.drawing.strokes)} strokes")
+    print(
+        f"medians of {args.repeats} runs, "
+        + ("in this process" if args.warm else "each in a fresh process")
+    )
     result: dict[str, Any] = {"samples": n, "cycle_s": round(tr.duration, 3), "steps": {}}
-    for name, (_, write) in steps(plan, tr).items():
+    for name in steps(plan, tr):
         if args.step and name not in args.step:
             continue
-        result["steps"][name] = r = _timed(write, args.repeats)
+        result["steps"][name] = r = _timed(name, args, plan, tr)
         print(_line(name, r), flush=True)
     if not args.no_folder:
-        r = _timed(lambda d: write_folder(plan, tr, d / "plan"), args.repeats)
+        r = _timed(FOLDER, args, plan, tr)
         r["s_per_100k_samples"] = round(r["s"] / n * 1e5, 3)
         r["cpu_s_per_100k_samples"] = round(r["cpu_s"] / n * 1e5, 3)
         r["MB_per_min_cycle"] = round(r["MB"] / minutes, 3)
         result["folder"] = r
-        print(_line("write_plan_folder", r))
+        print(_line(FOLDER, r))
         print(f"  {r['s_per_100k_samples']:.2f} s ({r['cpu_s_per_100k_samples']:.2f} s CPU) per "
               f"100k samples, {r['MB_per_min_cycle']:.2f} MB per minute of cycle")  # fmt: skip
     print(json.dumps(result))

@@ -67,20 +67,15 @@ def write_trajectory_csv(path: str | os.PathLike[str], trajectory: Trajectory) -
     """Write ``trajectory.csv``: header row, then ``t, q1..6, qd1..6, qdd1..6, tau1..6, stroke``
     in fixed point with :data:`CSV_DECIMALS` decimals (:func:`format_fixed`)."""
     check_trajectory(trajectory)
-    data = np.column_stack(
-        [
-            np.asarray(trajectory.t, float),
-            np.asarray(trajectory.q, float),
-            np.asarray(trajectory.qd, float),
-            np.asarray(trajectory.qdd, float),
-            np.asarray(trajectory.tau, float),
-            np.asarray(trajectory.stroke).astype(float),
-        ]
-    )
+    cols = [np.asarray(getattr(trajectory, name)) for name in ("t", "q", "qd", "qdd", "tau")]
+    stroke = np.asarray(trajectory.stroke)
     with open(path, "wb") as f:
         f.write((",".join(CSV_COLUMNS) + "\n").encode("ascii"))
-        for c in range(0, len(data), _CSV_CHUNK):
-            f.write(format_fixed(data[c : c + _CSV_CHUNK], _CSV_DIGITS))
+        for c in range(0, len(stroke), _CSV_CHUNK):  # block by block: no copy of all rows
+            block = np.column_stack(
+                [a[c : c + _CSV_CHUNK] for a in cols] + [stroke[c : c + _CSV_CHUNK]]
+            ).astype(float)
+            f.write(format_fixed(block, _CSV_DIGITS))
 
 
 #: Decimals of each CSV column (0: an integer, no decimal point).
@@ -229,14 +224,18 @@ def write_trajectory_npz(path: str | os.PathLike[str], trajectory: Trajectory) -
     with zipfile.ZipFile(path, "w") as zf:
         for name in _ARRAYS:
             a = np.asarray(getattr(trajectory, name))
-            a = a.astype(np.int64) if name == "stroke" else a.astype(np.float64)
-            buf = io.BytesIO()
-            np.lib.format.write_array(buf, np.ascontiguousarray(a), allow_pickle=False)
+            a = np.ascontiguousarray(a, dtype=np.int64 if name == "stroke" else np.float64)
             info = zipfile.ZipInfo(f"{name}.npy", date_time=_ZIP_DATE)
             info.external_attr = 0o644 << 16
-            deflate = name in NPZ_DEFLATED
-            info.compress_type = zipfile.ZIP_DEFLATED if deflate else zipfile.ZIP_STORED
-            zf.writestr(info, buf.getvalue(), compresslevel=1 if deflate else None)
+            if name in NPZ_DEFLATED:  # small: through a buffer, deflated at level 1
+                info.compress_type = zipfile.ZIP_DEFLATED
+                buf = io.BytesIO()
+                np.lib.format.write_array(buf, a, allow_pickle=False)
+                zf.writestr(info, buf.getvalue(), compresslevel=1)
+                continue
+            info.file_size = a.nbytes + 128  # a hint (zip64 past 2 GB); the header is <= 128
+            with zf.open(info, "w") as f:  # stored, streamed: no in-memory copy of the array
+                np.lib.format.write_array(f, a, allow_pickle=False)
 
 
 def read_trajectory_npz(path: str | os.PathLike[str]) -> Trajectory:
