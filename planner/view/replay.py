@@ -214,6 +214,8 @@ def _decimated_poses(
     canvas_T_base = np.linalg.inv(cell.base_T_canvas)
     tcp_in_flange = cell.brush.flange_T_tcp[:3, 3]
     bounds = np.array(sorted({0, n - 1, *(int(m) for m in marks if 0 <= m < n)}))
+    if len(bounds) == 1:  # a single sample: one block of it
+        bounds = np.array([0, 0])
     tcp = np.empty((n, 3))
     keep = [bounds[:1]]
     i = 0

@@ -21,6 +21,7 @@ from planner.cli.view import make_server
 from planner.errors import PlanFormatError
 from planner.io.export import cell_from_plan, write_plan_folder
 from planner.pipeline import PlanJob, PlanResult, Status, run
+from planner.types import Trajectory
 from planner.view.replay import (
     FRAME_NAMES,
     REPLAY_FORMAT,
@@ -31,6 +32,7 @@ from planner.view.replay import (
     _tracked_points,
     decode_array,
     read_replay_data,
+    replay_data,
     replay_frames,
     replay_writer,
     write_replay,
@@ -193,6 +195,20 @@ def test_decimate_keeps_only_what_a_line_cannot_carry() -> None:
     bent = line.copy()
     bent[50:, 0, 1] = bent[50, 0, 1]  # a corner at sample 50
     assert 50 in _decimate(t, bent, 1e-6, 10.0).tolist()
+
+
+def test_a_one_sample_and_a_two_sample_trajectory(planned: tuple[Path, PlanResult]) -> None:
+    tr = planned[1].trajectory
+    cell, drawing = default_cell(), planned[1].drawing
+    k = int(np.flatnonzero(tr.stroke >= 0)[0])  # a painting sample: its TCP is embedded
+    for idx in ([k], [k, k + 1]):
+        one = Trajectory(tr.t[idx] - tr.t[idx[0]], tr.q[idx], tr.qd[idx], tr.qdd[idx],
+                         tr.tau[idx], tr.stroke[idx], ())  # fmt: skip
+        data = replay_data(one, drawing, cell)
+        assert data["poses"]["t"]["shape"] == [len(idx)]
+        xy = decode_array(data["paint"]["xy"]).astype(float)
+        want = np.linalg.inv(cell.base_T_canvas) @ fk_batch(tr.q[idx])[5] @ cell.brush.flange_T_tcp
+        np.testing.assert_allclose(xy, want[:, :2, 3], atol=1e-6)
 
 
 # ---------------------------------------------------------------------------------------------
