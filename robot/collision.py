@@ -9,6 +9,7 @@ object ``b``, so that the planner can build velocity dampers
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass
 from functools import cached_property
 
@@ -23,6 +24,24 @@ from robot.model import RobotModel
 
 #: What fcl's unsigned distance returns for overlapping shapes it has no closed form for.
 _OVERLAP_SENTINEL = -1.0
+
+#: Upper bounds [m] on the distance of any point carried by joint j from axis j, from the
+#: chain lengths (IRB120.md) with a brush up to :data:`LEVER_BRUSH` long: axes 1-2 reach the
+#: brush tip over 0.27 + 0.31 + 0.072 + 0.15 m; axis 3 over 0.31 + 0.072 + 0.15 m; axes 4-5
+#: over 0.072 + 0.15 m; axis 6 carries the brush along itself (its capsule radius and the
+#: flange disc). Rounded up; a test checks them on random motions. So a point on an object
+#: carried by joints 1..k moves at most ``sum_{j<=k} R_j |q'_j - q_j|`` between any ``q`` and
+#: ``q'`` (turn one joint at a time: a turn by ``t`` about axis j moves a point at distance
+#: ``r <= R_j`` from it by ``2 r sin(t / 2) <= R_j |t|``; then the triangle inequality).
+LEVER_ARMS = np.array([0.85, 0.85, 0.56, 0.25, 0.25, 0.05])
+#: Brush length [m] :data:`LEVER_ARMS` covers (see :func:`lever_arms` for longer brushes).
+LEVER_BRUSH = 0.15
+
+
+def lever_arms(brush_length: float) -> np.ndarray:
+    """:data:`LEVER_ARMS` for a brush ``brush_length`` [m] long: a longer brush moves its
+    tip further from axes 1..5 by the excess length (triangle inequality)."""
+    return LEVER_ARMS + np.array([1, 1, 1, 1, 1, 0]) * max(brush_length - LEVER_BRUSH, 0.0)
 
 
 @dataclass(frozen=True)
@@ -165,6 +184,12 @@ class CollisionModel:
             {self._moving_index[n] for n in pair if n in self._moving_index}
             for pair in self._live_names
         ]
+        self.lever_arms = lever_arms(cell.brush.length)
+        # Joints carrying each side of every pair :meth:`query` reports (constants: none).
+        every = self.pair_names
+        self._chain_a = np.array([self.joint_count(a) for a, _ in every])
+        self._chain_b = np.array([self.joint_count(b) for _, b in every])
+        self.sweep_queries = 0
 
     @property
     def pair_names(self) -> list[tuple[str, str]]:
@@ -269,6 +294,46 @@ class CollisionModel:
             dists += [c.distance for c in self._constant]
             points += [[c.point_a, c.point_b] for c in self._constant]
         return Distances(names, np.array(dists), points)
+
+    def first_closer(
+        self,
+        qs: np.ndarray,
+        threshold: float,
+        extra: Callable[[np.ndarray], float] | None = None,
+    ) -> int:
+        """Index of the first row of ``qs`` (m, 6) at which some pair of :meth:`query` is
+        closer than ``threshold`` [m], or ``extra(q) < 0``; ``m`` when none is.
+
+        The same answer as querying every row, with fewer exact queries (conservative
+        advancement): after an exact query at row ``i`` with distances ``d_p``, row ``k``
+        is proven to keep pair ``p`` at ``threshold`` when the bound on how far the pair's
+        two objects can have closed, ``B_p = sum_{j<=k_a} R_j |q_kj - q_ij| + sum_{j<=k_b}
+        R_j |q_kj - q_ij|`` (:attr:`lever_arms`, ``k_a``, ``k_b`` the joints carrying each
+        side), is below ``d_p - threshold``; the next exact query is at the first row not
+        proven. ``extra`` (a margin that a point on the brush can change by no more than its
+        own displacement, e.g. a tip height) is advanced the same way with ``k = 6``. This
+        bounds the rows themselves, not the motion between them.
+        """
+        qs = np.asarray(qs, dtype=float)
+        R = self.lever_arms
+        i, m = 0, len(qs)
+        while i < m:
+            self.sweep_queries += 1
+            d = self.query(qs[i]).distance - threshold
+            e = np.inf if extra is None else float(extra(qs[i]))
+            if float(d.min()) < 0.0 or e < 0.0:
+                return i
+            if i + 1 == m:
+                return m
+            moved = np.abs(qs[i + 1 :] - qs[i]) * R
+            cum = np.concatenate([np.zeros((len(moved), 1)), np.cumsum(moved, axis=1)], axis=1)
+            bound = cum[:, self._chain_a] + cum[:, self._chain_b]  # (rows, pairs)
+            proven = np.all(bound < d, axis=1) & (cum[:, 6] < e)
+            unproven = np.flatnonzero(~proven)
+            if len(unproven) == 0:
+                return m
+            i += 1 + int(unproven[0])
+        return m
 
     def distances(
         self, q: np.ndarray, self_collision: bool = True, environment: bool = True

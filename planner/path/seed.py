@@ -161,10 +161,8 @@ class Seeder:
 
     def _clear(self, qs: np.ndarray) -> int:
         """How many of the configurations ``qs``, from the first, keep the safe distance."""
-        for k, q in enumerate(qs):
-            if float(self.collision.query(q).distance.min()) < self.safe_distance:
-                return k
-        return len(qs)
+        # The same count as querying each, with fewer exact queries (lever-arm bounds).
+        return self.collision.first_closer(qs, self.safe_distance)
 
     def candidates(self, start: np.ndarray) -> list[tuple[np.ndarray, float]]:
         """Every (q, spin) placing the TCP at pose ``start`` within the margins, any spin."""

@@ -71,15 +71,35 @@ class TransitionPlanner:
         self.checks += 1
         if float(self.collision.query(q).distance.min()) < self.cell.clearance:
             return False
+        return self.tip_margin(q) >= 0.0
+
+    def tip_margin(self, q: np.ndarray) -> float:
+        """How far [m] the tip at ``q`` is from breaking the canvas rule (below
+        ``min_height`` while over the canvas, widened by 2 cm): the larger of its height
+        above ``min_height`` and its distance outside the widened rectangle; negative when
+        broken. A tip displacement ``delta`` changes each part by at most ``delta``."""
         tip = fk_all(self.robot, q, [self.robot.tcp_id])[0][:3, 3]
         c = self.canvas_T_base[:3, :3] @ tip + self.canvas_T_base[:3, 3]
         w, h = self.cell.canvas.width, self.cell.canvas.height
-        over = -0.02 <= c[0] <= w + 0.02 and -0.02 <= c[1] <= h + 0.02
-        return not (over and c[2] < self.min_height)
+        outside = max(-0.02 - c[0], c[0] - (w + 0.02), -0.02 - c[1], c[1] - (h + 0.02))
+        # On the rectangle's edge counts as over it (as the rule's closed interval does).
+        return float(max(c[2] - self.min_height, outside if outside > 0.0 else -np.inf))
 
     def path_free(self, path: np.ndarray) -> bool:
-        # Ends are checked by the caller's segments; test the inside samples.
-        return all(self.free(q) for q in path[1:-1])
+        """True if every inside sample of ``path`` is :meth:`free` (the ends are checked
+        by the caller's segments). Exact queries only where the lever-arm bound cannot
+        prove a sample free from the last one queried
+        (:meth:`robot.collision.CollisionModel.first_closer`): the same answer as
+        checking every sample."""
+        inner = path[1:-1]
+        if len(inner) == 0:
+            return True
+        before = self.collision.sweep_queries
+        free = self.collision.first_closer(inner, self.cell.clearance, self.tip_margin) == len(
+            inner
+        )
+        self.checks += self.collision.sweep_queries - before
+        return free
 
     def lifted(
         self, q: np.ndarray, height: float, direction: np.ndarray | None = None

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import itertools
+
 import numpy as np
 import pytest
 
@@ -125,3 +127,75 @@ def test_normals_are_unit_and_point_apart(coll: CollisionModel, rng: np.random.G
         res = coll.query(q)
         ok = res.distance > 1e-3
         np.testing.assert_allclose(np.linalg.norm(res.normal[ok], axis=1), 1.0, atol=1e-9)
+
+
+def _first_closer_row_by_row(
+    coll: CollisionModel, qs: np.ndarray, threshold: float, extra=None
+) -> int:  # type: ignore[no-untyped-def]
+    for k, q in enumerate(qs):
+        if coll.query(q).distance.min() < threshold or (extra is not None and extra(q) < 0):
+            return k
+    return len(qs)
+
+
+def test_first_closer_is_the_row_by_row_answer(
+    coll: CollisionModel, rng: np.random.Generator
+) -> None:
+    """Conservative advancement answers as querying every row does, on free paths and on
+    paths that run into the base, the table or the canvas (one bad row among many)."""
+    folded = np.array([0.0, -1.9, 1.2, 0.0, 0.0, 0.0])  # wrist beside the base
+    down = np.array([0.0, 1.3, 0.6, 0.0, 0.5, 0.0])  # wrist on the table
+    ends = [(np.zeros(6), folded), (np.zeros(6), down)]
+    ends += [tuple(random_q(rng, coll.robot, 2)) for _ in range(12)]
+    hits = skipped = 0
+    for (qa, qb), rows in itertools.product(ends, (12, 40, 200)):
+        t = np.linspace(0.0, 1.0, rows)[:, None]
+        qs = qa + t * (qb - qa) + 0.05 * np.sin(7 * t) * rng.normal(size=6)  # not straight
+        for threshold in (0.0, 0.01, 0.05, 0.2):
+            before = coll.sweep_queries
+            got = coll.first_closer(qs, threshold)
+            assert got == _first_closer_row_by_row(coll, qs, threshold)
+            hits += got < len(qs)
+            skipped += (coll.sweep_queries - before) < min(got + 1, len(qs))
+    # One planted bad row in a free path is still found.
+    q = np.zeros(6)
+    qs = np.repeat(q[None], 50, axis=0)
+    qs[31] = down
+    assert coll.first_closer(qs, 0.0) == 31
+    assert hits > 0 and skipped > 0  # both outcomes exercised, and rows were skipped
+
+
+def test_first_closer_advances_the_extra_margin(
+    coll: CollisionModel, rng: np.random.Generator
+) -> None:
+    """An extra margin (here the tip's height above a plane) is honoured like a pair."""
+    robot = coll.robot
+
+    def height(q: np.ndarray) -> float:
+        return float(fk(robot, q, "tcp")[2, 3]) - 0.35
+
+    for qa, qb in (tuple(random_q(rng, robot, 2)) for _ in range(10)):
+        qs = np.linspace(qa, qb, 150)
+        assert coll.first_closer(qs, -1.0, height) == _first_closer_row_by_row(
+            coll, qs, -1.0, height
+        )
+
+
+def test_lever_arms_cover_a_longer_brush(rng: np.random.Generator) -> None:
+    """The tip of a 0.3 m brush moves at most sum_j R_j |dq_j| with the lengthened arms."""
+    from dataclasses import replace
+
+    from robot.collision import LEVER_ARMS, lever_arms
+
+    cell = default_cell()
+    cell = replace(cell, brush=replace(cell.brush, length=0.3))
+    robot = RobotModel.for_cell(cell)
+    R = lever_arms(cell.brush.length)
+    assert np.all(R >= LEVER_ARMS)
+    worst = 0.0
+    for q in random_q(rng, robot, 200):
+        q2 = q + rng.normal(0, 0.1, 6)
+        moved = np.linalg.norm(fk(robot, q2, "tcp")[:3, 3] - fk(robot, q, "tcp")[:3, 3])
+        assert moved <= R @ np.abs(q2 - q) + 1e-12
+        worst = max(worst, moved / (LEVER_ARMS @ np.abs(q2 - q)))
+    assert worst > 0.5  # the bound is not vacuous

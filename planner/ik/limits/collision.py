@@ -12,8 +12,8 @@ Exact distances are expensive (python-fcl, ~2 us a pair), so each pair keeps the
 and configuration of its last exact query and a conservative bound on how far it can have
 closed since: a point on an object carried by joints 1..k moves at most
 ``sum_{j<=k} R_j |q_j - q_j'|`` where ``R_j`` bounds the distance of any point carried by
-joint j from its axis (:data:`LEVER_ARMS`). Pairs whose bound stays beyond ``influence``
-are not queried.
+joint j from its axis (:data:`robot.collision.LEVER_ARMS`, lengthened for a longer brush).
+Pairs whose bound stays beyond ``influence`` are not queried.
 """
 
 from __future__ import annotations
@@ -25,14 +25,10 @@ import pinocchio as pin
 
 from planner.ik.configuration import Configuration
 from planner.ik.limits.limit import Constraint
+from robot.collision import LEVER_ARMS as LEVER_ARMS
 from robot.collision import CollisionModel, Distances
 
-#: Upper bounds [m] on the distance of any point carried by joint j from axis j, from the
-#: chain lengths (IRB120.md) with a brush up to 0.15 m: axes 1-2 reach the brush tip over
-#: 0.27 + 0.31 + 0.072 + 0.15 m; axis 3 over 0.31 + 0.072 + 0.15 m; axes 4-5 over
-#: 0.072 + 0.15 m; axis 6 carries the brush along itself (its capsule radius and the flange
-#: disc). Rounded up; a test checks them on random motions.
-LEVER_ARMS = np.array([0.85, 0.85, 0.56, 0.25, 0.25, 0.05])
+# The bounds live with the collision model (robot.collision.LEVER_ARMS); kept importable here.
 
 
 class CollisionDamper:
@@ -68,7 +64,7 @@ class CollisionDamper:
         ``d(q) >= d(q') - sum_{j<=k_a} R_j |dq_j| - sum_{j<=k_b} R_j |dq_j|`` for the last exact
         query at ``q'``; one vectorised pass over all pairs (about 10 us).
         """
-        moved = np.abs(q - self._q_last) * LEVER_ARMS
+        moved = np.abs(q - self._q_last) * self.collision.lever_arms
         cum = np.concatenate([np.zeros((self._n, 1)), np.cumsum(moved, axis=1)], axis=1)
         bound = self._d_last - (cum[self._rows, self._ka] + cum[self._rows, self._kb])
         # NaN (never queried) compares False: those are candidates too.
