@@ -38,6 +38,24 @@ LEVER_ARMS = np.array([0.85, 0.85, 0.56, 0.25, 0.25, 0.05])
 LEVER_BRUSH = 0.15
 
 
+def closing_bound(
+    dq: np.ndarray, lever: np.ndarray, chain_a: np.ndarray, chain_b: np.ndarray
+) -> np.ndarray:
+    """How far the distance of pairs can change [m] between ``q`` and ``q + dq``:
+    ``B = sum_{min(k_a, k_b) < j <= max(k_a, k_b)} R_j |dq_j|`` per pair, ``k_a``, ``k_b``
+    (``chain_a``, ``chain_b``) the joints carrying each side (0: fixed). Joints carrying
+    both sides move them together (the distance is invariant under a common rigid motion);
+    in the frame of the shorter chain's last link only joints above it move the other side,
+    each point by at most its lever arm ``R_j = lever[j-1]`` times the turn. ``dq``: (6,)
+    or (pairs, 6) (a row per pair)."""
+    moved = np.abs(dq) * lever
+    cum = np.concatenate([np.zeros((*moved.shape[:-1], 1)), np.cumsum(moved, axis=-1)], axis=-1)
+    if cum.ndim == 1:
+        return np.abs(cum[chain_a] - cum[chain_b])
+    rows = np.arange(len(cum))
+    return np.abs(cum[rows, chain_a] - cum[rows, chain_b])
+
+
 def lever_arms(brush_length: float) -> np.ndarray:
     """:data:`LEVER_ARMS` for a brush ``brush_length`` [m] long: a longer brush moves its
     tip further from axes 1..5 by the excess length (triangle inequality)."""
@@ -189,7 +207,9 @@ class CollisionModel:
         every = self.pair_names
         self._chain_a = np.array([self.joint_count(a) for a, _ in every])
         self._chain_b = np.array([self.joint_count(b) for _, b in every])
+        #: Rows and pairs :meth:`first_closer` queried exactly (counters).
         self.sweep_queries = 0
+        self.sweep_pairs = 0
 
     @property
     def pair_names(self) -> list[tuple[str, str]]:
@@ -304,35 +324,45 @@ class CollisionModel:
         """Index of the first row of ``qs`` (m, 6) at which some pair of :meth:`query` is
         closer than ``threshold`` [m], or ``extra(q) < 0``; ``m`` when none is.
 
-        The same answer as querying every row, with fewer exact queries (conservative
-        advancement): after an exact query at row ``i`` with distances ``d_p``, row ``k``
-        is proven to keep pair ``p`` at ``threshold`` when the bound on how far the pair's
-        two objects can have closed, ``B_p = sum_{j<=k_a} R_j |q_kj - q_ij| + sum_{j<=k_b}
-        R_j |q_kj - q_ij|`` (:attr:`lever_arms`, ``k_a``, ``k_b`` the joints carrying each
-        side), is below ``d_p - threshold``; the next exact query is at the first row not
-        proven. ``extra`` (a margin that a point on the brush can change by no more than its
-        own displacement, e.g. a tip height) is advanced the same way with ``k = 6``. This
-        bounds the rows themselves, not the motion between them.
+        The same answer as querying every pair at every row, with fewer exact queries
+        (conservative advancement, per pair): each pair keeps the row ``i`` of its last
+        exact query and its distance ``d_p`` there; at row ``k`` it is proven to keep
+        ``threshold`` when the bound on how far its two objects can have closed since
+        (:func:`closing_bound` of ``q_k - q_i``) is below ``d_p - threshold``; only the
+        pairs not proven are queried. ``extra`` (a margin
+        that a point on the brush can change by no more than its own displacement, e.g. a
+        tip height) is advanced the same way with ``k = 6``. This bounds the rows
+        themselves, not the motion between them.
         """
         qs = np.asarray(qs, dtype=float)
+        m = len(qs)
+        if m == 0:
+            return 0
+        if self._constant and min(c.distance for c in self._constant) < threshold:
+            return 0
         R = self.lever_arms
-        i, m = 0, len(qs)
-        while i < m:
-            self.sweep_queries += 1
-            d = self.query(qs[i]).distance - threshold
-            e = np.inf if extra is None else float(extra(qs[i]))
-            if float(d.min()) < 0.0 or e < 0.0:
-                return i
-            if i + 1 == m:
-                return m
-            moved = np.abs(qs[i + 1 :] - qs[i]) * R
-            cum = np.concatenate([np.zeros((len(moved), 1)), np.cumsum(moved, axis=1)], axis=1)
-            bound = cum[:, self._chain_a] + cum[:, self._chain_b]  # (rows, pairs)
-            proven = np.all(bound < d, axis=1) & (cum[:, 6] < e)
-            unproven = np.flatnonzero(~proven)
-            if len(unproven) == 0:
-                return m
-            i += 1 + int(unproven[0])
+        n = len(self._live)
+        ka, kb = self._chain_a[:n], self._chain_b[:n]
+        q_last = np.full((n, 6), np.nan)  # NaN: never queried, so not proven
+        margin = np.full(n, -np.inf)
+        q_extra, e_margin = np.full(6, np.nan), -np.inf
+        for k in range(m):
+            q = qs[k]
+            # NaN (never queried) compares False: due.
+            due = np.flatnonzero(~(closing_bound(q - q_last, R, ka, kb) < margin))
+            if len(due):
+                self.sweep_queries += 1
+                self.sweep_pairs += len(due)
+                d = self.query_pairs(q, due).distance - threshold
+                if float(d.min()) < 0.0:
+                    return k
+                q_last[due] = q
+                margin[due] = d
+            if extra is not None and not float(np.abs(q - q_extra) @ R) < e_margin:
+                e_margin = float(extra(q))
+                if e_margin < 0.0:
+                    return k
+                q_extra = q
         return m
 
     def distances(

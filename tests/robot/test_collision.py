@@ -199,3 +199,22 @@ def test_lever_arms_cover_a_longer_brush(rng: np.random.Generator) -> None:
         assert moved <= R @ np.abs(q2 - q) + 1e-12
         worst = max(worst, moved / (LEVER_ARMS @ np.abs(q2 - q)))
     assert worst > 0.5  # the bound is not vacuous
+
+
+def test_closing_bound_holds_for_every_pair(coll: CollisionModel, rng: np.random.Generator) -> None:
+    """|d(q') - d(q)| <= closing_bound(q' - q) for every pair (self pairs: only the joints
+    between the two links count), and the relative bound is tighter than the sum."""
+    from robot.collision import closing_bound
+
+    ka, kb = coll._chain_a, coll._chain_b
+    tighter = 0
+    for q in random_q(rng, coll.robot, 60):
+        dq = rng.normal(0, 0.05, 6)
+        d0, d1 = coll.query(q).distance, coll.query(q + dq).distance
+        bound = closing_bound(dq, coll.lever_arms, ka, kb)
+        assert np.all(np.abs(d1 - d0) <= bound + 1e-7)
+        rows = np.repeat(dq[None], len(ka), axis=0)
+        np.testing.assert_array_equal(closing_bound(rows, coll.lever_arms, ka, kb), bound)
+        cum = np.concatenate([[0.0], np.cumsum(np.abs(dq) * coll.lever_arms)])
+        tighter += int(np.sum(bound < cum[ka] + cum[kb] - 1e-12))
+    assert tighter > 0

@@ -61,12 +61,14 @@ class CollisionDamper:
     def _candidates(self, q: np.ndarray) -> np.ndarray:
         """Pairs whose distance may be below ``influence`` at ``q``.
 
-        ``d(q) >= d(q') - sum_{j<=k_a} R_j |dq_j| - sum_{j<=k_b} R_j |dq_j|`` for the last exact
-        query at ``q'``; one vectorised pass over all pairs (about 10 us).
+        ``d(q) >= d(q') - sum_{min(k_a, k_b) < j <= max(k_a, k_b)} R_j |dq_j|`` for the last
+        exact query at ``q'`` (:func:`robot.collision.closing_bound`); one vectorised pass
+        over all pairs (about 10 us).
         """
         moved = np.abs(q - self._q_last) * self.collision.lever_arms
         cum = np.concatenate([np.zeros((self._n, 1)), np.cumsum(moved, axis=1)], axis=1)
-        bound = self._d_last - (cum[self._rows, self._ka] + cum[self._rows, self._kb])
+        # Joints carrying both sides move them together (robot.collision.closing_bound).
+        bound = self._d_last - np.abs(cum[self._rows, self._ka] - cum[self._rows, self._kb])
         # NaN (never queried) compares False: those are candidates too.
         return np.flatnonzero(~(bound > self.influence))
 
