@@ -264,8 +264,9 @@ class CollisionModel:
         position and axis alone: one query screens every branch and spin of a pose."""
         body = self._bodies["brush"]
         body.obj.setTransform(_transform(base_T_flange @ body.frame_T_shape))
-        return min(
-            self._distance(body.obj, "brush", e.obj, e.name).distance for e in self.environment
+        # Distances only (no witness points or normals): the same values as _distance.
+        return float(
+            self._run([(body.obj, e.obj) for e in self.environment], [], False).distance.min()
         )
 
     def object_frame(self, name: str) -> int:

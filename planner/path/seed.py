@@ -17,7 +17,7 @@ near q5 = 0. :meth:`Seeder.explain` says what blocks a start no candidate surviv
 
 from __future__ import annotations
 
-from collections.abc import Sequence
+from collections.abc import Iterator, Sequence
 from dataclasses import dataclass
 
 import numpy as np
@@ -78,20 +78,27 @@ def tilted_axis(axis: np.ndarray, reference: np.ndarray, tilt: float, lean: floa
     return z * np.cos(tilt) + (x * np.cos(lean) + y * np.sin(lean)) * np.sin(tilt)
 
 
-def cone_levels(
+def iter_cone_levels(
     axis: np.ndarray, reference: np.ndarray, tilt_tolerance: float
-) -> list[list[tuple[float, float, np.ndarray]]]:
-    """The tool axes of the search, level by level: ``[(tilt, lean, axis), ...]`` upright
-    first, then :data:`LEAN_DIRECTIONS` axes at each of :data:`TILT_FRACTIONS`."""
+) -> Iterator[list[tuple[float, float, np.ndarray]]]:
+    """:func:`cone_levels` one level at a time (a search that stops at the upright level
+    computes no tilted axis)."""
     a = axis / np.linalg.norm(axis)
-    levels = [[(0.0, 0.0, a)]]
+    yield [(0.0, 0.0, a)]
     for f in TILT_FRACTIONS:
         t = f * tilt_tolerance
         if t <= 0.0:
             continue
         leans = 2 * np.pi * np.arange(LEAN_DIRECTIONS) / LEAN_DIRECTIONS
-        levels.append([(t, float(lean), tilted_axis(a, reference, t, lean)) for lean in leans])
-    return levels
+        yield [(t, float(lean), tilted_axis(a, reference, t, lean)) for lean in leans]
+
+
+def cone_levels(
+    axis: np.ndarray, reference: np.ndarray, tilt_tolerance: float
+) -> list[list[tuple[float, float, np.ndarray]]]:
+    """The tool axes of the search, level by level: ``[(tilt, lean, axis), ...]`` upright
+    first, then :data:`LEAN_DIRECTIONS` axes at each of :data:`TILT_FRACTIONS`."""
+    return list(iter_cone_levels(axis, reference, tilt_tolerance))
 
 
 @dataclass(frozen=True)
@@ -276,7 +283,7 @@ class Seeder:
         axes: list[tuple[float, float, np.ndarray]] = []
         scored: list[tuple[float, int, np.ndarray, float]] = []
         memo: dict[int, tuple[np.ndarray, int | None]] = {}
-        for level in cone_levels(axis, reference, self.tilt_tolerance):
+        for level in iter_cone_levels(axis, reference, self.tilt_tolerance):
             frames = [tool_pose(np.zeros(3), a, reference) for *_, a in level]
             paths = [_poses_along(positions, R) for R in frames]
             level_scored = self._scored(paths, q_prev, len(flat))
