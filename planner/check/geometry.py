@@ -19,6 +19,7 @@ Nothing here uses ``robot.collision`` or fcl (the tests compare against them).
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 
 import numpy as np
 
@@ -108,13 +109,24 @@ _GOLDEN = (math.sqrt(5.0) - 1.0) / 2.0
 
 
 def capsule_shape_distance(
-    p0: np.ndarray, p1: np.ndarray, radius: float, shape: Shape, iterations: int = 48
+    p0: np.ndarray,
+    p1: np.ndarray,
+    radius: float,
+    shape: Shape,
+    iterations: int = 48,
+    above: float | None = None,
 ) -> np.ndarray:
     """Signed distance of capsules (segments ``p0``-``p1`` (N, 3), base frame) to a shape.
 
     ``min_{s in [0,1]} sd(p0 + s (p1 - p0)) - radius`` by golden-section search; ``sd`` is
     convex, so the search converges to the minimum (bracket ``0.618^iterations`` of the
     segment length; 48 iterations: < 1e-10 m for segments under 1 m).
+
+    ``above``: stop early on the samples proven farther than this [m] and return an upper
+    bound for them (still above it). The bracket ``[lo, hi]`` holds the minimiser and
+    ``s -> sd(p(s))`` is ``|p1 - p0|``-Lipschitz, so the minimum is at least
+    ``min(f1, f2) - (hi - lo) |p1 - p0|``; once that exceeds ``above + radius`` the
+    sample's best value so far (an upper bound) is kept.
     """
     T = shape.base_T_shape
     R, o = T[:3, :3], T[:3, 3]
@@ -132,14 +144,28 @@ def capsule_shape_distance(
         def sd(p: np.ndarray) -> np.ndarray:
             return sd_cylinder(p, r, hh)
 
+    out = np.minimum(sd(a), sd(b))  # the ends; the interior search lowers it below
+    active = np.arange(len(a))
     d = b - a
+    length = np.linalg.norm(d, axis=1)
     lo = np.zeros(len(a))
     hi = np.ones(len(a))
     x1 = hi - _GOLDEN * (hi - lo)
     x2 = lo + _GOLDEN * (hi - lo)
     f1 = sd(a + x1[:, None] * d)
     f2 = sd(a + x2[:, None] * d)
-    for _ in range(iterations):
+    for it in range(iterations):
+        if above is not None and it % 6 == 5:
+            # Drop the samples whose minimum is proven above ``above`` (see the docstring).
+            best = np.minimum(f1, f2)
+            done = best - (hi - lo) * length > above + radius
+            if done.any():
+                out[active[done]] = np.minimum(out[active[done]], best[done])
+                keep = ~done
+                active, a, d, length = active[keep], a[keep], d[keep], length[keep]
+                lo, hi, x1, x2, f1, f2 = lo[keep], hi[keep], x1[keep], x2[keep], f1[keep], f2[keep]
+                if len(active) == 0:
+                    break
         left = f1 <= f2  # the minimum lies in [lo, x2]
         hi = np.where(left, x2, hi)
         lo = np.where(left, lo, x1)
@@ -149,8 +175,8 @@ def capsule_shape_distance(
         x1, x2 = np.where(left, nx1, x2), np.where(left, x1, nx2)
         fn = sd(a + np.where(left, x1, x2)[:, None] * d)
         f1, f2 = np.where(left, fn, f2), np.where(left, f1, fn)
-    best = np.minimum(np.minimum(f1, f2), np.minimum(sd(a), sd(b)))
-    return best - radius
+    out[active] = np.minimum(out[active], np.minimum(f1, f2))
+    return out - radius
 
 
 def point_polyline_distance(p: np.ndarray, poly: np.ndarray, chunk: int = 2_000_000) -> np.ndarray:
@@ -176,17 +202,21 @@ def moving_capsules(
     """Segments (base frame) and radii of the arm's capsules at every sample."""
     dh_T_link = dh_T_link_frames()
     out: dict[str, tuple[np.ndarray, np.ndarray, float]] = {}
+
+    def in_dh(i: int, p: tuple[float, float, float] | list[float]) -> np.ndarray:
+        # A link-frame point in DH frame i (constant), so each sample needs one transform.
+        D = dh_T_link[i]
+        return D[:3, :3] @ np.asarray(p, float) + D[:3, 3]
+
     for i, name in enumerate(irb120.LINK_NAMES[1:6]):
         cap = irb120.LINK_CAPSULES[name]
-        T = frames[i] @ dh_T_link[i]
         out[name] = (
-            apply(T, np.array(cap.p0, float)),
-            apply(T, np.array(cap.p1, float)),
+            apply(frames[i], in_dh(i, cap.p0)),
+            apply(frames[i], in_dh(i, cap.p1)),
             cap.radius,
         )
     # Link 6's disc (link x from -thickness to 0) inside its enclosing sphere (conservative).
-    T6 = frames[5] @ dh_T_link[5]
-    centre = apply(T6, np.array([-irb120.FLANGE_DISC_THICKNESS / 2, 0.0, 0.0]))
+    centre = apply(frames[5], in_dh(5, [-irb120.FLANGE_DISC_THICKNESS / 2, 0.0, 0.0]))
     r6 = math.hypot(irb120.FLANGE_DISC_RADIUS, irb120.FLANGE_DISC_THICKNESS / 2)
     out["link_6"] = (centre, centre, r6)
     b0, b1 = scene.brush.capsule_segment
@@ -211,6 +241,44 @@ def _in_front_of_canvas(shape: Shape, base_T_canvas: np.ndarray) -> bool:
     return bool(((corners - base_T_canvas[:3, 3]) @ base_T_canvas[:3, 2]).max() > 1e-9)
 
 
+#: Samples per block of the clearance broadphase (:func:`clearances`).
+BLOCK = 64
+
+
+def _blocks(p0: np.ndarray, p1: np.ndarray, r: float) -> tuple[np.ndarray, np.ndarray]:
+    """Per block of :data:`BLOCK` consecutive samples, a ball holding every one of its
+    capsules: centre (nb, 3) = the mean of the segment midpoints, radius (nb,) =
+    ``max_k (|mid_k - c| + half_k) + r`` (a point of capsule k is within ``half_k + r`` of
+    its midpoint). The last block is padded by repeating the last sample."""
+    n = len(p0)
+    nb = -(-n // BLOCK)
+    pad = nb * BLOCK - n
+    mid = (p0 + p1) / 2
+    half = np.linalg.norm(p1 - p0, axis=1) / 2
+    if pad:
+        mid = np.concatenate([mid, np.repeat(mid[-1:], pad, axis=0)])
+        half = np.concatenate([half, np.repeat(half[-1:], pad)])
+    mid = mid.reshape(nb, BLOCK, 3)
+    c = mid.mean(axis=1)
+    reach = np.linalg.norm(mid - c[:, None], axis=2) + half.reshape(nb, BLOCK)
+    return c, reach.max(axis=1) + r
+
+
+def _shape_sd(shape: Shape, p: np.ndarray) -> np.ndarray:
+    """Signed distance of base-frame points (N, 3) to ``shape``."""
+    T = shape.base_T_shape
+    local = (p - T[:3, 3]) @ T[:3, :3]
+    if shape.kind == "box":
+        return sd_box(local, np.asarray(shape.size) / 2)
+    return sd_cylinder(local, shape.size[0], shape.size[1] / 2)
+
+
+def _samples(near: np.ndarray, n: int) -> np.ndarray:
+    """Sample indices (< n) of the blocks ``near`` (indices of blocks)."""
+    idx = (near[:, None] * BLOCK + np.arange(BLOCK)).ravel()
+    return idx[idx < n]
+
+
 def clearances(
     frames: np.ndarray, scene: ValidationScene, clearance: float
 ) -> tuple[list[tuple[str, str]], list[np.ndarray]]:
@@ -219,26 +287,49 @@ def clearances(
     Pairs: the SRDF self pairs (less :data:`EXCLUDED_SELF_PAIRS`), the brush against links
     base..4, links 1..6 and the brush against every shape, the base against every shape but
     the table it stands on, the free bristles against every obstacle box in front of the
-    painted surface (not the canvas, table and pots they touch). Capsule-shape distances are
-    exact only where they could matter (below ``max(clearance, running minimum)``); elsewhere
-    they are an upper bound.
+    painted surface (not the canvas, table and pots they touch).
+
+    Distances are exact only where they could matter: at or below the threshold
+    ``max(clearance, U)``, ``U`` an upper bound on the least distance of any pair (the
+    distance of one sample per block from its segment midpoints); elsewhere the value is a
+    bound above the threshold (so never a violation, nor the least distance). Broadphase:
+    per block of :data:`BLOCK` samples each body's capsules lie in one ball (:func:`_blocks`);
+    a block whose balls are farther apart than the threshold (capsule-capsule: centre
+    distance less both radii; capsule-shape: the shape's signed distance of the centre less
+    the radius, ``sd`` being 1-Lipschitz) gets that lower bound. Within the other blocks,
+    capsule-capsule distances are exact; a capsule-shape sample is bounded by its midpoint
+    (``sd(mid) - half - r <= d <= sd(mid) - r``) and solved exactly
+    (:func:`capsule_shape_distance`, stopping once proven above the threshold) where the
+    lower bound reaches it.
     """
     caps = moving_capsules(frames, scene)
-    names: list[tuple[str, str]] = []
-    dists: list[np.ndarray] = []
+    n = frames.shape[1]
+    first = np.arange(0, n, BLOCK)  # one sample per block, for the upper bound U
+    balls = {body: _blocks(*caps[body]) for body in caps}
+    # (names, lower bound per block, distances at some samples given the threshold)
+    pairs: list[tuple[tuple[str, str], np.ndarray, Callable[[np.ndarray, float], np.ndarray]]]
+    pairs = []
+    upper = math.inf
     self_pairs = [p for p in irb120.SELF_COLLISION_PAIRS if p not in EXCLUDED_SELF_PAIRS]
     self_pairs += [(link, "brush") for link in irb120.TOOL_COLLISION_LINKS]
     for a, b in self_pairs:
         pa0, pa1, ra = caps[a]
         pb0, pb1, rb = caps[b]
-        names.append((a, b))
-        dists.append(segment_distance(pa0, pa1, pb0, pb1) - ra - rb)
-    # Environment: bound first, refine where the bound could be the minimum or a violation.
-    env: list[tuple[str, Shape, np.ndarray, np.ndarray, float, np.ndarray, np.ndarray]] = []
-    upper = math.inf if not dists else float(min(d.min() for d in dists))
+        (ca, Ra), (cb, Rb) = balls[a], balls[b]
+        lb = np.linalg.norm(ca - cb, axis=1) - Ra - Rb
+        mid_gap = np.linalg.norm((pa0 + pa1)[first] / 2 - (pb0 + pb1)[first] / 2, axis=1)
+        upper = min(upper, float((mid_gap - ra - rb).min()))
+
+        def exact(idx: np.ndarray, threshold: float, a: str = a, b: str = b) -> np.ndarray:
+            pa0, pa1, ra = caps[a]
+            pb0, pb1, rb = caps[b]
+            return segment_distance(pa0[idx], pa1[idx], pb0[idx], pb1[idx]) - ra - rb
+
+        pairs.append(((a, b), lb, exact))
     bodies = ("link_1", "link_2", "link_3", "link_4", "link_5", "link_6", "brush", "base")
     for body in (*bodies, "bristles"):
         p0, p1, r = caps[body]
+        c, R = balls[body]
         for shape in scene.shapes:
             if body == "base" and shape.name == "table":
                 continue
@@ -250,26 +341,41 @@ def clearances(
                 or not _in_front_of_canvas(shape, scene.base_T_canvas)
             ):
                 continue
-            mid = (p0 + p1) / 2
-            half = np.linalg.norm(p1 - p0, axis=1) / 2
-            T = shape.base_T_shape
-            local = (mid - T[:3, 3]) @ T[:3, :3]
-            if shape.kind == "box":
-                sd_mid = sd_box(local, np.asarray(shape.size) / 2)
-            else:
-                sd_mid = sd_cylinder(local, shape.size[0], shape.size[1] / 2)
-            ub = sd_mid - r  # a point of the segment: an upper bound on the distance
-            lb = sd_mid - half - r  # sd is 1-Lipschitz
-            upper = min(upper, float(ub.min()))
-            env.append((body, shape, p0, p1, r, lb, ub))
+            lb = _shape_sd(shape, c) - R
+            upper = min(upper, float((_shape_sd(shape, (p0[first] + p1[first]) / 2) - r).min()))
+
+            def exact_shape(
+                idx: np.ndarray,
+                threshold: float,
+                p0: np.ndarray = p0,
+                p1: np.ndarray = p1,
+                r: float = r,
+                shape: Shape = shape,
+            ) -> np.ndarray:
+                a, b = p0[idx], p1[idx]
+                sd_mid = _shape_sd(shape, (a + b) / 2)
+                d = sd_mid - r  # a point of the segment: an upper bound on the distance
+                half = np.linalg.norm(b - a, axis=1) / 2
+                near = np.flatnonzero(sd_mid - half - r <= threshold)  # sd is 1-Lipschitz
+                if len(near):
+                    d[near] = capsule_shape_distance(
+                        np.ascontiguousarray(a[near]),
+                        np.ascontiguousarray(b[near]),
+                        r,
+                        shape,
+                        above=threshold,
+                    )
+                return d
+
+            pairs.append(((body, shape.name), lb, exact_shape))
     threshold = max(clearance, upper) + 1e-9
-    for body, shape, p0, p1, r, lb, ub in env:
-        d = ub.copy()
-        near = np.flatnonzero(lb <= threshold)
-        if len(near):
-            d[near] = capsule_shape_distance(
-                np.ascontiguousarray(p0[near]), np.ascontiguousarray(p1[near]), r, shape
-            )
-        names.append((body, shape.name))
+    names: list[tuple[str, str]] = []
+    dists: list[np.ndarray] = []
+    for name, lb, fn in pairs:
+        d = np.repeat(lb, BLOCK)[:n]
+        idx = _samples(np.flatnonzero(lb <= threshold), n)
+        if len(idx):
+            d[idx] = fn(idx, threshold)
+        names.append(name)
         dists.append(d)
     return names, dists

@@ -418,3 +418,51 @@ def test_validate_plan_uses_the_plans_drawing_and_cell(case: Case) -> None:
     plan = JointPlan(drawing, case.cell, (), (SkippedPart(2, 0.0, extra.length, "collision"),))
     assert validate_plan(case.trajectory, plan).ok
     assert not validate_plan(case.trajectory, replace(plan, skipped=())).ok
+
+
+def test_capsule_shape_distance_stops_early_only_above(rng: np.random.Generator) -> None:
+    """With ``above``, samples nearer than it get the exact value; the others stay above."""
+    T = np.eye(4)
+    T[:3, 3] = [0.1, -0.2, 0.3]
+    box = Shape("box", "box", T, (0.3, 0.2, 0.1))
+    p0 = rng.uniform(-0.5, 0.8, (400, 3))
+    p1 = p0 + rng.normal(scale=0.1, size=(400, 3))
+    # Long segments sweeping past the box: sharp minima far from both ends.
+    z = rng.uniform(0.36, 0.45, (400, 1))
+    p0 = np.vstack([p0, np.hstack([np.full((400, 1), -0.9), rng.uniform(-0.6, 0.2, (400, 1)), z])])
+    p1 = np.vstack([p1, np.hstack([np.full((400, 1), 1.1), rng.uniform(-0.6, 0.2, (400, 1)), z])])
+    exact = capsule_shape_distance(p0, p1, 0.02, box)
+    for above in (0.0, 0.05, 0.2, float(np.median(exact[400:]))):
+        d = capsule_shape_distance(p0, p1, 0.02, box, above=above)
+        near = exact <= above
+        assert near.any() and (~near).any()
+        np.testing.assert_array_equal(d[near], exact[near])
+        assert np.all(d[~near] > above) and np.all(d >= exact - 1e-15)
+
+
+def test_clearance_broadphase_is_exact_where_it_matters(rng: np.random.Generator) -> None:
+    """Blocks of samples and early stops leave every value at or below the threshold (and
+    the least one) exact, and every other one above it, on a motion into the table."""
+    from planner.check.geometry import BLOCK, clearances
+
+    cell = default_cell()
+    scene = ValidationScene.from_cell(cell)
+    n = 7 * BLOCK + 5  # a padded last block
+    t = np.linspace(0.0, 1.0, n)[:, None]
+    q = t * np.array([0.3, 1.3, 0.6, 0.0, 0.5, 0.0]) + 0.1 * np.sin(9 * t) * rng.normal(size=6)
+    frames = fk_batch(q)
+    names, exact = clearances(frames, scene, clearance=10.0)  # exact everywhere
+    for limit in (0.0, 0.01, 0.05):
+        names2, fast = clearances(frames, scene, clearance=limit)
+        assert names2 == names
+        lowest = min(float(d.min()) for d in exact)
+        threshold = max(limit, lowest)
+        assert min(float(d.min()) for d in fast) == lowest
+        violations = 0
+        for d0, d1 in zip(exact, fast, strict=True):
+            low = d0 <= threshold
+            np.testing.assert_allclose(d1[low], d0[low], rtol=0, atol=1e-15)
+            assert np.all(d1[~low] > threshold)
+            np.testing.assert_array_equal(d1 < limit, d0 < limit)
+            violations += int(np.sum(d0 < limit))
+        assert violations > 0  # the motion does reach the table
