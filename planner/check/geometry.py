@@ -108,6 +108,27 @@ def sd_cylinder(p: np.ndarray, radius: float, half_height: float) -> np.ndarray:
 _GOLDEN = (math.sqrt(5.0) - 1.0) / 2.0
 
 
+def _over_one_face(a: np.ndarray, b: np.ndarray, shape: Shape) -> np.ndarray:
+    """Rows whose points ``a`` and ``b`` (shape frame) both lie over the same face of the
+    box (``+-x_i >= half_i`` with the other coordinates within the box's extent) or over a
+    cylinder's top or bottom disc (``+-z >= h/2``, radius within the disc's)."""
+    if shape.kind == "box":
+        half = np.asarray(shape.size) / 2
+        inside_a, inside_b = np.abs(a) <= half, np.abs(b) <= half
+        out = np.zeros(len(a), bool)
+        for i in range(3):
+            others = np.delete(np.arange(3), i)
+            within = inside_a[:, others].all(axis=1) & inside_b[:, others].all(axis=1)
+            for sign in (1.0, -1.0):
+                out |= within & (sign * a[:, i] >= half[i]) & (sign * b[:, i] >= half[i])
+        return out
+    radius, hh = shape.size[0], shape.size[1] / 2
+    within = (np.hypot(a[:, 0], a[:, 1]) <= radius) & (np.hypot(b[:, 0], b[:, 1]) <= radius)
+    up = (a[:, 2] >= hh) & (b[:, 2] >= hh)
+    down = (a[:, 2] <= -hh) & (b[:, 2] <= -hh)
+    return within & (up | down)
+
+
 def capsule_shape_distance(
     p0: np.ndarray,
     p1: np.ndarray,
@@ -146,6 +167,15 @@ def capsule_shape_distance(
 
     out = np.minimum(sd(a), sd(b))  # the ends; the interior search lowers it below
     active = np.arange(len(a))
+    # Closed form where both ends lie over one face: the region over a face (beyond its
+    # plane, within its extent) is convex, so it holds the whole segment, and there ``sd``
+    # is the (linear) height over the face: its minimum is at an end, already in ``out``.
+    flat = _over_one_face(a, b, shape)
+    if flat.any():
+        keep = ~flat
+        active, a, b = active[keep], a[keep], b[keep]
+        if len(active) == 0:
+            return out - radius
     d = b - a
     length = np.linalg.norm(d, axis=1)
     lo = np.zeros(len(a))

@@ -466,3 +466,36 @@ def test_clearance_broadphase_is_exact_where_it_matters(rng: np.random.Generator
             np.testing.assert_array_equal(d1 < limit, d0 < limit)
             violations += int(np.sum(d0 < limit))
         assert violations > 0  # the motion does reach the table
+
+
+def test_capsule_over_one_face_is_solved_in_closed_form(rng: np.random.Generator) -> None:
+    """Segments over one face of a box or a cylinder's top: the nearer end's distance,
+    matching the golden section on the same segments shifted to break the shortcut."""
+    from planner.check.geometry import _over_one_face
+
+    T = np.eye(4)
+    T[:3, 3] = [0.1, -0.2, 0.3]
+    box = Shape("box", "box", T, (0.3, 0.2, 0.1))
+    cyl = Shape("cyl", "cylinder", T, (0.05, 0.2, 0.0))
+    for shape, top in ((box, 0.35), (cyl, 0.4)):
+        xy = rng.uniform(-0.03, 0.03, (200, 2)) + T[:2, 3]
+        p0 = np.hstack([xy, rng.uniform(top, top + 0.1, (200, 1))])
+        p1 = np.hstack([xy[::-1], rng.uniform(top, top + 0.1, (200, 1))])
+        local0, local1 = (p0 - T[:3, 3]), (p1 - T[:3, 3])
+        assert _over_one_face(local0, local1, shape).all()
+        d = capsule_shape_distance(p0, p1, 0.01, shape)
+        np.testing.assert_allclose(d, np.minimum(p0[:, 2], p1[:, 2]) - top - 0.01, atol=1e-12)
+        # An end beyond the face's extent, or through the shape and out below it: not the
+        # shortcut, and the search agrees with a dense scan (through: inside, negative).
+        beside, through = p1.copy(), p1.copy()
+        beside[:, 0] += 0.5
+        through[:, 2] = 2 * T[2, 3] - top - 0.05
+        u = np.linspace(0.0, 1.0, 2001)
+        for end in (beside, through):
+            assert not _over_one_face(local0, end - T[:3, 3], shape).any()
+            d2 = capsule_shape_distance(p0, end, 0.01, shape)
+            for k in range(0, 200, 20):
+                pts = p0[k] + u[:, None] * (end[k] - p0[k])
+                ref = capsule_shape_distance(pts, pts, 0.01, shape).min()
+                assert ref - 1e-4 <= d2[k] <= ref + 1e-12  # the scan is an upper bound
+        assert np.all(capsule_shape_distance(p0, through, 0.0, shape) < 0)
