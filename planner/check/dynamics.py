@@ -78,6 +78,11 @@ def _compile(fn: Any) -> Any | None:
         return None
 
 
+#: Threads of the batched evaluation, and the batch size from which they are used.
+THREADS = 2
+THREADED_FROM = 20_000
+
+
 @lru_cache(maxsize=8)
 def _dynamics_function(brush: Brush, payload_mass: float, compile_c: bool) -> Any:
     """``tau(q, qd, qdd)`` of the thesis' Lagrangian as one casadi Function.
@@ -119,5 +124,8 @@ def inverse_dynamics_batch(
     n = len(q)
     if n == 0:
         return np.zeros((0, 6))
-    out = fn.map(n)(np.asarray(q, float).T, np.asarray(qd, float).T, np.asarray(qdd, float).T)
+    # Large batches on up to THREADS threads (each sample is independent: the same values).
+    threads = min(os.cpu_count() or 1, THREADS) if n >= THREADED_FROM else 1
+    mapped = fn.map(n, "thread", threads) if threads > 1 else fn.map(n)
+    out = mapped(np.asarray(q, float).T, np.asarray(qd, float).T, np.asarray(qdd, float).T)
     return np.asarray(out).reshape(6, n).T

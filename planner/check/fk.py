@@ -37,11 +37,12 @@ def fk_batch(q: np.ndarray) -> np.ndarray:
     q = np.atleast_2d(np.asarray(q, float))
     theta = q + irb120.DH_THETA_OFFSET
     out = np.empty((6, len(q), 4, 4))
-    T = None
     for i in range(6):
         A = _dh_batch(theta[:, i], irb120.DH_D[i], irb120.DH_A[i], irb120.DH_ALPHA[i])
-        T = A if T is None else T @ A
-        out[i] = T
+        if i == 0:
+            out[0] = A
+        else:
+            np.matmul(out[i - 1], A, out=out[i])  # in place: no temporary to copy
     return out
 
 

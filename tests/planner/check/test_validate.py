@@ -499,3 +499,15 @@ def test_capsule_over_one_face_is_solved_in_closed_form(rng: np.random.Generator
                 ref = capsule_shape_distance(pts, pts, 0.01, shape).min()
                 assert ref - 1e-4 <= d2[k] <= ref + 1e-12  # the scan is an upper bound
         assert np.all(capsule_shape_distance(p0, through, 0.0, shape) < 0)
+
+
+def test_threaded_inverse_dynamics_is_the_serial_one(rng: np.random.Generator) -> None:
+    """A batch large enough for the threaded map gives the serial map's torques."""
+    from planner.check import dynamics
+
+    n = dynamics.THREADED_FROM + 7
+    q, qd, qdd = (rng.normal(size=(n, 6)) for _ in range(3))
+    threaded = inverse_dynamics_batch(q, qd, qdd)
+    parts = [slice(i, i + 5000) for i in range(0, n, 5000)]  # each below the threshold
+    serial = np.vstack([inverse_dynamics_batch(q[k], qd[k], qdd[k]) for k in parts])
+    np.testing.assert_array_equal(threaded, serial)
