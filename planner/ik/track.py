@@ -93,6 +93,7 @@ class Tracker:
         self.converge = 0.1 * settings.tracking_tolerance
         self.steps = 0
         self._data = robot.model.createData()  # the step loop's (see Configuration)
+        self._last: Configuration | None = None  # the configuration self._data holds
 
     def solve_step(
         self,
@@ -130,8 +131,14 @@ class Tracker:
         tool axis within the tilt cone about ``cone``)."""
         cos_tilt = np.cos(self.settings.tilt_tolerance)
         for it in range(self.settings.max_iterations + 1):
-            # One data for the step loop: each step's configuration replaces the last.
-            conf = Configuration(self.robot, q, self._data)
+            # One data for the step loop: each step's configuration replaces the last. A
+            # target starts where the previous one converged: that configuration is reused
+            # (nothing else writes this data, so it still holds the kinematics at its q).
+            last = self._last
+            if last is not None and np.array_equal(last.q, q):
+                conf = last
+            else:
+                conf = self._last = Configuration(self.robot, q, self._data)
             if (
                 np.linalg.norm(conf.tcp_position - target) < self.converge
                 and conf.tool_axis @ cone >= cos_tilt
