@@ -56,6 +56,16 @@ def closing_bound(
     return np.abs(cum[rows, chain_a] - cum[rows, chain_b])
 
 
+def closing_weights(lever: np.ndarray, chain_a: np.ndarray, chain_b: np.ndarray) -> np.ndarray:
+    """:func:`closing_bound` as weights ``W`` (pairs, 6): ``B_p = sum_j W_pj |dq_j|``, with
+    ``W_pj = R_j`` for the joints between the pair's two chains, else 0 (one product and a
+    sum per query instead of a cumulative sum and two look-ups)."""
+    j = np.arange(1, 7)
+    lo = np.minimum(chain_a, chain_b)[:, None]
+    hi = np.maximum(chain_a, chain_b)[:, None]
+    return np.where((j > lo) & (j <= hi), lever, 0.0)
+
+
 def lever_arms(brush_length: float) -> np.ndarray:
     """:data:`LEVER_ARMS` for a brush ``brush_length`` [m] long: a longer brush moves its
     tip further from axes 1..5 by the excess length (triangle inequality)."""
@@ -207,6 +217,8 @@ class CollisionModel:
         every = self.pair_names
         self._chain_a = np.array([self.joint_count(a) for a, _ in every])
         self._chain_b = np.array([self.joint_count(b) for _, b in every])
+        #: :func:`closing_weights` of every pair of :meth:`query` (live pairs first).
+        self.closing_weights = closing_weights(self.lever_arms, self._chain_a, self._chain_b)
         #: Rows and pairs :meth:`first_closer` queried exactly (counters).
         self.sweep_queries = 0
         self.sweep_pairs = 0
@@ -329,8 +341,8 @@ class CollisionModel:
         (conservative advancement, per pair): each pair keeps the row ``i`` of its last
         exact query and its distance ``d_p`` there; at row ``k`` it is proven to keep
         ``threshold`` when the bound on how far its two objects can have closed since
-        (:func:`closing_bound` of ``q_k - q_i``) is below ``d_p - threshold``; only the
-        pairs not proven are queried. ``extra`` (a margin
+        (:func:`closing_bound` of ``q_k - q_i``, by :attr:`closing_weights`) is below
+        ``d_p - threshold``; only the pairs not proven are queried. ``extra`` (a margin
         that a point on the brush can change by no more than its own displacement, e.g. a
         tip height) is advanced the same way with ``k = 6``. This bounds the rows
         themselves, not the motion between them.
@@ -343,14 +355,14 @@ class CollisionModel:
             return 0
         R = self.lever_arms
         n = len(self._live)
-        ka, kb = self._chain_a[:n], self._chain_b[:n]
+        W = self.closing_weights[:n]
         q_last = np.full((n, 6), np.nan)  # NaN: never queried, so not proven
         margin = np.full(n, -np.inf)
         q_extra, e_margin = np.full(6, np.nan), -np.inf
         for k in range(m):
             q = qs[k]
             # NaN (never queried) compares False: due.
-            due = np.flatnonzero(~(closing_bound(q - q_last, R, ka, kb) < margin))
+            due = np.flatnonzero(~((np.abs(q - q_last) * W).sum(axis=1) < margin))
             if len(due):
                 self.sweep_queries += 1
                 self.sweep_pairs += len(due)

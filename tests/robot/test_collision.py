@@ -218,3 +218,17 @@ def test_closing_bound_holds_for_every_pair(coll: CollisionModel, rng: np.random
         cum = np.concatenate([[0.0], np.cumsum(np.abs(dq) * coll.lever_arms)])
         tighter += int(np.sum(bound < cum[ka] + cum[kb] - 1e-12))
     assert tighter > 0
+
+
+def test_closing_weights_are_the_closing_bound(
+    coll: CollisionModel, rng: np.random.Generator
+) -> None:
+    from robot.collision import closing_bound
+
+    for dq in rng.normal(0, 0.1, (20, 6)):
+        np.testing.assert_allclose(
+            np.abs(dq) @ coll.closing_weights.T,
+            closing_bound(dq, coll.lever_arms, coll._chain_a, coll._chain_b),
+            rtol=1e-12,
+            atol=1e-15,
+        )

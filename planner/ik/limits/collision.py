@@ -44,13 +44,10 @@ class CollisionDamper:
         names = collision.live_pair_names
         self.names = names
         self._n = len(names)
-        # Number of joints carrying each side of each pair (0 for fixed objects).
-        chain = collision.joint_count
-        self._ka = np.array([chain(a) for a, _ in names])
-        self._kb = np.array([chain(b) for _, b in names])
         self._q_last = np.full((self._n, 6), np.nan)
         self._d_last = np.full(self._n, -np.inf)
-        self._rows = np.arange(self._n)
+        # Per pair, the lever arms of the joints between its two sides (0 for the others).
+        self._weights = collision.closing_weights[: self._n]
         self.exact_queries = 0
 
     def reset(self) -> None:
@@ -65,10 +62,8 @@ class CollisionDamper:
         exact query at ``q'`` (:func:`robot.collision.closing_bound`); one vectorised pass
         over all pairs (about 10 us).
         """
-        moved = np.abs(q - self._q_last) * self.collision.lever_arms
-        cum = np.concatenate([np.zeros((self._n, 1)), np.cumsum(moved, axis=1)], axis=1)
         # Joints carrying both sides move them together (robot.collision.closing_bound).
-        bound = self._d_last - np.abs(cum[self._rows, self._ka] - cum[self._rows, self._kb])
+        bound = self._d_last - (np.abs(q - self._q_last) * self._weights).sum(axis=1)
         # NaN (never queried) compares False: those are candidates too.
         return np.flatnonzero(~(bound > self.influence))
 
