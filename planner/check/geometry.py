@@ -348,7 +348,7 @@ def clearances(
         (ca, Ra), (cb, Rb) = balls[a], balls[b]
         lb = np.linalg.norm(ca - cb, axis=1) - Ra - Rb
         mid_gap = np.linalg.norm((pa0 + pa1)[first] / 2 - (pb0 + pb1)[first] / 2, axis=1)
-        upper = min(upper, float((mid_gap - ra - rb).min()))
+        upper = min(upper, float((mid_gap - ra - rb).min(initial=math.inf)))
 
         def exact(idx: np.ndarray, threshold: float, a: str = a, b: str = b) -> np.ndarray:
             pa0, pa1, ra = caps[a]
@@ -372,7 +372,8 @@ def clearances(
             ):
                 continue
             lb = _shape_sd(shape, c) - R
-            upper = min(upper, float((_shape_sd(shape, (p0[first] + p1[first]) / 2) - r).min()))
+            ub = _shape_sd(shape, (p0[first] + p1[first]) / 2) - r  # one sample a block
+            upper = min(upper, float(ub.min(initial=math.inf)))
 
             def exact_shape(
                 idx: np.ndarray,
