@@ -105,24 +105,15 @@ def edge_f1(painted: FArray, reference: FArray) -> float:
     return 0.0 if precision + recall == 0 else 2 * precision * recall / (precision + recall)
 
 
-#: paintings are rasterised this many times finer, then averaged down to 0.5 mm pixels:
-#: at 0.5 mm, PIL's one-pixel rounding is a quarter of a 2 mm line (strokes.render leaves
-#: pinholes between touching diagonal lines, the preview's round dabs paint 0.5 mm wide;
-#: grey ramp at darkness 0.45: coverage 0.41 vs 0.62 for the same 2 mm lines)
+#: paintings are rasterised this many times finer, then averaged down to 0.5 mm pixels, so
+#: edge pixels carry their covered fraction (both renderers sweep the exact footprint,
+#: :func:`strokes.footprint.sweep_mask`; at 0.5 mm a 2 mm line is only 4 pixels)
 SUPERSAMPLE = 4
-
-
-def _down(image: Any) -> FArray:
-    """An RGB image rendered at SUPERSAMPLE x 0.5 mm pixels, averaged to 0.5 mm pixels."""
-    a = np.asarray(image, dtype=np.float64) / 255.0
-    k = SUPERSAMPLE
-    h, w = a.shape[0] // k, a.shape[1] // k
-    return a[: h * k, : w * k].reshape(h, k, w, k, 3).mean(axis=(1, 3))
 
 
 def _rendered(drawing: Drawing) -> FArray:
     """The painting of the strokes (brush footprints), at 0.5 mm pixels."""
-    return _down(render(drawing, PX_PER_M * SUPERSAMPLE))
+    return np.asarray(render(drawing, PX_PER_M, supersample=SUPERSAMPLE), dtype=np.float64) / 255
 
 
 @dataclass(frozen=True)
@@ -244,7 +235,7 @@ def planned_painting(
     trajectory = retime(plan, RobotModel.for_cell(cell), job.retime)
     report = validate_plan(trajectory, plan, job.checks)
     seconds = time.perf_counter() - t0
-    image = painted_image(trajectory, drawing, cell, job.plan.brush, PX_PER_M * SUPERSAMPLE)
+    image = painted_image(trajectory, drawing, cell, job.plan.brush, PX_PER_M, SUPERSAMPLE)
     figures = {
         "plan_seconds": seconds,
         "complete": plan.complete,
@@ -252,7 +243,7 @@ def planned_painting(
         "duration_s": trajectory.duration,
         "skipped_parts": len(plan.skipped),
     }
-    return _down(image), figures
+    return np.asarray(image, dtype=np.float64) / 255, figures
 
 
 def run_case(case: Case, folder: Path) -> tuple[dict[str, Any], FArray, Drawing, FArray | None]:

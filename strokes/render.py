@@ -1,8 +1,11 @@
 r"""Rasterise drawings and score them against the input picture.
 
 A drawing is rendered at ``px_per_m`` pixels per metre onto white, each stroke as its
-polyline swept by a round brush footprint of its width (PIL ``ImageDraw`` lines with
-round joints and caps), in painting order. Row 0 is the canvas top (y = height).
+polyline swept by a round brush footprint of its width
+(:func:`strokes.footprint.sweep_mask`: every pixel whose centre lies within half the width
+of the path; round joints and caps), in painting order. Row 0 is the canvas top
+(y = height). The same sweep renders the painting of the planned trajectory
+(:func:`planner.view.preview.painted_image`), so the two agree.
 
 Similarity, so that modes can be compared by number:
 
@@ -22,12 +25,13 @@ from pathlib import Path
 
 import numpy as np
 from numpy.typing import NDArray
-from PIL import Image, ImageDraw
+from PIL import Image
 from scipy import ndimage
 from skimage import feature
 from skimage.metrics import structural_similarity
 
 from .errors import ModeError
+from .footprint import downsample, paint_sweep
 from .geometry import fit_placement
 from .io import atomic_write_bytes
 from .modes.base import DEFAULT_MARGIN
@@ -53,26 +57,29 @@ def _hex_rgb(color: str) -> tuple[int, int, int]:
 
 
 def render(
-    drawing: Drawing, px_per_m: float = DEFAULT_PX_PER_M, background: str = "#ffffff"
+    drawing: Drawing,
+    px_per_m: float = DEFAULT_PX_PER_M,
+    background: str = "#ffffff",
+    supersample: int = 1,
 ) -> Image.Image:
-    """Paint the drawing into an RGB image of ceil(W k) x ceil(H k) px (k = ``px_per_m``)."""
-    w = max(1, int(math.ceil(drawing.width * px_per_m)))
-    h = max(1, int(math.ceil(drawing.height * px_per_m)))
-    image = Image.new("RGB", (w, h), background)
-    draw = ImageDraw.Draw(image)
+    """Paint the drawing into an RGB image of ceil(W k) x ceil(H k) px (k = ``px_per_m``).
+
+    Each stroke is its polyline swept by a round footprint of the stroke's width
+    (:func:`strokes.footprint.sweep_mask`: a pixel is painted when its centre is within
+    half the width of the path), in painting order. ``supersample`` = s renders at s k
+    and averages s x s blocks: the grey edge pixels then carry the covered fraction of
+    their area.
+    """
+    k = px_per_m * supersample
+    w = max(1, int(math.ceil(drawing.width * px_per_m))) * supersample
+    h = max(1, int(math.ceil(drawing.height * px_per_m))) * supersample
+    canvas = np.empty((h, w, 3), dtype=np.uint8)
+    canvas[:] = _hex_rgb(background)
     for stroke in drawing.strokes:
         pts = np.asarray(stroke.points)
-        u = pts[:, 0] * px_per_m
-        v = (drawing.height - pts[:, 1]) * px_per_m
-        width = max(1.0, stroke.width * px_per_m)
-        colour = _hex_rgb(stroke.color)
-        xy = list(zip(u.tolist(), v.tolist(), strict=True))
-        draw.line(xy, fill=colour, width=int(round(width)), joint="curve")
-        r = 0.5 * width
-        if r >= 1.0:
-            for x, y in (xy[0], xy[-1]):
-                draw.ellipse([x - r, y - r, x + r, y + r], fill=colour)
-    return image
+        uv = np.column_stack([pts[:, 0] * k, (drawing.height - pts[:, 1]) * k])
+        paint_sweep(canvas, uv, 0.5 * stroke.width * k, _hex_rgb(stroke.color))
+    return Image.fromarray(downsample(canvas, supersample), "RGB")
 
 
 def render_png(drawing: Drawing, px_per_m: float = DEFAULT_PX_PER_M) -> bytes:

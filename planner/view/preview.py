@@ -2,8 +2,9 @@
 
 The painted panel is rendered from the trajectory itself: at every sample whose brush tip
 is at or below the canvas surface, the tip position (FK, canvas frame) and press depth give
-a footprint of width ``brush.width_at_depth(depth)``, swept from sample to sample, in the
-colour of the pot the brush was dipped in.
+a footprint of width ``brush.width_at_depth(depth)``, swept from sample to sample (the
+same exact sweep as :func:`strokes.render`), in the colour of the pot the brush was
+dipped in.
 """
 
 from __future__ import annotations
@@ -13,7 +14,7 @@ import os
 from pathlib import Path
 
 import numpy as np
-from PIL import Image, ImageDraw
+from PIL import Image, ImageColor, ImageDraw
 
 from planner.settings import BrushModel
 from planner.types import Trajectory
@@ -32,12 +33,21 @@ def painted_image(
     cell: Cell,
     brush: BrushModel,
     px_per_m: float = PX_PER_M,
+    supersample: int = 1,
 ) -> Image.Image:
-    """Rasterise what the brush paints along ``trajectory`` (canvas frame, y up)."""
-    w = max(int(np.ceil(drawing.width * px_per_m)), 1)
-    h = max(int(np.ceil(drawing.height * px_per_m)), 1)
-    image = Image.new("RGB", (w, h), "white")
-    draw = ImageDraw.Draw(image)
+    """Rasterise what the brush paints along ``trajectory`` (canvas frame, y up).
+
+    Each run of samples pressed on one stroke is a polyline of tip positions whose
+    footprint radius at each sample is ``brush.width_at_depth(depth) / 2``, swept by
+    :func:`strokes.footprint.sweep_mask` (the renderer of :func:`strokes.render`, so a
+    stroke and the trajectory that paints it render alike). ``supersample`` as there.
+    """
+    from strokes.footprint import downsample, paint_sweep
+
+    k = px_per_m * supersample
+    w = max(int(np.ceil(drawing.width * px_per_m)), 1) * supersample
+    h = max(int(np.ceil(drawing.height * px_per_m)), 1) * supersample
+    canvas = np.full((h, w, 3), 255, dtype=np.uint8)
     robot = RobotModel.for_cell(cell)
     canvas_T_base = np.linalg.inv(cell.base_T_canvas)
     # The brush carries the paint of the pot it was dipped in (nearest colour), not the
@@ -48,22 +58,19 @@ def painted_image(
     colors = [
         p.color if p is not None else s.color for p, s in zip(pots, drawing.strokes, strict=True)
     ]
-    prev: tuple[float, float, float, int] | None = None
-    for q, k in zip(trajectory.q, trajectory.stroke, strict=True):
-        if k < 0:
-            prev = None
+    label = np.asarray(trajectory.stroke)
+    cuts = np.flatnonzero(np.diff(label) != 0) + 1
+    for run in np.split(np.arange(len(label)), cuts):
+        stroke = int(label[run[0]])
+        if stroke < 0:
             continue
-        p = canvas_T_base[:3, :3] @ fk(robot, q, "tcp")[:3, 3] + canvas_T_base[:3, 3]
-        width = brush.width_at_depth(-p[2]) * px_per_m
-        x, y = p[0] * px_per_m, (drawing.height - p[1]) * px_per_m
-        if prev is not None and prev[3] == k:
-            draw.line(
-                [(prev[0], prev[1]), (x, y)], fill=colors[int(k)], width=max(int(round(width)), 1)
-            )
-        r = width / 2
-        draw.ellipse([x - r, y - r, x + r, y + r], fill=colors[int(k)])
-        prev = (x, y, width, int(k))
-    return image
+        base = np.array([fk(robot, trajectory.q[i], "tcp")[:3, 3] for i in run])
+        tip = base @ canvas_T_base[:3, :3].T + canvas_T_base[:3, 3]
+        radius = np.array([brush.width_at_depth(-z) for z in tip[:, 2]]) * (0.5 * k)
+        uv = np.column_stack([tip[:, 0] * k, (drawing.height - tip[:, 1]) * k])
+        rgb = ImageColor.getrgb(colors[stroke])
+        paint_sweep(canvas, uv, radius, (rgb[0], rgb[1], rgb[2]))
+    return Image.fromarray(downsample(canvas, supersample), "RGB")
 
 
 def side_by_side(panels: list[tuple[str, Image.Image]], height: int = 420) -> Image.Image:

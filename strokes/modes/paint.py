@@ -42,10 +42,11 @@ import math
 
 import numpy as np
 from numpy.typing import NDArray
-from PIL import Image, ImageDraw
+from PIL import Image
 from scipy import ndimage
 
 from ..errors import ModeError, NothingToDrawError
+from ..footprint import MIN_RADIUS_PX, sweep_mask
 from ..geometry import smooth
 from ..palette import PAPER, choose_pots, delta_e, hex_to_rgb, posterize, to_lab
 from ..picture import Picture, picture_from_array
@@ -181,16 +182,15 @@ def _wrong_share(line: FArray, canvas: IArray, want: int) -> float:
 def _paint_level(canvas: IArray, lines: list[tuple[int, FArray]], radius: float) -> IArray:
     """The canvas after painting ``lines`` (rank, (u, v) points) with round footprints of
     the given radius, as the brush paints them; a pixel keeps the darkest rank on it."""
-    h, w = canvas.shape
-    image = Image.new("L", (w, h), 0)
-    draw = ImageDraw.Draw(image)
-    px_width = max(1, int(round(2 * radius)))
-    for rank, line in sorted(lines, key=lambda item: item[0]):
-        xy = [tuple(p) for p in line.tolist()]
-        draw.line(xy, fill=rank, width=px_width, joint="curve")
-        for x, y in (xy[0], xy[-1]):
-            draw.ellipse([x - radius, y - radius, x + radius, y + radius], fill=rank)
-    return np.maximum(canvas, np.asarray(image, dtype=np.int64))
+    out = canvas.copy()
+    for rank, line in lines:
+        # lines are in pixel-centre coordinates; the sweep puts pixel edges at integers
+        hit = sweep_mask(out.shape, line + 0.5, max(radius, MIN_RADIUS_PX))
+        if hit is not None:
+            window, mask = hit
+            sub = out[window]
+            sub[mask] = np.maximum(sub[mask], rank)
+    return out
 
 
 def _working_copy(picture: Picture, params: ModeParams, finest: float) -> Picture:

@@ -25,11 +25,11 @@ import dataclasses
 
 import numpy as np
 from numpy.typing import NDArray
-from PIL import Image, ImageDraw
 from scipy import ndimage
 from skimage import feature
 
 from ..errors import NothingToDrawError
+from ..footprint import MIN_RADIUS_PX, sweep_mask
 from ..picture import Picture
 from ..trace import trace_skeleton
 from ..types import Stroke
@@ -45,20 +45,17 @@ _SUPER = 4
 
 def coverage(lines: list[Stroke], picture: Picture, params: ModeParams) -> NDArray[np.float64]:
     """Share of each picture pixel that ``lines`` paint (brush footprint: round caps and
-    joins at each stroke's width), (H, W) in [0, 1]."""
+    joins at each stroke's width, swept as :func:`strokes.render.render` does), (H, W) in
+    [0, 1]."""
     placement = place(picture.box, params)
     h, w = picture.shape
-    image = Image.new("L", (w * _SUPER, h * _SUPER), 0)
-    draw = ImageDraw.Draw(image)
+    fine = np.zeros((h * _SUPER, w * _SUPER), dtype=bool)
     for stroke in lines:
         uv = (placement.to_source(stroke.points) + 0.5) * _SUPER  # pixel edges at integers
-        width = placement.length_to_source(stroke.width) * _SUPER
-        xy = [(float(u), float(v)) for u, v in uv]
-        draw.line(xy, fill=255, width=max(1, int(round(width))), joint="curve")
-        r = 0.5 * width
-        for x, y in (xy[0], xy[-1]):
-            draw.ellipse([x - r, y - r, x + r, y + r], fill=255)
-    fine = np.asarray(image, dtype=np.float64) / 255.0
+        radius = 0.5 * placement.length_to_source(stroke.width) * _SUPER
+        hit = sweep_mask(fine.shape, uv, max(radius, MIN_RADIUS_PX))
+        if hit is not None:
+            fine[hit[0]] |= hit[1]
     return fine.reshape(h, _SUPER, w, _SUPER).mean(axis=(1, 3))
 
 

@@ -1,3 +1,4 @@
+import math
 from pathlib import Path
 
 import numpy as np
@@ -51,3 +52,62 @@ def test_similarity_metric_checked(square_outline: Path) -> None:
     d = strokes.load(square_outline)
     with pytest.raises(strokes.ModeError):
         strokes.similarity(d, square_outline, metric="vibes")
+
+
+def _capsule_width(ink: np.ndarray, length_px: float) -> float:
+    """Width w [px] of a painted capsule from its area: A = L w + pi w^2 / 4 (``ink``: the
+    covered fraction of each pixel)."""
+    area = float(np.sum(ink))
+    return (-length_px + math.sqrt(length_px**2 + math.pi * area)) / (math.pi / 2)
+
+
+@pytest.mark.parametrize("angle", [0.0, 30.0, 45.0])
+def test_render_paints_the_stroke_width_at_any_angle(angle: float) -> None:
+    """A 2 mm stroke at 0.5 mm pixels is 2 mm wide (PIL's lines were 1.8 mm at 30-45 deg,
+    leaving gaps between touching hatch lines). Supersampled, so that the covered area is
+    not quantised to the pixel lattice (at 45 deg, rows of pixel centres are 0.35 px
+    apart across the line)."""
+    a = math.radians(angle)
+    centre = np.array([0.05, 0.04])
+    half = 0.03 * np.array([math.cos(a), math.sin(a)])
+    d = Drawing(0.1, 0.08, (Stroke(np.array([centre - half, centre + half]), 0.002),))
+    image = np.asarray(strokes.render(d, px_per_m=2000, supersample=4), dtype=float)
+    ink = 1.0 - image[:, :, 0] / 255
+    assert _capsule_width(ink, 0.06 * 2000) / 2000 == pytest.approx(0.002, rel=0.02)
+
+
+def test_touching_parallel_strokes_leave_no_gap() -> None:
+    """Diagonal 2 mm lines 2 mm apart cover the band between the outer ones solid."""
+    n = np.array([-1.0, 1.0]) / math.sqrt(2)
+    lines = tuple(
+        Stroke(np.array([[0.02, 0.02], [0.08, 0.08]]) + k * 0.002 * n, 0.002) for k in range(-5, 6)
+    )
+    ink = np.asarray(strokes.render(Drawing(0.1, 0.1, lines), px_per_m=2000))[:, :, 0] < 128
+    rows, cols = np.mgrid[0:200, 0:200]
+    x, y = (cols + 0.5) / 2000, 0.1 - (rows + 0.5) / 2000
+    band = (np.abs(x - y) / math.sqrt(2) < 0.0105) & (np.abs(x + y - 0.1) < 0.05)
+    assert ink[band].all()
+
+
+def test_trajectory_painting_has_the_stroke_width() -> None:
+    """One known 2 mm stroke, planned and timed on the default cell: the preview's painting
+    of the trajectory and the stroke's rendering are both 2 mm wide and cover the same
+    pixels (the preview once painted 2.5 mm: PIL's ellipse box is inclusive)."""
+    from planner.path.plan import plan_drawing
+    from planner.retime import retime
+    from planner.settings import BrushModel
+    from planner.view.preview import painted_image
+    from robot.cell import default_cell
+    from robot.model import RobotModel
+
+    cell = default_cell()
+    w, h = cell.canvas.width, cell.canvas.height
+    start, end = np.array([0.4 * w, 0.4 * h]), np.array([0.4 * w + 0.05, 0.4 * h + 0.0289])
+    drawing = Drawing(w, h, (Stroke(np.array([start, end]), 0.002),))
+    trajectory = retime(plan_drawing(drawing, cell), RobotModel.for_cell(cell))
+    length_px = float(np.linalg.norm(end - start)) * 2000
+    painted = np.asarray(painted_image(trajectory, drawing, cell, BrushModel()))[:, :, 0] < 128
+    rendered = np.asarray(strokes.render(drawing, px_per_m=2000))[:, :, 0] < 128
+    assert _capsule_width(painted, length_px) / 2000 == pytest.approx(0.002, rel=0.03)
+    assert _capsule_width(rendered, length_px) / 2000 == pytest.approx(0.002, rel=0.03)
+    assert (painted ^ rendered).sum() <= 0.03 * rendered.sum()

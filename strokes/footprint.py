@@ -1,0 +1,125 @@
+r"""The brush's footprint on a raster: the pixels a round footprint covers as it sweeps a path.
+
+One exact rasteriser for every place that paints strokes onto pixels (the drawing's
+rendering :func:`strokes.render`, the painting of the planned trajectory in
+``preview.png``, the canvases paint and sketch modes place strokes against), so that
+a stroke and the trajectory that paints it render alike and at the width the brush
+paints. PIL's ``ImageDraw`` was used before: its wide lines are up to 12 % thinner at
+30-45 deg (gaps between touching hatch lines), its ellipses one pixel wider than the box.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from numpy.typing import NDArray
+
+__all__ = ["sweep_mask", "paint_sweep", "downsample", "MIN_RADIUS_PX"]
+
+#: pixel tests per vectorised chunk in :func:`sweep_mask` (memory ~ 40 bytes each)
+_BUDGET = 1_000_000
+
+
+def sweep_mask(
+    shape: tuple[int, int], uv: NDArray[np.float64], radius: NDArray[np.float64] | float
+) -> tuple[tuple[slice, slice], NDArray[np.bool_]] | None:
+    r"""The pixels a round footprint covers as it sweeps along a polyline.
+
+    ``uv``: (N, 2) points in pixel units (u right, v down; pixel (i, j) is the square
+    :math:`[j, j+1) \times [i, i+1)`, its centre at :math:`(j + 1/2, i + 1/2)`);
+    ``radius``: (N,) footprint radius at each point [px], linear in between. A pixel is
+    painted when its centre :math:`p` lies within the footprint of some point of the path:
+    on a segment :math:`a + t (b - a)`, :math:`t \in [0, 1]`, with :math:`t^*` the
+    projection of :math:`p`, :math:`|p - a - t^* (b - a)| \le r(t^*)`, or within the end
+    discs :math:`|p - a| \le r_a`, :math:`|p - b| \le r_b` (exact for a constant width:
+    a capsule per segment, round joints and caps).
+
+    Returns ``(window, mask)``: the canvas window (rows, cols slices) the path touches and
+    the covered pixels in it, or None when it touches none of the ``shape`` = (H, W) canvas.
+    """
+    pts = np.asarray(uv, dtype=np.float64).reshape(-1, 2)
+    rad = np.broadcast_to(np.asarray(radius, dtype=np.float64), (len(pts),)).astype(np.float64)
+    if len(pts) == 0:
+        return None
+    if len(pts) == 1:
+        pts, rad = np.repeat(pts, 2, axis=0), np.repeat(rad, 2)
+    rmax = float(rad.max())
+    h, w = shape
+    c0 = max(int(math.floor(pts[:, 0].min() - rmax)) - 1, 0)
+    r0 = max(int(math.floor(pts[:, 1].min() - rmax)) - 1, 0)
+    c1 = min(int(math.ceil(pts[:, 0].max() + rmax)) + 1, w)
+    r1 = min(int(math.ceil(pts[:, 1].max() + rmax)) + 1, h)
+    if c1 <= c0 or r1 <= r0:
+        return None
+    mask = np.zeros((r1 - r0, c1 - c0), dtype=bool)
+    # long segments are cut into pieces about a footprint long, so that each piece's
+    # bounding box stays small (work ~ length x width, not length^2)
+    a, b, ra, rb = pts[:-1], pts[1:], rad[:-1], rad[1:]
+    piece = max(2.0 * rmax, 2.0)
+    n = np.maximum(np.ceil(np.linalg.norm(b - a, axis=1) / piece), 1).astype(int)
+    seg = np.repeat(np.arange(len(a)), n)
+    frac = np.arange(len(seg)) - np.repeat(np.cumsum(n) - n, n)
+    t0, t1 = frac / n[seg], (frac + 1) / n[seg]
+    d = b[seg] - a[seg]
+    pa, pb = a[seg] + t0[:, None] * d, a[seg] + t1[:, None] * d
+    qa = ra[seg] + t0 * (rb[seg] - ra[seg])
+    qb = ra[seg] + t1 * (rb[seg] - ra[seg])
+    # pieces sorted by box size, processed in chunks of about _BUDGET pixel tests
+    size = np.ceil(np.abs(pb - pa).max(axis=1) + 2 * np.maximum(qa, qb)).astype(int) + 2
+    order = np.argsort(size, kind="stable")
+    sizes = size[order]
+    start = 0
+    while start < len(order):
+        count = max(1, min(len(order) - start, _BUDGET // int(sizes[start]) ** 2))
+        while count > 1 and count * int(sizes[start + count - 1]) ** 2 > _BUDGET:
+            count //= 2
+        idx = order[start : start + count]
+        s = int(sizes[start + count - 1])
+        start += count
+        A, B, RA, RB = pa[idx], pb[idx], qa[idx], qb[idx]
+        lo = np.floor(np.minimum(A, B) - np.maximum(RA, RB)[:, None]).astype(int)
+        grid = np.arange(s) + 0.5
+        px = (lo[:, 0, None] + grid)[:, None, :]  # (P, 1, s) pixel centre u
+        py = (lo[:, 1, None] + grid)[:, :, None]  # (P, s, 1) pixel centre v
+        D = B - A
+        L2 = np.maximum((D**2).sum(axis=1), 1e-12)[:, None, None]
+        dx, dy = px - A[:, 0, None, None], py - A[:, 1, None, None]
+        t = np.clip((dx * D[:, 0, None, None] + dy * D[:, 1, None, None]) / L2, 0.0, 1.0)
+        r = RA[:, None, None] + t * (RB - RA)[:, None, None]
+        ex, ey = dx - t * D[:, 0, None, None], dy - t * D[:, 1, None, None]
+        inside = ex * ex + ey * ey <= r * r
+        inside |= dx * dx + dy * dy <= (RA * RA)[:, None, None]
+        fx, fy = px - B[:, 0, None, None], py - B[:, 1, None, None]
+        inside |= fx * fx + fy * fy <= (RB * RB)[:, None, None]
+        k, i, j = np.nonzero(inside)
+        rows, cols = lo[k, 1] + i - r0, lo[k, 0] + j - c0
+        ok = (rows >= 0) & (rows < mask.shape[0]) & (cols >= 0) & (cols < mask.shape[1])
+        mask[rows[ok], cols[ok]] = True
+    return (slice(r0, r1), slice(c0, c1)), mask
+
+
+#: the thinnest footprint rendered [px]: a one pixel wide line stays connected
+MIN_RADIUS_PX = 0.5
+
+
+def paint_sweep(
+    canvas: NDArray[np.uint8],
+    uv: NDArray[np.float64],
+    radius: NDArray[np.float64] | float,
+    colour: tuple[int, int, int],
+) -> None:
+    """Paint :func:`sweep_mask` of the polyline into the (H, W, 3) ``canvas`` in place."""
+    hit = sweep_mask(canvas.shape[:2], uv, np.maximum(radius, MIN_RADIUS_PX))
+    if hit is not None:
+        window, mask = hit
+        canvas[window][mask] = colour
+
+
+def downsample(canvas: NDArray[np.uint8], factor: int) -> NDArray[np.uint8]:
+    """Average ``factor`` x ``factor`` blocks (anti-aliasing of a supersampled rendering)."""
+    if factor == 1:
+        return canvas
+    h, w = canvas.shape[0] // factor, canvas.shape[1] // factor
+    blocks = canvas[: h * factor, : w * factor].reshape(h, factor, w, factor, -1)
+    return np.asarray(blocks.mean(axis=(1, 3)) + 0.5, dtype=np.uint8)
