@@ -20,6 +20,16 @@ the brush ends where the tone does, within half a line width of a region's edge;
 centre must also lie where the picture, eroded by half a line width, is dark, so its
 footprint does not spill over an edge. Darkness below :data:`PAPER_DARKNESS` is left to the
 paper.
+
+Filled shapes (:func:`solid_shapes`: ink components at least :data:`SOLID_DARKNESS` dark on
+:data:`SOLID_SHARE` of their area, a black silhouette) are painted as a draughtsman fills
+them: a contour half a line width inside the edge (:func:`solid_contours`, the level w/2 of
+the signed distance to the edge), so its mark fills the band from the edge to w inside it
+(hatch lines end up to w short of an edge at a slant), and fill lines at
+:data:`FILL_SPACING` line widths whose centres stay w/2 inside the edge, their ends not
+shortened (the caps then reach the edge at most). The tone families stay out of them. On
+scikit-image's horse: coverage 91.7 % -> 98.8 %, SSIM 0.931 -> 0.996, dE 2.13 -> 0.38,
+9.4 -> 8.1 m of line (``hatched``: 0.991 / 0.53 at 7.0 m).
 """
 
 from __future__ import annotations
@@ -30,18 +40,33 @@ import math
 import numpy as np
 from numpy.typing import NDArray
 from scipy import ndimage
+from skimage import measure
 
 from ..errors import NothingToDrawError
 from ..picture import Picture
 from ..types import Stroke
-from .base import ModeParams, place
+from .base import ModeParams, place, to_strokes
 
-__all__ = ["run", "van_der_corput", "PAPER_DARKNESS"]
+__all__ = [
+    "run",
+    "van_der_corput",
+    "solid_shapes",
+    "signed_distance",
+    "solid_contours",
+    "PAPER_DARKNESS",
+]
 
 #: darkness below which the paper is left bare. Measured on scikit-image's camera
 #: (benchmarks.fidelity): 0 -> SSIM 0.465 / dE 7.1, 0.2 -> 0.559 / 8.0, 0.25 -> 0.639 /
 #: 9.1, 0.35 -> 0.674 / 13.9; 0.25 is where SSIM passes ``hatched``'s at little dE cost.
 PAPER_DARKNESS = 0.25
+#: a filled shape is this dark ...
+SOLID_DARKNESS = 0.9
+#: ... on this share of its area
+SOLID_SHARE = 0.9
+#: spacing of a filled shape's fill lines [line widths]: 0.1 mm overlap at 2 mm, the
+#: planner's tracking tolerance (at 1.0, SSIM 0.991 on the horse: hairlines)
+FILL_SPACING = 0.95
 
 log = logging.getLogger(__name__)
 
@@ -65,11 +90,15 @@ def _family(
     spacing: float,
     min_run: float,
     inset: float,
+    keep_ends: NDArray[np.bool_] | None = None,
 ) -> list[tuple[NDArray[np.float64], NDArray[np.float64]]]:
     """Runs of inked samples along parallel lines at image angle ``theta_img`` [rad], each
-    shortened by ``inset`` [px] at both ends (the brush's round cap). A sample is inked
-    where the blurred line fraction ``f`` exceeds the line's threshold and the unblurred
-    one ``f_raw`` half of it, so that the blur's tail does not carry lines past an edge."""
+    shortened by ``inset`` [px] at both ends (the brush's round cap), except ends that lie
+    in ``keep_ends`` (filled shapes: their contour paints the band along the edge, and
+    the clipping to the picture eroded by w/2 already keeps the cap inside). A sample is
+    inked where the blurred line fraction ``f`` exceeds the line's threshold and the
+    unblurred one ``f_raw`` half of it, so that the blur's tail does not carry lines past
+    an edge."""
     h, w = f.shape
     direction = np.array([math.cos(theta_img), math.sin(theta_img)])  # (u, v)
     normal = np.array([-direction[1], direction[0]])
@@ -98,16 +127,63 @@ def _family(
         if (b - a) * 0.5 < min_run:
             continue
         mid = (a + b) // 2
-        a, b = min(a + cut, mid), max(b - cut, mid + 1)
+        if keep_ends is None or not _at(keep_ends, u[row, a], v[row, a]):
+            a = min(a + cut, mid)
+        if keep_ends is None or not _at(keep_ends, u[row, b], v[row, b]):
+            b = max(b - cut, mid + 1)
         out.append((np.array([u[row, a], v[row, a]]), np.array([u[row, b], v[row, b]])))
     return out
 
 
+def _at(mask: NDArray[np.bool_], u: float, v: float) -> bool:
+    """``mask`` at the pixel nearest (u, v)."""
+    h, w = mask.shape
+    return bool(mask[min(max(int(round(v)), 0), h - 1), min(max(int(round(u)), 0), w - 1)])
+
+
 def _coverages(dark: NDArray[np.float64], c1_max: float) -> tuple[NDArray[np.float64], ...]:
-    """Coverage of the first and the cross family that together cover ``dark``."""
+    """Coverage of the first and the cross family that together cover ``dark``. (Fading
+    the first family out above ``c1_max`` would save line, but its lines then stand
+    8 mm apart and read as stripes: camera SSIM 0.63 -> 0.53.)"""
     c1 = np.minimum(dark, c1_max)
     c2 = np.clip((dark - c1) / np.maximum(1.0 - c1, 1e-9), 0.0, 1.0)
     return c1, c2
+
+
+def solid_shapes(dark: NDArray[np.float64], width: float) -> NDArray[np.bool_]:
+    """Filled shapes: 8-connected components of the ink (darkness >= 1/2) that are
+    :data:`SOLID_DARKNESS` dark on at least :data:`SOLID_SHARE` of their area and thicker
+    than a line ``width`` [px] somewhere (a black silhouette, not a photo's mid-tones)."""
+    ink = dark >= 0.5
+    labels, count = ndimage.label(ink, structure=np.ones((3, 3)))
+    if count == 0:
+        return ink
+    index = np.arange(1, count + 1)
+    share = ndimage.mean(dark >= SOLID_DARKNESS, labels, index)
+    depth = ndimage.maximum(ndimage.distance_transform_edt(ink), labels, index)
+    keep = np.zeros(count + 1, dtype=bool)
+    keep[1:] = (np.asarray(share) >= SOLID_SHARE) & (np.asarray(depth) > width)
+    return keep[labels]
+
+
+def signed_distance(mask: NDArray[np.bool_]) -> NDArray[np.float64]:
+    """Distance to the edge of ``mask`` [px], positive inside: pixel-centre EDT minus half
+    a pixel (the edge runs between the last pixel in and the first out)."""
+    inside = ndimage.distance_transform_edt(mask) - 0.5
+    outside = ndimage.distance_transform_edt(~mask) - 0.5
+    return np.where(mask, inside, -outside)
+
+
+def solid_contours(signed: NDArray[np.float64], width: float) -> list[NDArray[np.float64]]:
+    """Closed lines half a line ``width`` [px] inside the edges of a filled shape given by
+    its :func:`signed_distance`: the level w/2, so that the brush's mark along them fills
+    the band from the edge to w inside it."""
+    padded = np.pad(signed, 1, constant_values=-1.0)
+    out = []
+    for c in measure.find_contours(padded, 0.5 * width):
+        if len(c) >= 4:
+            out.append(np.column_stack([c[:, 1] - 1.0, c[:, 0] - 1.0]))
+    return out
 
 
 def run(picture: Picture, params: ModeParams) -> list[Stroke]:
@@ -126,6 +202,13 @@ def run(picture: Picture, params: ModeParams) -> list[Stroke]:
     s1 = placement.length_to_source(s1_m)
     s2 = w_px
     raw = 1.0 - np.asarray(picture.grey, dtype=np.float64)
+    # filled shapes: a contour half a line inside the edge (hatch lines end up to w/2 + a
+    # bit short of an edge at any angle: the band along it would stay paper) and fill
+    # lines at FILL_SPACING line widths (they overlap: touching lines leave hairlines for
+    # the least tracking error) whose caps reach the edge; the tone families stay out
+    solid = solid_shapes(raw, w_px) if params.option("fill", True) else np.zeros_like(raw, bool)
+    signed = signed_distance(solid) if solid.any() else None
+    raw = np.where(solid, 0.0, raw)
     # blur just enough that line sampling does not alias the picture's pixels
     dark = ndimage.gaussian_filter(raw, sigma=max(0.5, 0.25 * w_px))
     # near-white is left to the paper: a few lone lines there read as texture, not tone
@@ -139,16 +222,24 @@ def run(picture: Picture, params: ModeParams) -> list[Stroke]:
         yy, xx = np.mgrid[-k : k + 1, -k : k + 1]
         raw = ndimage.grey_erosion(raw, footprint=xx**2 + yy**2 <= reach**2, mode="nearest")
     r1, r2 = _coverages(raw, w_px / s1)
-    strokes: list[Stroke] = []
     # canvas y is up and image v is down: a canvas angle theta is -theta in the image
-    families = (
-        (c1 * s1 / w_px, r1 * s1 / w_px, params.angle, s1),
-        (c2 * s2 / w_px, r2 * s2 / w_px, params.angle + math.pi / 2, s2),
-    )
-    for f, f_raw, theta, spacing in families:
+    Family = tuple[NDArray[np.float64], NDArray[np.float64], float, float, NDArray[np.bool_] | None]
+    families: list[Family] = [
+        (c1 * s1 / w_px, r1 * s1 / w_px, params.angle, s1, None),
+        (c2 * s2 / w_px, r2 * s2 / w_px, params.angle + math.pi / 2, s2, None),
+    ]
+    strokes: list[Stroke] = []
+    if signed is not None:
+        strokes += to_strokes(solid_contours(signed, w_px), placement, width, params.ink, 2)
+        # a fill line's centre stays w/2 inside the edge (interpolated signed distance)
+        inner = np.clip(signed - 0.5 * w_px, 0.0, 1.0)
+        fill = (solid.astype(np.float64), inner, params.angle + math.pi / 2, FILL_SPACING * w_px)
+        families.append((*fill, solid))
+    for f, f_raw, theta, spacing, keep_ends in families:
         if not np.any(f > 0.02):
             continue
-        for a, b in _family(f, f_raw, -theta, spacing, max(1.0, 0.5 * w_px), 0.5 * w_px):
+        runs = _family(f, f_raw, -theta, spacing, max(1.0, 0.5 * w_px), 0.5 * w_px, keep_ends)
+        for a, b in runs:
             pts = placement.to_canvas(np.vstack([a, b]))
             strokes.append(Stroke(pts, width, params.ink, 0))
     if not strokes:

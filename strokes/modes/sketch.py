@@ -14,9 +14,10 @@ brush's footprint and averaged over the hatch spacing (Gaussian, :math:`\sigma =
     d' = \frac{\max(d - c, 0)}{1 - c},
 
 so that contours and hatching together cover :math:`1 - (1 - c)(1 - d') = d` (the same
-union rule as the two hatch families). The contour of a filled shape is traced half a line
-width inside it, and a photo's edge line is moved half a line width to the dark side, so
-the paint ends at the picture's edge.
+union rule as the two hatch families). On line art, the solid filled shapes are left to
+the hatching (their contour half a line inside and fill lines); the contour of a shape that
+is not solid is traced half a line width inside it, and a photo's edge line is moved half a
+line width to the dark side, so the paint ends at the picture's edge.
 """
 
 from __future__ import annotations
@@ -79,8 +80,15 @@ def contours(picture: Picture, params: ModeParams) -> list[Stroke]:
     r"""The outline of line art; the Canny edges at :math:`\sigma = w` of a photo."""
     placement = place(picture.box, params)
     if is_line_art(picture):
+        # filled shapes are left to the hatching, which draws their contour and fills them
+        # (:func:`strokes.modes.hatch.solid_shapes`; horse: SSIM 0.984 -> 0.996 at 9.3 ->
+        # 8.1 m of line); the rest (lines, shapes that are not solid) is outlined here
+        width = placement.length_to_source(params.brush)
+        grey = np.asarray(picture.grey, dtype=np.float64)
+        solid = hatch.solid_shapes(1.0 - grey, width)
+        rest = dataclasses.replace(picture, grey=np.where(solid, 1.0, grey))
         try:
-            return outline.run(_inset(picture, placement.length_to_source(params.brush)), params)
+            return outline.run(_inset(rest, width), params)
         except NothingToDrawError:
             return []
     width = placement.length_to_source(params.brush)

@@ -121,10 +121,26 @@ def test_black_disc_is_covered_inside_and_not_outside() -> None:
     ink = np.asarray(render(d, K))[:, :, 0] < 128
     r = _canvas_radius(ink.shape, 200, d.height)
     radius = 80 * fit_placement((-0.5, -0.5, 199.5, 199.5), d.size, 0.01).scale
-    assert ink[r < radius].mean() >= 0.90
+    # a filled shape: contour half a line inside the edge plus overlapping fill lines
+    # (hatch lines alone left the band along the edge bare: 95 %)
+    assert ink[r < radius].mean() >= 0.98
     # nothing farther out than half a line width (plus one render pixel)
     half = 0.5 * 2e-3 + 1.0 / K
     assert not np.any(ink & (r > radius + half))
+
+
+def test_filled_shape_gets_a_contour_half_a_line_inside_its_edge() -> None:
+    d = strokes.vectorize(_disc(), "hatch", ModeParams(), GeometryOptions(max_length=None))
+    placement = fit_placement((-0.5, -0.5, 199.5, 199.5), d.size, 0.01)
+    radius = 80 * placement.scale
+    centre = placement.to_canvas(np.array([[99.5, 99.5]]))[0]
+    tol = 0.5 * placement.scale  # the curve fit's tolerance, half a picture pixel
+    on_ring = 0.0  # length of the segments along the circle w/2 inside the edge
+    for s in d.strokes:
+        near = np.abs(np.linalg.norm(s.points - centre, axis=1) - (radius - 1e-3)) < tol
+        both = near[1:] & near[:-1]
+        on_ring += float(np.linalg.norm(np.diff(s.points, axis=0), axis=1)[both].sum())
+    assert on_ring > 0.95 * 2 * math.pi * (radius - 1e-3)
 
 
 def test_grey_ramp_coverage_rises_with_darkness() -> None:
