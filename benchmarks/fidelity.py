@@ -400,7 +400,7 @@ def _posterised_hatched(
     return Drawing(CANVAS[0], CANVAS[1], tuple(out))
 
 
-def _potrace(source: Path, folder: Path) -> dict[str, float] | None:
+def _potrace(source: Path, folder: Path) -> dict[str, Any] | None:
     """potrace (Debian package) on the picture's ink: its curves' direction changes and
     edge F1, as for paintplan's outline; None when potrace is not installed."""
     exe = shutil.which("potrace")
@@ -425,7 +425,18 @@ def _potrace(source: Path, folder: Path) -> dict[str, float] | None:
     return {
         "direction_changes": direction_changes([s.points for s in out]),
         "edge_f1": strokes.similarity(drawing, picture, margin=MARGIN).score,
+        "curve": [s.points for s in out],
     }
+
+
+def _dense(lines: list[FArray], step: float = 0.05e-3) -> FArray:
+    """Points every ``step`` [m] along the polylines."""
+    out = []
+    for p in lines:
+        s = np.concatenate([[0.0], np.cumsum(np.hypot(*np.diff(p, axis=0).T))])
+        t = np.arange(0.0, s[-1], step)
+        out.append(np.column_stack([np.interp(t, s, p[:, 0]), np.interp(t, s, p[:, 1])]))
+    return np.vstack(out)
 
 
 def outline_smoothness(name: str, folder: Path) -> dict[str, Any]:
@@ -441,7 +452,16 @@ def outline_smoothness(name: str, folder: Path) -> dict[str, Any]:
     }
     peer = _potrace(source, folder)
     if peer is not None:
+        from scipy.spatial import cKDTree
+
+        # how far paintplan's curve lies from potrace's (mean, 95th percentile) [mm]: equal
+        # smoothness is worth little if the curve wanders off the shape
+        gap, _ = cKDTree(_dense(peer.pop("curve"))).query(_dense([s.points for s in drawing]))
         result.update({f"potrace_{k}": v for k, v in peer.items()})
+        result.update(
+            distance_to_potrace_mm=float(np.mean(gap) * 1e3),
+            distance_to_potrace_p95_mm=float(np.percentile(gap, 95) * 1e3),
+        )
     return result
 
 
@@ -517,14 +537,17 @@ def _markdown(
         "",
         "## Outline smoothness (direction changes > 8 deg per 100 mm; edge F1)",
         "",
-        "| case | paintplan | potrace | paintplan F1 | potrace F1 |",
-        "|---|---|---|---|---|",
+        "| case | paintplan | potrace | paintplan F1 | potrace F1 |"
+        " paintplan to potrace mean / p95 mm |",
+        "|---|---|---|---|---|---|",
     ]
     for r in smooth:
         lines.append(
             f"| {r['case']} | {r['direction_changes']:.1f} | "
             f"{r.get('potrace_direction_changes', float('nan')):.1f} | {r['edge_f1']:.3f} | "
-            f"{r.get('potrace_edge_f1', float('nan')):.3f} |"
+            f"{r.get('potrace_edge_f1', float('nan')):.3f} | "
+            f"{r.get('distance_to_potrace_mm', float('nan')):.2f} / "
+            f"{r.get('distance_to_potrace_p95_mm', float('nan')):.2f} |"
         )
     if timed:
         lines += ["", "## Time, 1024 px photo to strokes (median of 3)", ""]

@@ -84,6 +84,14 @@ def place(box: tuple[float, float, float, float], params: ModeParams) -> Placeme
     return fit_placement(box, params.canvas, params.margin)
 
 
+#: RMS tolerance of the curve fit of traced lines [picture px]. On scikit-image's horse
+#: outline (edges traced on the blurred grey), direction changes > 8 deg per 100 mm and
+#: mean distance to potrace's curve: 0.35 px 8.4 / 0.14 mm, 0.4 px 7.9 / 0.16 mm,
+#: 0.45 px 6.9 / 0.17 mm, 0.5 px 6.7 / 0.19 mm; a circle of 40 px comes out 0.35 px RMS
+#: from its radius at 0.45 (0.41 at 0.5)
+FIT_TOLERANCE = 0.45
+
+
 def to_strokes(
     polylines: list[NDArray[np.float64]],
     placement: Placement,
@@ -93,13 +101,13 @@ def to_strokes(
     smoothing: int = 0,
 ) -> list[Stroke]:
     """Fit pixel polylines with smooth curves (:func:`strokes.geometry.fit_curve`, within
-    half a pixel, corners kept) unless ``smoothing`` is 0, map them to the canvas and
+    :data:`FIT_TOLERANCE`, corners kept) unless ``smoothing`` is 0, map them to the canvas and
     wrap them as strokes."""
     out = []
     for uv in polylines:
         if len(uv) < 2:
             continue
-        pts = placement.to_canvas(fit_curve(uv, 0.5) if smoothing else uv)
+        pts = placement.to_canvas(fit_curve(uv, FIT_TOLERANCE) if smoothing else uv)
         if np.ptp(pts, axis=0).max() <= 0:
             continue
         out.append(Stroke(pts, width, color, layer))
