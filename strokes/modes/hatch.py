@@ -45,6 +45,7 @@ from skimage import measure
 from ..errors import NothingToDrawError
 from ..picture import Picture
 from ..types import Stroke
+from ._raster import remove_small
 from .base import ModeParams, place, to_strokes
 
 __all__ = [
@@ -151,18 +152,21 @@ def _coverages(dark: NDArray[np.float64], c1_max: float) -> tuple[NDArray[np.flo
 
 
 def solid_shapes(dark: NDArray[np.float64], width: float) -> NDArray[np.bool_]:
-    """Filled shapes: 8-connected components of the ink (darkness >= 1/2) that are
-    :data:`SOLID_DARKNESS` dark on at least :data:`SOLID_SHARE` of their area and thicker
-    than a line ``width`` [px] somewhere (a black silhouette, not a photo's mid-tones)."""
+    """Filled shapes: the thick part of the ink (darkness >= 1/2), where a brush of twice
+    the line ``width`` [px] fits (the ink's core deeper than w, blobs smaller than a disc
+    of radius w dropped, grown back by w: a morphological opening), in 8-connected
+    pieces that are :data:`SOLID_DARKNESS` dark on at least :data:`SOLID_SHARE` of their
+    area (a black silhouette; not lines about a brush wide, not a photo's mid-tones)."""
     ink = dark >= 0.5
-    labels, count = ndimage.label(ink, structure=np.ones((3, 3)))
-    if count == 0:
-        return ink
-    index = np.arange(1, count + 1)
-    share = ndimage.mean(dark >= SOLID_DARKNESS, labels, index)
-    depth = ndimage.maximum(ndimage.distance_transform_edt(ink), labels, index)
+    depth = ndimage.distance_transform_edt(ink)
+    core = remove_small(depth > width, math.pi * width * width)
+    if not core.any():
+        return core
+    thick = ink & (ndimage.distance_transform_edt(~core) <= width + 1.0)
+    labels, count = ndimage.label(thick, structure=np.ones((3, 3)))
+    share = ndimage.mean(dark >= SOLID_DARKNESS, labels, np.arange(1, count + 1))
     keep = np.zeros(count + 1, dtype=bool)
-    keep[1:] = (np.asarray(share) >= SOLID_SHARE) & (np.asarray(depth) > width)
+    keep[1:] = np.asarray(share) >= SOLID_SHARE
     return keep[labels]
 
 

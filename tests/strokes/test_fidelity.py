@@ -353,3 +353,16 @@ def test_sketch_puts_a_photo_edge_line_on_the_dark_side() -> None:
     # Canny marks a pixel on one side of the step (1.4 mm pixels here): unshifted, the line
     # sits 0.7 mm on the light side (measured 0.1490 m vs the edge at 0.1485 m)
     assert edge_x - params.brush < np.median(x) < edge_x
+
+
+def test_solid_shapes_are_thick_not_lines_a_brush_wide() -> None:
+    """A black disc is a filled shape; a drawing of lines about a brush wide (their
+    junctions a little deeper) is not, so sketch and hatch leave its lines alone."""
+    from strokes.modes.hatch import solid_shapes
+
+    disc = 1.0 - _disc()
+    assert solid_shapes(disc, 3.0).sum() >= 0.95 * disc.sum()
+    lines = np.zeros((120, 120))
+    for k in range(10, 120, 20):
+        lines[k : k + 3, :] = lines[:, k : k + 3] = 1.0  # a grid of 3 px lines, 3 px brush
+    assert not solid_shapes(lines, 3.0).any()
