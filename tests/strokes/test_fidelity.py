@@ -364,5 +364,5 @@ def test_solid_shapes_are_thick_not_lines_a_brush_wide() -> None:
     assert solid_shapes(disc, 3.0).sum() >= 0.95 * disc.sum()
     lines = np.zeros((120, 120))
     for k in range(10, 120, 20):
-        lines[k : k + 4, :] = lines[:, k : k + 4] = 1.0  # a grid of 4 px lines, 3 px brush
-    assert not solid_shapes(lines, 3.0).any()
+        lines[k : k + 4, :] = lines[:, k : k + 4] = 1.0  # a grid of 4 px lines, 2.5 px brush
+    assert not solid_shapes(lines, 2.5).any()
