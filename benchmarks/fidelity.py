@@ -107,7 +107,7 @@ def edge_f1(painted: FArray, reference: FArray) -> float:
 
 #: paintings are rasterised this many times finer, then averaged down to 0.5 mm pixels, so
 #: edge pixels carry their covered fraction (both renderers sweep the exact footprint,
-#: :func:`strokes.footprint.sweep_mask`; at 0.5 mm a 2 mm line is only 4 pixels)
+#: :func:`strokes.footprint.sweep_pixels`; at 0.5 mm a 2 mm line is only 4 pixels)
 SUPERSAMPLE = 4
 
 

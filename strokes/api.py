@@ -45,8 +45,12 @@ def _is_svg(path: Path) -> bool:
 
 
 def default_mode(path: str | Path) -> str:
-    """``svg`` for SVG files, ``outline`` for every raster picture."""
-    return "svg" if _is_svg(Path(path)) else "outline"
+    """``svg`` for SVG files, ``sketch`` (contours plus tone) for every raster picture:
+    painted from the planned trajectory it scores far above ``outline`` on photos and
+    filled shapes (benchmarks.fidelity, camera / horse / astronaut: SSIM 0.63 / 1.00 /
+    0.66 vs 0.52 / 0.59 / 0.30) and draws line art as ``outline`` does (the demo: the
+    same 20 strokes), at 2-8x the painting time on photos and silhouettes."""
+    return "svg" if _is_svg(Path(path)) else "sketch"
 
 
 def metric_for(mode: str) -> str:
@@ -164,7 +168,7 @@ def load(
     Args:
         path: input file.
         mode: ``outline``, ``centerline``, ``hatch``, ``sketch``, ``paint`` or ``svg``;
-            ``None`` picks ``svg`` for SVG files and ``outline`` otherwise.
+            ``None`` picks ``svg`` for SVG files and ``sketch`` otherwise.
         canvas: (width, height) of the canvas [m].
         margin: free border kept on every side [m].
         width: brush width [m]; ``None`` is 2 mm (SVG: its own stroke widths; paint: the

@@ -15,15 +15,18 @@ import math
 import numpy as np
 from numpy.typing import NDArray
 
-__all__ = ["sweep_mask", "paint_sweep", "downsample", "MIN_RADIUS_PX"]
+__all__ = ["sweep_pixels", "paint_sweep", "downsample", "MIN_RADIUS_PX"]
 
-#: pixel tests per vectorised chunk in :func:`sweep_mask` (memory ~ 40 bytes each)
+#: pixel tests per vectorised chunk in :func:`sweep_pixels` (memory ~ 40 bytes each)
 _BUDGET = 1_000_000
 
 
-def sweep_mask(
+Pixels = tuple[NDArray[np.intp], NDArray[np.intp]]
+
+
+def sweep_pixels(
     shape: tuple[int, int], uv: NDArray[np.float64], radius: NDArray[np.float64] | float
-) -> tuple[tuple[slice, slice], NDArray[np.bool_]] | None:
+) -> Pixels:
     r"""The pixels a round footprint covers as it sweeps along a polyline.
 
     ``uv``: (N, 2) points in pixel units (u right, v down; pixel (i, j) is the square
@@ -35,13 +38,14 @@ def sweep_mask(
     discs :math:`|p - a| \le r_a`, :math:`|p - b| \le r_b` (exact for a constant width:
     a capsule per segment, round joints and caps).
 
-    Returns ``(window, mask)``: the canvas window (rows, cols slices) the path touches and
-    the covered pixels in it, or None when it touches none of the ``shape`` = (H, W) canvas.
+    Returns ``(rows, cols)``: the covered pixels of the ``shape`` = (H, W) canvas (a
+    pixel may appear more than once), for ``canvas[rows, cols] = ...``.
     """
     pts = np.asarray(uv, dtype=np.float64).reshape(-1, 2)
     rad = np.broadcast_to(np.asarray(radius, dtype=np.float64), (len(pts),)).astype(np.float64)
+    none = (np.zeros(0, np.intp), np.zeros(0, np.intp))
     if len(pts) == 0:
-        return None
+        return none
     if len(pts) == 1:
         pts, rad = np.repeat(pts, 2, axis=0), np.repeat(rad, 2)
     rmax = float(rad.max())
@@ -51,8 +55,9 @@ def sweep_mask(
     c1 = min(int(math.ceil(pts[:, 0].max() + rmax)) + 1, w)
     r1 = min(int(math.ceil(pts[:, 1].max() + rmax)) + 1, h)
     if c1 <= c0 or r1 <= r0:
-        return None
-    mask = np.zeros((r1 - r0, c1 - c0), dtype=bool)
+        return none
+    found_rows: list[NDArray[np.intp]] = []
+    found_cols: list[NDArray[np.intp]] = []
     # long segments are cut into pieces about a footprint long, so that each piece's
     # bounding box stays small (work ~ length x width, not length^2)
     a, b, ra, rb = pts[:-1], pts[1:], rad[:-1], rad[1:]
@@ -93,10 +98,11 @@ def sweep_mask(
         fx, fy = px - B[:, 0, None, None], py - B[:, 1, None, None]
         inside |= fx * fx + fy * fy <= (RB * RB)[:, None, None]
         k, i, j = np.nonzero(inside)
-        rows, cols = lo[k, 1] + i - r0, lo[k, 0] + j - c0
-        ok = (rows >= 0) & (rows < mask.shape[0]) & (cols >= 0) & (cols < mask.shape[1])
-        mask[rows[ok], cols[ok]] = True
-    return (slice(r0, r1), slice(c0, c1)), mask
+        rows, cols = lo[k, 1] + i, lo[k, 0] + j
+        ok = (rows >= 0) & (rows < h) & (cols >= 0) & (cols < w)
+        found_rows.append(rows[ok])
+        found_cols.append(cols[ok])
+    return np.concatenate(found_rows), np.concatenate(found_cols)
 
 
 #: the thinnest footprint rendered [px]: a one pixel wide line stays connected
@@ -109,11 +115,8 @@ def paint_sweep(
     radius: NDArray[np.float64] | float,
     colour: tuple[int, int, int],
 ) -> None:
-    """Paint :func:`sweep_mask` of the polyline into the (H, W, 3) ``canvas`` in place."""
-    hit = sweep_mask(canvas.shape[:2], uv, np.maximum(radius, MIN_RADIUS_PX))
-    if hit is not None:
-        window, mask = hit
-        canvas[window][mask] = colour
+    """Paint :func:`sweep_pixels` of the polyline into the (H, W, 3) ``canvas`` in place."""
+    canvas[sweep_pixels(canvas.shape[:2], uv, np.maximum(radius, MIN_RADIUS_PX))] = colour
 
 
 def downsample(canvas: NDArray[np.uint8], factor: int) -> NDArray[np.uint8]:

@@ -2,7 +2,7 @@ r"""Rasterise drawings and score them against the input picture.
 
 A drawing is rendered at ``px_per_m`` pixels per metre onto white, each stroke as its
 polyline swept by a round brush footprint of its width
-(:func:`strokes.footprint.sweep_mask`: every pixel whose centre lies within half the width
+(:func:`strokes.footprint.sweep_pixels`: every pixel whose centre lies within half the width
 of the path; round joints and caps), in painting order. Row 0 is the canvas top
 (y = height). The same sweep renders the painting of the planned trajectory
 (:func:`planner.view.preview.painted_image`), so the two agree.
@@ -65,7 +65,7 @@ def render(
     """Paint the drawing into an RGB image of ceil(W k) x ceil(H k) px (k = ``px_per_m``).
 
     Each stroke is its polyline swept by a round footprint of the stroke's width
-    (:func:`strokes.footprint.sweep_mask`: a pixel is painted when its centre is within
+    (:func:`strokes.footprint.sweep_pixels`: a pixel is painted when its centre is within
     half the width of the path), in painting order. ``supersample`` = s renders at s k
     and averages s x s blocks: the grey edge pixels then carry the covered fraction of
     their area.

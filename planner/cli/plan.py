@@ -54,7 +54,7 @@ def add_job_options(p: argparse.ArgumentParser) -> None:
     p.add_argument(
         "--mode",
         choices=["outline", "centerline", "hatch", "sketch", "paint", "svg"],
-        help="stroke mode (default: svg for SVG input, else outline)",
+        help="stroke mode (default: svg for SVG input, else sketch)",
     )
     p.add_argument("--colors", type=int, default=4, metavar="K", help="paint colours (paint mode)")
     p.add_argument(

@@ -34,7 +34,7 @@ log = logging.getLogger(__name__)
 EXIT_USAGE = 2
 
 _EPILOG = """\
-default mode: 'svg' for .svg input, else 'outline'.
+default mode: 'svg' for .svg input, else 'sketch' (contours plus tone).
 lengths take a unit: mm, cm, m, in, pt (e.g. 10mm, 0.5cm); angles deg or rad.
 canvas: A3, A4, A5 (landscape; A4P for portrait) or WxH, e.g. 297x210mm, 0.3x0.2m.
 """

@@ -39,7 +39,7 @@ def painted_image(
 
     Each run of samples pressed on one stroke is a polyline of tip positions whose
     footprint radius at each sample is ``brush.width_at_depth(depth) / 2``, swept by
-    :func:`strokes.footprint.sweep_mask` (the renderer of :func:`strokes.render`, so a
+    :func:`strokes.footprint.sweep_pixels` (the renderer of :func:`strokes.render`, so a
     stroke and the trajectory that paints it render alike). ``supersample`` as there.
     """
     from strokes.footprint import downsample, paint_sweep

@@ -46,7 +46,7 @@ from PIL import Image
 from scipy import ndimage
 
 from ..errors import ModeError, NothingToDrawError
-from ..footprint import MIN_RADIUS_PX, sweep_mask
+from ..footprint import MIN_RADIUS_PX, sweep_pixels
 from ..geometry import smooth
 from ..palette import PAPER, choose_pots, delta_e, hex_to_rgb, posterize, to_lab
 from ..picture import Picture, picture_from_array
@@ -185,11 +185,8 @@ def _paint_level(canvas: IArray, lines: list[tuple[int, FArray]], radius: float)
     out = canvas.copy()
     for rank, line in lines:
         # lines are in pixel-centre coordinates; the sweep puts pixel edges at integers
-        hit = sweep_mask(out.shape, line + 0.5, max(radius, MIN_RADIUS_PX))
-        if hit is not None:
-            window, mask = hit
-            sub = out[window]
-            sub[mask] = np.maximum(sub[mask], rank)
+        hit = sweep_pixels(out.shape, line + 0.5, max(radius, MIN_RADIUS_PX))
+        out[hit] = np.maximum(out[hit], rank)
     return out
 
 

@@ -30,7 +30,7 @@ from scipy import ndimage
 from skimage import feature
 
 from ..errors import NothingToDrawError
-from ..footprint import MIN_RADIUS_PX, sweep_mask
+from ..footprint import MIN_RADIUS_PX, sweep_pixels
 from ..picture import Picture
 from ..trace import trace_skeleton
 from ..types import Stroke
@@ -54,9 +54,7 @@ def coverage(lines: list[Stroke], picture: Picture, params: ModeParams) -> NDArr
     for stroke in lines:
         uv = (placement.to_source(stroke.points) + 0.5) * _SUPER  # pixel edges at integers
         radius = 0.5 * placement.length_to_source(stroke.width) * _SUPER
-        hit = sweep_mask(fine.shape, uv, max(radius, MIN_RADIUS_PX))
-        if hit is not None:
-            fine[hit[0]] |= hit[1]
+        fine[sweep_pixels(fine.shape, uv, max(radius, MIN_RADIUS_PX))] = True
     return fine.reshape(h, _SUPER, w, _SUPER).mean(axis=(1, 3))
 
 
@@ -121,6 +119,12 @@ def run(picture: Picture, params: ModeParams) -> list[Stroke]:
     )
     dark = 1.0 - np.asarray(picture.grey, dtype=np.float64)
     left = np.clip(dark - c, 0.0, None) / np.maximum(1.0 - c, 1e-9)
+    if is_line_art(picture):
+        # line art's tone is its filled shapes; what the contours leave of its lines is
+        # their fringe, which only hatched stubs would paint (the demo: 40 strokes, not
+        # 20, for the same SSIM)
+        solid = hatch.solid_shapes(dark, placement.length_to_source(params.brush))
+        left = np.where(solid, left, 0.0)
     try:
         tone = hatch.run(dataclasses.replace(picture, grey=1.0 - left), params)
     except NothingToDrawError:

@@ -198,7 +198,7 @@ def test_unknown_mode(square_outline: Path) -> None:
 
 
 def test_default_mode(square_outline: Path, tmp_path: Path) -> None:
-    assert strokes.default_mode(square_outline) == "outline"
+    assert strokes.default_mode(square_outline) == "sketch"
     assert strokes.default_mode(tmp_path / "x.svg") == "svg"
 
 
