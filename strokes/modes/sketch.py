@@ -40,8 +40,9 @@ from .base import ModeParams, place, to_strokes
 
 __all__ = ["run", "contours", "coverage"]
 
-#: supersampling of the contours' coverage raster
-_SUPER = 4
+#: the contours' coverage raster is supersampled until a line is this many subpixels
+#: wide (at most 4x): a 400 px picture on A4 (3 px lines) 3x, a 1024 px photo 2x
+_LINE_SUBPIXELS = 8.0
 
 
 def coverage(lines: list[Stroke], picture: Picture, params: ModeParams) -> NDArray[np.float64]:
@@ -50,12 +51,14 @@ def coverage(lines: list[Stroke], picture: Picture, params: ModeParams) -> NDArr
     [0, 1]."""
     placement = place(picture.box, params)
     h, w = picture.shape
-    fine = np.zeros((h * _SUPER, w * _SUPER), dtype=bool)
+    width = placement.length_to_source(params.brush)
+    k = int(np.clip(np.ceil(_LINE_SUBPIXELS / max(width, 1e-9)), 1, 4))
+    fine = np.zeros((h * k, w * k), dtype=bool)
     for stroke in lines:
-        uv = (placement.to_source(stroke.points) + 0.5) * _SUPER  # pixel edges at integers
-        radius = 0.5 * placement.length_to_source(stroke.width) * _SUPER
+        uv = (placement.to_source(stroke.points) + 0.5) * k  # pixel edges at integers
+        radius = 0.5 * placement.length_to_source(stroke.width) * k
         fine[sweep_pixels(fine.shape, uv, max(radius, MIN_RADIUS_PX))] = True
-    return fine.reshape(h, _SUPER, w, _SUPER).mean(axis=(1, 3))
+    return fine.reshape(h, k, w, k).mean(axis=(1, 3))
 
 
 def _inset(picture: Picture, width: float) -> Picture:
