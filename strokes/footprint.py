@@ -4,8 +4,10 @@ One exact rasteriser for every place that paints strokes onto pixels (the drawin
 rendering :func:`strokes.render`, the painting of the planned trajectory in
 ``preview.png``, the canvases paint and sketch modes place strokes against), so that
 a stroke and the trajectory that paints it render alike and at the width the brush
-paints. PIL's ``ImageDraw`` was used before: its wide lines are up to 12 % thinner at
-30-45 deg (gaps between touching hatch lines), its ellipses one pixel wider than the box.
+paints. PIL's ``ImageDraw`` was used before: its wide lines are 11-29 % thinner at
+30-45 deg (4-5 px lines; gaps between touching hatch lines) and its ellipses a pixel
+wider than their box, so the preview painted a 2 mm stroke 2.8 mm wide at 0.5 mm pixels
+(``tests/strokes/test_render.py``).
 """
 
 from __future__ import annotations
