@@ -14,9 +14,10 @@ brush's footprint and averaged over the hatch spacing (Gaussian, :math:`\sigma =
     d' = \frac{\max(d - c, 0)}{1 - c},
 
 so that contours and hatching together cover :math:`1 - (1 - c)(1 - d') = d` (the same
-union rule as the two hatch families). The contour of a filled shape is traced half a line
-width inside it, and a photo's edge line is moved half a line width to the dark side, so
-the paint ends at the picture's edge.
+union rule as the two hatch families). On line art, the solid filled shapes are left to
+the hatching (their contour half a line inside and fill lines); the contour of a shape that
+is not solid is traced half a line width inside it, and a photo's edge line is moved half a
+line width to the dark side, so the paint ends at the picture's edge.
 """
 
 from __future__ import annotations
@@ -25,11 +26,11 @@ import dataclasses
 
 import numpy as np
 from numpy.typing import NDArray
-from PIL import Image, ImageDraw
 from scipy import ndimage
 from skimage import feature
 
 from ..errors import NothingToDrawError
+from ..footprint import MIN_RADIUS_PX, sweep_pixels
 from ..picture import Picture
 from ..trace import trace_skeleton
 from ..types import Stroke
@@ -39,27 +40,25 @@ from .base import ModeParams, place, to_strokes
 
 __all__ = ["run", "contours", "coverage"]
 
-#: supersampling of the contours' coverage raster
-_SUPER = 4
+#: the contours' coverage raster is supersampled until a line is this many subpixels
+#: wide (at most 4x): a 400 px picture on A4 (3 px lines) 3x, a 1024 px photo 2x
+_LINE_SUBPIXELS = 8.0
 
 
 def coverage(lines: list[Stroke], picture: Picture, params: ModeParams) -> NDArray[np.float64]:
     """Share of each picture pixel that ``lines`` paint (brush footprint: round caps and
-    joins at each stroke's width), (H, W) in [0, 1]."""
+    joins at each stroke's width, swept as :func:`strokes.render.render` does), (H, W) in
+    [0, 1]."""
     placement = place(picture.box, params)
     h, w = picture.shape
-    image = Image.new("L", (w * _SUPER, h * _SUPER), 0)
-    draw = ImageDraw.Draw(image)
+    width = placement.length_to_source(params.brush)
+    k = int(np.clip(np.ceil(_LINE_SUBPIXELS / max(width, 1e-9)), 1, 4))
+    fine = np.zeros((h * k, w * k), dtype=bool)
     for stroke in lines:
-        uv = (placement.to_source(stroke.points) + 0.5) * _SUPER  # pixel edges at integers
-        width = placement.length_to_source(stroke.width) * _SUPER
-        xy = [(float(u), float(v)) for u, v in uv]
-        draw.line(xy, fill=255, width=max(1, int(round(width))), joint="curve")
-        r = 0.5 * width
-        for x, y in (xy[0], xy[-1]):
-            draw.ellipse([x - r, y - r, x + r, y + r], fill=255)
-    fine = np.asarray(image, dtype=np.float64) / 255.0
-    return fine.reshape(h, _SUPER, w, _SUPER).mean(axis=(1, 3))
+        uv = (placement.to_source(stroke.points) + 0.5) * k  # pixel edges at integers
+        radius = 0.5 * placement.length_to_source(stroke.width) * k
+        fine[sweep_pixels(fine.shape, uv, max(radius, MIN_RADIUS_PX))] = True
+    return fine.reshape(h, k, w, k).mean(axis=(1, 3))
 
 
 def _inset(picture: Picture, width: float) -> Picture:
@@ -82,8 +81,15 @@ def contours(picture: Picture, params: ModeParams) -> list[Stroke]:
     r"""The outline of line art; the Canny edges at :math:`\sigma = w` of a photo."""
     placement = place(picture.box, params)
     if is_line_art(picture):
+        # filled shapes are left to the hatching, which draws their contour and fills them
+        # (:func:`strokes.modes.hatch.solid_shapes`; horse: SSIM 0.984 -> 0.996 at 9.3 ->
+        # 8.1 m of line); the rest (lines, shapes that are not solid) is outlined here
+        width = placement.length_to_source(params.brush)
+        grey = np.asarray(picture.grey, dtype=np.float64)
+        solid = hatch.solid_shapes(1.0 - grey, width)
+        rest = dataclasses.replace(picture, grey=np.where(solid, 1.0, grey))
         try:
-            return outline.run(_inset(picture, placement.length_to_source(params.brush)), params)
+            return outline.run(_inset(rest, width), params)
         except NothingToDrawError:
             return []
     width = placement.length_to_source(params.brush)
@@ -116,6 +122,12 @@ def run(picture: Picture, params: ModeParams) -> list[Stroke]:
     )
     dark = 1.0 - np.asarray(picture.grey, dtype=np.float64)
     left = np.clip(dark - c, 0.0, None) / np.maximum(1.0 - c, 1e-9)
+    if is_line_art(picture):
+        # line art's tone is its filled shapes; what the contours leave of its lines is
+        # their fringe, which only hatched stubs would paint (the demo: 40 strokes, not
+        # 20, for the same SSIM)
+        solid = hatch.solid_shapes(dark, placement.length_to_source(params.brush))
+        left = np.where(solid, left, 0.0)
     try:
         tone = hatch.run(dataclasses.replace(picture, grey=1.0 - left), params)
     except NothingToDrawError:
