@@ -105,24 +105,15 @@ def edge_f1(painted: FArray, reference: FArray) -> float:
     return 0.0 if precision + recall == 0 else 2 * precision * recall / (precision + recall)
 
 
-#: paintings are rasterised this many times finer, then averaged down to 0.5 mm pixels:
-#: at 0.5 mm, PIL's one-pixel rounding is a quarter of a 2 mm line (strokes.render leaves
-#: pinholes between touching diagonal lines, the preview's round dabs paint 0.5 mm wide;
-#: grey ramp at darkness 0.45: coverage 0.41 vs 0.62 for the same 2 mm lines)
+#: paintings are rasterised this many times finer, then averaged down to 0.5 mm pixels, so
+#: edge pixels carry their covered fraction (both renderers sweep the exact footprint,
+#: :func:`strokes.footprint.sweep_pixels`; at 0.5 mm a 2 mm line is only 4 pixels)
 SUPERSAMPLE = 4
-
-
-def _down(image: Any) -> FArray:
-    """An RGB image rendered at SUPERSAMPLE x 0.5 mm pixels, averaged to 0.5 mm pixels."""
-    a = np.asarray(image, dtype=np.float64) / 255.0
-    k = SUPERSAMPLE
-    h, w = a.shape[0] // k, a.shape[1] // k
-    return a[: h * k, : w * k].reshape(h, k, w, k, 3).mean(axis=(1, 3))
 
 
 def _rendered(drawing: Drawing) -> FArray:
     """The painting of the strokes (brush footprints), at 0.5 mm pixels."""
-    return _down(render(drawing, PX_PER_M * SUPERSAMPLE))
+    return np.asarray(render(drawing, PX_PER_M, supersample=SUPERSAMPLE), dtype=np.float64) / 255
 
 
 @dataclass(frozen=True)
@@ -244,7 +235,7 @@ def planned_painting(
     trajectory = retime(plan, RobotModel.for_cell(cell), job.retime)
     report = validate_plan(trajectory, plan, job.checks)
     seconds = time.perf_counter() - t0
-    image = painted_image(trajectory, drawing, cell, job.plan.brush, PX_PER_M * SUPERSAMPLE)
+    image = painted_image(trajectory, drawing, cell, job.plan.brush, PX_PER_M, SUPERSAMPLE)
     figures = {
         "plan_seconds": seconds,
         "complete": plan.complete,
@@ -252,7 +243,7 @@ def planned_painting(
         "duration_s": trajectory.duration,
         "skipped_parts": len(plan.skipped),
     }
-    return _down(image), figures
+    return np.asarray(image, dtype=np.float64) / 255, figures
 
 
 def run_case(case: Case, folder: Path) -> tuple[dict[str, Any], FArray, Drawing, FArray | None]:
@@ -409,7 +400,7 @@ def _posterised_hatched(
     return Drawing(CANVAS[0], CANVAS[1], tuple(out))
 
 
-def _potrace(source: Path, folder: Path) -> dict[str, float] | None:
+def _potrace(source: Path, folder: Path) -> dict[str, Any] | None:
     """potrace (Debian package) on the picture's ink: its curves' direction changes and
     edge F1, as for paintplan's outline; None when potrace is not installed."""
     exe = shutil.which("potrace")
@@ -434,7 +425,18 @@ def _potrace(source: Path, folder: Path) -> dict[str, float] | None:
     return {
         "direction_changes": direction_changes([s.points for s in out]),
         "edge_f1": strokes.similarity(drawing, picture, margin=MARGIN).score,
+        "curve": [s.points for s in out],
     }
+
+
+def _dense(lines: list[FArray], step: float = 0.05e-3) -> FArray:
+    """Points every ``step`` [m] along the polylines."""
+    out = []
+    for p in lines:
+        s = np.concatenate([[0.0], np.cumsum(np.hypot(*np.diff(p, axis=0).T))])
+        t = np.arange(0.0, s[-1], step)
+        out.append(np.column_stack([np.interp(t, s, p[:, 0]), np.interp(t, s, p[:, 1])]))
+    return np.vstack(out)
 
 
 def outline_smoothness(name: str, folder: Path) -> dict[str, Any]:
@@ -450,7 +452,16 @@ def outline_smoothness(name: str, folder: Path) -> dict[str, Any]:
     }
     peer = _potrace(source, folder)
     if peer is not None:
+        from scipy.spatial import cKDTree
+
+        # how far paintplan's curve lies from potrace's (mean, 95th percentile) [mm]: equal
+        # smoothness is worth little if the curve wanders off the shape
+        gap, _ = cKDTree(_dense(peer.pop("curve"))).query(_dense([s.points for s in drawing]))
         result.update({f"potrace_{k}": v for k, v in peer.items()})
+        result.update(
+            distance_to_potrace_mm=float(np.mean(gap) * 1e3),
+            distance_to_potrace_p95_mm=float(np.percentile(gap, 95) * 1e3),
+        )
     return result
 
 
@@ -526,14 +537,17 @@ def _markdown(
         "",
         "## Outline smoothness (direction changes > 8 deg per 100 mm; edge F1)",
         "",
-        "| case | paintplan | potrace | paintplan F1 | potrace F1 |",
-        "|---|---|---|---|---|",
+        "| case | paintplan | potrace | paintplan F1 | potrace F1 |"
+        " paintplan to potrace mean / p95 mm |",
+        "|---|---|---|---|---|---|",
     ]
     for r in smooth:
         lines.append(
             f"| {r['case']} | {r['direction_changes']:.1f} | "
             f"{r.get('potrace_direction_changes', float('nan')):.1f} | {r['edge_f1']:.3f} | "
-            f"{r.get('potrace_edge_f1', float('nan')):.3f} |"
+            f"{r.get('potrace_edge_f1', float('nan')):.3f} | "
+            f"{r.get('distance_to_potrace_mm', float('nan')):.2f} / "
+            f"{r.get('distance_to_potrace_p95_mm', float('nan')):.2f} |"
         )
     if timed:
         lines += ["", "## Time, 1024 px photo to strokes (median of 3)", ""]

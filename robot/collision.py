@@ -9,6 +9,7 @@ object ``b``, so that the planner can build velocity dampers
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass
 from functools import cached_property
 
@@ -23,6 +24,52 @@ from robot.model import RobotModel
 
 #: What fcl's unsigned distance returns for overlapping shapes it has no closed form for.
 _OVERLAP_SENTINEL = -1.0
+
+#: Upper bounds [m] on the distance of any point carried by joint j from axis j, from the
+#: chain lengths (IRB120.md) with a brush up to :data:`LEVER_BRUSH` long: axes 1-2 reach the
+#: brush tip over 0.27 + 0.31 + 0.072 + 0.15 m; axis 3 over 0.31 + 0.072 + 0.15 m; axes 4-5
+#: over 0.072 + 0.15 m; axis 6 carries the brush along itself (its capsule radius and the
+#: flange disc). Rounded up; a test checks them on random motions. So a point on an object
+#: carried by joints 1..k moves at most ``sum_{j<=k} R_j |q'_j - q_j|`` between any ``q`` and
+#: ``q'`` (turn one joint at a time: a turn by ``t`` about axis j moves a point at distance
+#: ``r <= R_j`` from it by ``2 r sin(t / 2) <= R_j |t|``; then the triangle inequality).
+LEVER_ARMS = np.array([0.85, 0.85, 0.56, 0.25, 0.25, 0.05])
+#: Brush length [m] :data:`LEVER_ARMS` covers (see :func:`lever_arms` for longer brushes).
+LEVER_BRUSH = 0.15
+
+
+def closing_bound(
+    dq: np.ndarray, lever: np.ndarray, chain_a: np.ndarray, chain_b: np.ndarray
+) -> np.ndarray:
+    """How far the distance of pairs can change [m] between ``q`` and ``q + dq``:
+    ``B = sum_{min(k_a, k_b) < j <= max(k_a, k_b)} R_j |dq_j|`` per pair, ``k_a``, ``k_b``
+    (``chain_a``, ``chain_b``) the joints carrying each side (0: fixed). Joints carrying
+    both sides move them together (the distance is invariant under a common rigid motion);
+    in the frame of the shorter chain's last link only joints above it move the other side,
+    each point by at most its lever arm ``R_j = lever[j-1]`` times the turn. ``dq``: (6,)
+    or (pairs, 6) (a row per pair)."""
+    moved = np.abs(dq) * lever
+    cum = np.concatenate([np.zeros((*moved.shape[:-1], 1)), np.cumsum(moved, axis=-1)], axis=-1)
+    if cum.ndim == 1:
+        return np.abs(cum[chain_a] - cum[chain_b])
+    rows = np.arange(len(cum))
+    return np.abs(cum[rows, chain_a] - cum[rows, chain_b])
+
+
+def closing_weights(lever: np.ndarray, chain_a: np.ndarray, chain_b: np.ndarray) -> np.ndarray:
+    """:func:`closing_bound` as weights ``W`` (pairs, 6): ``B_p = sum_j W_pj |dq_j|``, with
+    ``W_pj = R_j`` for the joints between the pair's two chains, else 0 (one product and a
+    sum per query instead of a cumulative sum and two look-ups)."""
+    j = np.arange(1, 7)
+    lo = np.minimum(chain_a, chain_b)[:, None]
+    hi = np.maximum(chain_a, chain_b)[:, None]
+    return np.where((j > lo) & (j <= hi), lever, 0.0)
+
+
+def lever_arms(brush_length: float) -> np.ndarray:
+    """:data:`LEVER_ARMS` for a brush ``brush_length`` [m] long: a longer brush moves its
+    tip further from axes 1..5 by the excess length (triangle inequality)."""
+    return LEVER_ARMS + np.array([1, 1, 1, 1, 1, 0]) * max(brush_length - LEVER_BRUSH, 0.0)
 
 
 @dataclass(frozen=True)
@@ -165,6 +212,16 @@ class CollisionModel:
             {self._moving_index[n] for n in pair if n in self._moving_index}
             for pair in self._live_names
         ]
+        self.lever_arms = lever_arms(cell.brush.length)
+        # Joints carrying each side of every pair :meth:`query` reports (constants: none).
+        every = self.pair_names
+        self._chain_a = np.array([self.joint_count(a) for a, _ in every])
+        self._chain_b = np.array([self.joint_count(b) for _, b in every])
+        #: :func:`closing_weights` of every pair of :meth:`query` (live pairs first).
+        self.closing_weights = closing_weights(self.lever_arms, self._chain_a, self._chain_b)
+        #: Rows and pairs :meth:`first_closer` queried exactly (counters).
+        self.sweep_queries = 0
+        self.sweep_pairs = 0
 
     @property
     def pair_names(self) -> list[tuple[str, str]]:
@@ -219,8 +276,9 @@ class CollisionModel:
         position and axis alone: one query screens every branch and spin of a pose."""
         body = self._bodies["brush"]
         body.obj.setTransform(_transform(base_T_flange @ body.frame_T_shape))
-        return min(
-            self._distance(body.obj, "brush", e.obj, e.name).distance for e in self.environment
+        # Distances only (no witness points or normals): the same values as _distance.
+        return float(
+            self._run([(body.obj, e.obj) for e in self.environment], [], False).distance.min()
         )
 
     def object_frame(self, name: str) -> int:
@@ -269,6 +327,56 @@ class CollisionModel:
             dists += [c.distance for c in self._constant]
             points += [[c.point_a, c.point_b] for c in self._constant]
         return Distances(names, np.array(dists), points)
+
+    def first_closer(
+        self,
+        qs: np.ndarray,
+        threshold: float,
+        extra: Callable[[np.ndarray], float] | None = None,
+    ) -> int:
+        """Index of the first row of ``qs`` (m, 6) at which some pair of :meth:`query` is
+        closer than ``threshold`` [m], or ``extra(q) < 0``; ``m`` when none is.
+
+        The same answer as querying every pair at every row, with fewer exact queries
+        (conservative advancement, per pair): each pair keeps the row ``i`` of its last
+        exact query and its distance ``d_p`` there; at row ``k`` it is proven to keep
+        ``threshold`` when the bound on how far its two objects can have closed since
+        (:func:`closing_bound` of ``q_k - q_i``, by :attr:`closing_weights`) is below
+        ``d_p - threshold``; only the pairs not proven are queried. ``extra`` (a margin
+        that a point on the brush can change by no more than its own displacement, e.g. a
+        tip height) is advanced the same way with ``k = 6``. This bounds the rows
+        themselves, not the motion between them.
+        """
+        qs = np.asarray(qs, dtype=float)
+        m = len(qs)
+        if m == 0:
+            return 0
+        if self._constant and min(c.distance for c in self._constant) < threshold:
+            return 0
+        R = self.lever_arms
+        n = len(self._live)
+        W = self.closing_weights[:n]
+        q_last = np.full((n, 6), np.nan)  # NaN: never queried, so not proven
+        margin = np.full(n, -np.inf)
+        q_extra, e_margin = np.full(6, np.nan), -np.inf
+        for k in range(m):
+            q = qs[k]
+            # NaN (never queried) compares False: due.
+            due = np.flatnonzero(~((np.abs(q - q_last) * W).sum(axis=1) < margin))
+            if len(due):
+                self.sweep_queries += 1
+                self.sweep_pairs += len(due)
+                d = self.query_pairs(q, due).distance - threshold
+                if float(d.min()) < 0.0:
+                    return k
+                q_last[due] = q
+                margin[due] = d
+            if extra is not None and not float(np.abs(q - q_extra) @ R) < e_margin:
+                e_margin = float(extra(q))
+                if e_margin < 0.0:
+                    return k
+                q_extra = q
+        return m
 
     def distances(
         self, q: np.ndarray, self_collision: bool = True, environment: bool = True
