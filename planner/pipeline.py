@@ -164,9 +164,10 @@ def check_on_canvas(drawing: Drawing, source: Path, tolerance: float = 1e-6) -> 
         beyond = np.maximum(-p, p - size).max(axis=1)  # per point: distance past an edge
         k = int(np.argmax(beyond))
         if beyond[k] > tolerance:
-            x, y = p[k] * 1e3
+            # Python floats: a point near the float range reads "inf mm", without a warning.
+            x, y = (float(v) * 1e3 for v in p[k])
             raise InputMismatchError(
-                f"{source}: stroke {index} leaves the canvas by {beyond[k] * 1e3:.1f} mm "
+                f"{source}: stroke {index} leaves the canvas by {float(beyond[k]) * 1e3:.1f} mm "
                 f"(point {x:.1f}, {y:.1f} mm; canvas {size[0] * 1e3:.0f} x {size[1] * 1e3:.0f} mm)",
                 source,
             )
