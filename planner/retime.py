@@ -59,7 +59,10 @@ from __future__ import annotations
 import functools
 import logging
 import math
+import multiprocessing
+import os
 from collections.abc import Callable
+from concurrent.futures import ProcessPoolExecutor
 from dataclasses import dataclass, field, replace
 
 import numpy as np
@@ -118,14 +121,36 @@ class SegmentRetimingError(RetimingError):
         self.kind = kind
         self.reason = reason
 
+    def __reduce__(self) -> tuple[type, tuple[int, str, str]]:  # raised in a worker process
+        return (type(self), (self.segment, self.kind, self.reason))
+
 
 @dataclass(frozen=True)
 class GridPolicy:
     """How many TOPP-RA gridpoints a segment gets, and where (see the module docstring).
 
+    Two rules. ``interval`` set (the default): time-based, about one gridpoint per
+    ``interval`` seconds of motion at the fastest speed the path allows there,
+
+    .. math::
+
+        \\Delta s(s) = \\text{interval}\\cdot\\dot s_{est}(s),\\qquad
+        \\dot s_{est} = \\min\\Big(\\min_j \\frac{\\dot q_{j,max}}{|q_j'|},\\;
+        \\min_j \\sqrt{\\frac{\\ddot q_{j,max}}{|q_j''|}},\\; \\dot s_{cap}\\Big)
+
+    (joint velocity, the acceleration a curve needs at constant speed, and a cap from
+    the caller, e.g. the TCP speed limit over the TCP chord), evaluated at the knots: the
+    grid is as dense in time everywhere, denser in ``s`` where curvature or a limit makes
+    the arm slow. TOPP-RA only needs the constraint coefficients resolved on the time
+    scale on which the profile can change; where the profile still exceeds a joint limit
+    between gridpoints the retiming refines it there (:func:`_solve`). ``interval=None``:
+    the older length and chord-error rule of the module docstring (``max_step``,
+    ``chord_tol``), denser in free air (see ``benchmarks/motion.py --cost``).
+
     Attributes:
-        max_step: largest interval of joint-space arc length [rad].
-        chord_tol: chord-error bound ``0.5 |q''| ds^2`` [rad].
+        interval: target time per grid interval [s] (time-based rule), or None.
+        max_step: largest interval of joint-space arc length [rad] (``interval=None``).
+        chord_tol: chord-error bound ``0.5 |q''| ds^2`` [rad] (``interval=None``).
         per_waypoint: minimum intervals per waypoint interval; when positive, every
             waypoint is also a gridpoint (0 disables both).
         min_intervals: fewest intervals of any segment.
@@ -133,6 +158,7 @@ class GridPolicy:
         fixed: if set, exactly this many gridpoints, uniform in ``s`` (benchmarks, tests).
     """
 
+    interval: float | None = 0.008
     max_step: float = 0.02
     chord_tol: float = 2e-5
     per_waypoint: float = 1.0
@@ -147,17 +173,42 @@ class GridPolicy:
             raise SettingsError("retime.grid: need 1 <= min_intervals <= max_intervals")
         if self.fixed is not None and self.fixed < 2:
             raise SettingsError("retime.grid.fixed: at least 2 gridpoints")
+        if self.interval is not None and not self.interval > 0:
+            raise SettingsError("retime.grid.interval: must be positive or None")
 
-    def gridpoints(self, path: toppra.SplineInterpolator, knots: np.ndarray) -> np.ndarray:
-        """Gridpoints ``0 = s_0 < ... < s_N = s_end`` for a path with waypoints at ``knots``."""
+    def gridpoints(
+        self,
+        path: toppra.SplineInterpolator,
+        knots: np.ndarray,
+        limits: tuple[np.ndarray, np.ndarray] | None = None,
+        sd_cap: np.ndarray | None = None,
+    ) -> np.ndarray:
+        """Gridpoints ``0 = s_0 < ... < s_N = s_end`` for a path with waypoints at ``knots``.
+
+        ``limits`` (joint velocity, acceleration) and ``sd_cap`` (per knot interval, the
+        caller's bound on ``sd``, e.g. from a TCP speed limit) feed the time-based rule;
+        without ``limits`` the length and chord-error rule is used.
+        """
         s_end = float(knots[-1])
         if self.fixed is not None:
             return np.linspace(0.0, s_end, self.fixed)
-        # q'' of a cubic spline is linear between knots, so its norm peaks at a knot.
-        curv = np.linalg.norm(path(knots, 2), axis=1)
-        rho_knot = np.maximum(1.0 / self.max_step, np.sqrt(curv / (2.0 * self.chord_tol)))
         ds = np.diff(knots)
-        rho = np.maximum(np.maximum(rho_knot[:-1], rho_knot[1:]), self.per_waypoint / ds)
+        if self.interval is not None and limits is not None:
+            v_lim, a_lim = limits
+            with np.errstate(divide="ignore"):
+                sd_v = np.min(v_lim / np.abs(path(knots, 1)), axis=1)
+                sd_a = np.min(np.sqrt(a_lim / np.abs(path(knots, 2))), axis=1)
+            sd_knot = np.minimum(sd_v, sd_a)
+            sd = np.minimum(sd_knot[:-1], sd_knot[1:])
+            if sd_cap is not None:
+                sd = np.minimum(sd, sd_cap)
+            rho = 1.0 / (self.interval * np.maximum(sd, 1e-9))
+        else:
+            # q'' of a cubic spline is linear between knots, so its norm peaks at a knot.
+            curv = np.linalg.norm(path(knots, 2), axis=1)
+            rho_knot = np.maximum(1.0 / self.max_step, np.sqrt(curv / (2.0 * self.chord_tol)))
+            rho = np.maximum(rho_knot[:-1], rho_knot[1:])
+        rho = np.maximum(rho, self.per_waypoint / ds)
         cum = np.concatenate(([0.0], np.cumsum(rho * ds)))
         n = int(np.clip(math.ceil(cum[-1] - 1e-9), self.min_intervals, self.max_intervals))
         grid = np.interp(np.linspace(0.0, cum[-1], n + 1), cum, knots)
@@ -179,7 +230,9 @@ class RetimeSettings:
     Attributes:
         dt: controller period [s]; the trajectory is sampled at ``k dt`` plus the final instant.
         tcp_speed: TCP speed limit on paint segments [m/s].
-        contact_speed: TCP speed limit on approach, retreat and dip segments [m/s].
+        contact_speed: TCP speed limit on approach, retreat and dip segments [m/s]
+            (rest-to-rest timing); continuous timing: on dips and over a touch-down's last
+            ``contact_zone`` above the paper, where the bristles meet it (the landing).
         velocity_scale, acceleration_scale, torque_scale: fractions (0, 1] of the IRB120
             limits (``robot.irb120`` velocity/acceleration, the model's torque limits).
         grid: the gridpoint policy.
@@ -211,6 +264,20 @@ class RetimeSettings:
             a ramp of ``tcp_speed / tcp_acceleration`` per stroke end); "moving": the
             approach, stroke and retreat are one TOPP-RA problem (still cut where the turn
             at touch-down exceeds ``stop_angle``).
+        press_speed: TCP speed limit [m/s] while the tip is below the paper off the
+            stroke (pressing into the bristles before a stroke, releasing them after it)
+            and over a lift-off's first ``contact_zone`` (continuous timing). The
+            bristles already touch the paper there, so nothing lands: the speed only sets
+            how fast they bend, and the stroke starts at rest at full depth
+            (``touchdown="rest"``), so the mark is the same. 0.25 m/s presses 6 mm in
+            ~24 ms at speed, a few periods of a 20 mm tuft's bending (tens of Hz), i.e.
+            still quasi-static. Measured (paint case, 178 strokes, 6 mm presses): cycle
+            161.0 s at 0.1 m/s (the old contact crawl), 146.1 s at 0.25, 145.6 s at 0.5
+            (a 12 ms grid): above 0.25 the press is bound by the joint accelerations (a 6 mm rest-to-rest
+            move takes ``2 sqrt(d / a)``), so a faster setting buys nothing.
+        workers: processes for the continuous timing's TOPP-RA problems (independent
+            pieces, same result); 0: one per core this process may use. Plans of fewer
+            than :data:`POOL_MIN_PIECES` pieces are retimed in this process.
     """
 
     dt: float = 0.004
@@ -230,6 +297,8 @@ class RetimeSettings:
     blend_tolerance: float = 6e-5
     air_tolerance: float = 1e-3
     touchdown: str = "rest"
+    press_speed: float = 0.25
+    workers: int = 0
 
     def __post_init__(self) -> None:
         if self.touchdown not in ("rest", "moving"):
@@ -239,9 +308,11 @@ class RetimeSettings:
                 raise SettingsError(f"retime.{name}: must be positive, got {getattr(self, name)!r}")
         if not 0 < self.stop_angle <= math.pi:
             raise SettingsError(f"retime.stop_angle: must be in (0, pi], got {self.stop_angle!r}")
+        if self.workers < 0:
+            raise SettingsError(f"retime.workers: 0 (one per core) or more, got {self.workers!r}")
         if not self.dt > 0:
             raise SettingsError(f"retime.dt: must be positive, got {self.dt!r}")
-        for name in ("tcp_speed", "contact_speed"):
+        for name in ("tcp_speed", "contact_speed", "press_speed"):
             if not getattr(self, name) > 0:
                 raise SettingsError(f"retime.{name}: must be positive, got {getattr(self, name)!r}")
         for name in ("velocity_scale", "acceleration_scale", "torque_scale"):
@@ -465,7 +536,19 @@ def retime_segment(
         return _static_profile(seg, knots, press)
     common, paint, contact = constraints or segment_constraints(robot, settings)
     used = paint if seg.kind == "paint" else contact if seg.kind in CONTACT_KINDS else common
-    return _solve(lambda grid: used, seg, path, knots, press, robot, settings, index)
+    cap = _segment_cap(seg, knots, group, settings)
+    return _solve(lambda grid: used, seg, path, knots, press, robot, settings, index, sd_cap=cap)
+
+
+def _segment_cap(
+    seg: PathSegment, knots: np.ndarray, group: np.ndarray, settings: RetimeSettings
+) -> np.ndarray:
+    """The grid's speed cap per knot interval of a rest-to-rest segment (:func:`_sd_cap`)."""
+    v_tcp = settings.tcp_speed if seg.kind == "paint" else settings.contact_speed
+    limited = seg.kind == "paint" or seg.kind in CONTACT_KINDS
+    return _sd_cap(
+        seg.tcp[_group_first(group)], knots, np.full(len(knots) - 1, v_tcp if limited else _FREE)
+    )
 
 
 def _solve(
@@ -478,10 +561,12 @@ def _solve(
     settings: RetimeSettings,
     index: int,
     owner: np.ndarray | None = None,
+    sd_cap: np.ndarray | None = None,
 ) -> SegmentProfile:
     """Rest-to-rest TOPP-RA over ``path`` with ``constraints(grid)``, on the grid of
-    ``settings.grid``; where the profile exceeds a joint velocity or acceleration limit
-    between gridpoints (:func:`_overshoot`), those intervals and their neighbours are
+    ``settings.grid`` (``sd_cap``: its speed cap per knot interval); where the profile
+    exceeds a joint velocity or acceleration limit between gridpoints
+    (:func:`_overshoot`), those intervals and their neighbours are
     quartered and the problem solved again (the discretisation error falls with the
     square of the step, 16 times a round).
 
@@ -489,7 +574,7 @@ def _solve(
         SegmentRetimingError: TOPP-RA found no parametrisation.
     """
     v_lim, a_lim, _ = settings.limits(robot)
-    grid = settings.grid.gridpoints(path, knots)
+    grid = settings.grid.gridpoints(path, knots, (v_lim, a_lim), sd_cap)
     best: tuple[SegmentProfile, float] | None = None
     for _ in range(_REFINE_ROUNDS + 1):
         try:
@@ -514,9 +599,11 @@ def _solve(
         if not np.isfinite(ts[-1]):
             raise SegmentRetimingError(index, seg.kind, "path velocity vanishes inside the segment")
         prof = SegmentProfile(seg, path, knots, press, grid, sd, sdd, ts, owner)
-        bad, worst = _overshoot(prof, v_lim, a_lim)
+        ratio = _overshoot(prof, v_lim, a_lim)
+        worst = float(ratio.max(initial=0.0))
         if best is None or worst < best[1]:
             best = (prof, worst)
+        bad = np.flatnonzero(ratio > 1.0 + _LIMIT_SLACK)
         bad = np.unique(np.clip(np.concatenate((bad - 1, bad, bad + 1)), 0, len(grid) - 2))
         # Below this step the solver's round-off in x, amplified by 1 / ds in sdd, would
         # outweigh the discretisation error being removed.
@@ -529,6 +616,19 @@ def _solve(
     if best[1] > 1.0 + _LIMIT_SLACK:
         logger.warning("segment %d: limits exceeded by %.2g between gridpoints", index, best[1] - 1)
     return best[0]
+
+
+def _group_first(group: np.ndarray) -> np.ndarray:
+    """Index of the first input waypoint of each kept waypoint (``group`` of
+    :func:`joint_path`)."""
+    return np.flatnonzero(np.concatenate(([True], np.diff(group) > 0)))
+
+
+def _sd_cap(tcp: np.ndarray, knots: np.ndarray, v: np.ndarray) -> np.ndarray:
+    """Path speed bound per knot interval from TCP speed limits ``v`` [m/s]: ``v`` over
+    the TCP chord per unit ``s`` (the grid's speed estimate, not a constraint)."""
+    rate = np.linalg.norm(np.diff(tcp, axis=0), axis=1) / np.maximum(np.diff(knots), 1e-300)
+    return v / np.maximum(rate, 1e-12)
 
 
 def _check_junctions(plan: JointPlan, tol: float) -> None:
@@ -749,8 +849,9 @@ def constant_speed_profile(
     press = _press_at_knots(seg, group, len(knots))
     if path is None:
         return _static_profile(seg, knots, press)
-    grid = settings.grid.gridpoints(path, knots)
     v_lim, a_lim, tau_lim = settings.limits(robot)
+    cap = _segment_cap(seg, knots, group, settings)
+    grid = settings.grid.gridpoints(path, knots, (v_lim, a_lim), cap)  # retime_segment's grid
     q, qs = path(grid), path(grid, 1)
     x_c = float(np.min(v_lim / np.maximum(np.abs(qs), 1e-300))) ** 2
     if seg.kind == "paint" or seg.kind in CONTACT_KINDS:
@@ -1065,9 +1166,8 @@ def _tcp_constraints(
 ) -> list[object]:
     """TCP speed (x bound) and, on painted gridpoints, TCP acceleration constraints.
 
-    Speed at gridpoint ``s``: ``tcp_speed`` where a paint segment touches it, else
-    ``contact_speed`` on dips and wherever the tip is below ``contact_zone`` above the
-    canvas, else free. Acceleration, per base axis: ``|p'(s) sdd + p''(s) sd^2| <= a_tcp``.
+    Speed at gridpoint ``s``: :func:`_zone_speed` of the segments on either side (the
+    lower). Acceleration, per base axis: ``|p'(s) sdd + p''(s) sd^2| <= a_tcp``.
     """
     q, qs, qss = path(grid), path(grid, 1), path(grid, 2)
     p, ps, pss = _tcp_kinematics(robot, q, qs, qss)
@@ -1075,11 +1175,15 @@ def _tcp_constraints(
     j = np.clip(np.searchsorted(knots, grid, side="right") - 1, 0, len(owner) - 1)
     before = np.clip(np.searchsorted(knots, grid, side="left") - 1, 0, len(owner) - 1)
     paint = (kind[j] == "paint") | (kind[before] == "paint")
-    dip = (kind[j] == "dip") | (kind[before] == "dip")
     T = plan.cell.base_T_canvas
     height = (p - T[:3, 3]) @ T[:3, 2]
-    v = np.where(dip | (height < settings.contact_zone), settings.contact_speed, _FREE)
-    v = np.where(paint, settings.tcp_speed, v)
+    v = np.minimum(
+        _zone_speed(kind[j], height, settings), _zone_speed(kind[before], height, settings)
+    )
+    # The limit holds at gridpoints and x = sd^2 is linear between them: a zone's limit
+    # also binds the gridpoints just outside it, so it holds over the whole zone.
+    if len(v) > 1:
+        v = np.minimum(v, np.minimum(np.append(v[1:], np.inf), np.insert(v[:-1], 0, np.inf)))
     rate2 = np.maximum(np.einsum("ij,ij->i", ps, ps), 1e-300)
     xbound = np.column_stack([np.zeros(len(grid)), v**2 / rate2])
     speed = _Precomputed((None, None, None, None, None, None, xbound), False, False, "TCP speed")
@@ -1092,6 +1196,18 @@ def _tcp_constraints(
     )
     accel = _Precomputed(params, True, True, "TCP acceleration")
     return [speed, accel] if paint.any() else [speed]
+
+
+def _zone_speed(kind: np.ndarray, height: np.ndarray, settings: RetimeSettings) -> np.ndarray:
+    """TCP speed limit [m/s] by segment kind and tip height above the canvas [m]
+    (continuous timing): ``tcp_speed`` on paint; ``contact_speed`` on dips and on a
+    touch-down's last ``contact_zone`` above the paper (the landing); ``press_speed``
+    with the tip below the paper (pressing into or releasing the bristles) and on a
+    lift-off's first ``contact_zone``; free elsewhere."""
+    v = np.where(height < settings.contact_zone, settings.press_speed, _FREE)
+    landing = (kind == "approach") & (height >= 0.0) & (height < settings.contact_zone)
+    v = np.where(landing | (kind == "dip"), settings.contact_speed, v)
+    return np.where(kind == "paint", settings.tcp_speed, v)
 
 
 def _time_at(prof: SegmentProfile, s: np.ndarray) -> np.ndarray:
@@ -1107,19 +1223,41 @@ def _time_at(prof: SegmentProfile, s: np.ndarray) -> np.ndarray:
     return np.minimum(prof.ts[i] + tau, prof.ts[i + 1])
 
 
-def _overshoot(
-    prof: SegmentProfile, v_lim: np.ndarray, a_lim: np.ndarray
-) -> tuple[np.ndarray, float]:
-    """Grid intervals where joint velocity or acceleration exceed their limits by more than
-    :data:`_LIMIT_SLACK` between gridpoints (checked at :data:`_CHECKS` interior instants
-    of each interval), and the worst ratio to a limit found."""
+def _overshoot(prof: SegmentProfile, v_lim: np.ndarray, a_lim: np.ndarray) -> np.ndarray:
+    """Per grid interval, the largest ratio of a joint velocity or acceleration to its limit
+    between gridpoints.
+
+    Velocity: at :data:`_CHECKS` interior instants of the interval. Acceleration: exactly,
+    wherever no spline knot lies inside the interval: there ``q'`` is quadratic and
+    ``q''`` linear in ``s``, and ``x = sd^2`` is linear (constant ``sdd = u``), so
+    ``qdd_j(s) = q_j'(s) u + q_j''(s) x(s)`` is a quadratic whose extremum is at an end or
+    at its vertex (the quadratic through the ends and the midpoint). On a coarse grid the
+    peak may fall between the sampled instants.
+    """
     dt = np.diff(prof.ts)
     f = (np.arange(_CHECKS) + 0.5) / _CHECKS
     t = (prof.ts[:-1, None] + f[None, :] * dt[:, None]).ravel()
     _, _, qd, qdd = prof.evaluate(t)
     ratio = np.maximum(np.abs(qd) / v_lim, np.abs(qdd) / a_lim).max(axis=1)
-    worst = ratio.reshape(-1, _CHECKS).max(axis=1)
-    return np.flatnonzero(worst > 1.0 + _LIMIT_SLACK), float(worst.max(initial=0.0))
+    sampled = ratio.reshape(-1, _CHECKS).max(axis=1)
+    path, g, u = prof.path, prof.grid, prof.sdd
+    assert path is not None
+    x = prof.sd**2
+    ds = np.diff(g)
+
+    def qdd_at(s: np.ndarray, xs: np.ndarray) -> np.ndarray:
+        return path(s, 1) * u[:, None] + path(s, 2) * xs[:, None]
+
+    f0 = qdd_at(g[:-1], x[:-1])
+    fm = qdd_at(g[:-1] + 0.5 * ds, x[:-1] + u * ds)
+    f1 = qdd_at(g[1:], x[1:])
+    b = 4.0 * fm - 3.0 * f0 - f1
+    c = 2.0 * (f0 + f1) - 4.0 * fm
+    with np.errstate(divide="ignore", invalid="ignore"):
+        tau = np.clip(np.where(c != 0.0, -b / (2.0 * c), 0.0), 0.0, 1.0)
+    fv = f0 + b * tau + c * tau**2
+    peak = np.maximum(np.maximum(np.abs(f0), np.abs(f1)), np.abs(fv)) / a_lim
+    return np.maximum(sampled, peak.max(axis=1))
 
 
 def retime_piece(
@@ -1148,9 +1286,17 @@ def retime_piece(
     press = _press_at_knots(seg, np.cumsum(keep) - 1, len(knots))
     if path is None:
         return replace(_static_profile(seg, knots, press), owner=np.full(0, first))
+    kind = np.array([plan.segments[k].kind for k in owner])
+    tk = piece.tcp[keep]
+    T = plan.cell.base_T_canvas
+    height = (tk - T[:3, 3]) @ T[:3, 2]
+    v = np.minimum(
+        _zone_speed(kind, height[:-1], settings), _zone_speed(kind, height[1:], settings)
+    )
+    cap = _sd_cap(tk, knots, v)
     return _solve(
         lambda grid: [*common, *_tcp_constraints(path, grid, knots, owner, plan, robot, settings)],
-        seg, path, knots, press, robot, settings, index, owner,
+        seg, path, knots, press, robot, settings, index, owner, cap,
     )  # fmt: skip
 
 
@@ -1158,9 +1304,62 @@ def retime_continuous(plan: JointPlan, robot: RobotModel, settings: RetimeSettin
     """Continuous timing: :func:`plan_pieces`, one TOPP-RA problem each, sampled."""
     common, _, _ = segment_constraints(robot, settings)
     pieces = plan_pieces(plan, robot, settings)
-    profiles = [retime_piece(p, plan, robot, settings, common, int(p.owner[0])) for p in pieces]
+    profiles = _map_pieces(pieces, plan, robot, settings, common)
     logger.debug(
         "retimed %d segments as %d pieces over %d gridpoints",
         len(plan.segments), len(profiles), sum(len(p.grid) for p in profiles),
     )  # fmt: skip
     return sample_profiles(profiles, robot, settings.dt, plan.cell.base_T_canvas, plan=plan)
+
+
+# -- the pieces over several processes ----------------------------------------------------
+
+#: Fewest pieces for which the retiming uses a process pool (starting one costs ~0.1 s).
+POOL_MIN_PIECES = 64
+#: Chunks per worker (contiguous runs of pieces; more balance the load, fewer pickle less).
+_CHUNKS_PER_WORKER = 8
+#: What forked workers retime: (plan, robot, settings, constraints, pieces); set only while
+#: a pool runs (fork start: the children inherit it, nothing of it is pickled).
+_WORK: tuple[JointPlan, RobotModel, RetimeSettings, list[object], list[Piece]] | None = None
+
+
+def _retime_range(bounds: tuple[int, int]) -> list[SegmentProfile]:
+    assert _WORK is not None, "only in a worker forked by _map_pieces"
+    plan, robot, settings, common, pieces = _WORK
+    return [
+        retime_piece(p, plan, robot, settings, common, int(p.owner[0]))
+        for p in pieces[bounds[0] : bounds[1]]
+    ]
+
+
+def workers_for(settings: RetimeSettings, n_pieces: int) -> int:
+    """Processes the continuous retiming uses: ``settings.workers`` (0: one per core this
+    process may run on), 1 below :data:`POOL_MIN_PIECES` pieces or without fork."""
+    n = settings.workers or len(os.sched_getaffinity(0))
+    if n_pieces < POOL_MIN_PIECES or "fork" not in multiprocessing.get_all_start_methods():
+        return 1
+    return max(1, min(n, n_pieces))
+
+
+def _map_pieces(
+    pieces: list[Piece],
+    plan: JointPlan,
+    robot: RobotModel,
+    settings: RetimeSettings,
+    common: list[object],
+) -> list[SegmentProfile]:
+    """:func:`retime_piece` of every piece, in order; over :func:`workers_for` processes
+    (each piece is an independent TOPP-RA problem, so the result is the same)."""
+    global _WORK
+    workers = workers_for(settings, len(pieces))
+    if workers == 1:
+        return [retime_piece(p, plan, robot, settings, common, int(p.owner[0])) for p in pieces]
+    cuts = np.linspace(0, len(pieces), workers * _CHUNKS_PER_WORKER + 1).astype(int)
+    ranges = [(int(a), int(b)) for a, b in zip(cuts[:-1], cuts[1:], strict=True) if b > a]
+    _WORK = (plan, robot, settings, common, pieces)
+    try:
+        ctx = multiprocessing.get_context("fork")
+        with ProcessPoolExecutor(workers, mp_context=ctx) as pool:
+            return [prof for chunk in pool.map(_retime_range, ranges) for prof in chunk]
+    finally:
+        _WORK = None

@@ -7,6 +7,8 @@ coefficients vary slightly).
 
 from __future__ import annotations
 
+from dataclasses import replace
+
 import numpy as np
 import pytest
 import toppra
@@ -324,7 +326,14 @@ def test_benchmark_runs() -> None:
 
 @pytest.mark.parametrize(
     "kwargs",
-    [{"dt": 0.0}, {"tcp_speed": -1.0}, {"velocity_scale": 0.0}, {"torque_scale": 1.5}],
+    [
+        {"dt": 0.0},
+        {"tcp_speed": -1.0},
+        {"velocity_scale": 0.0},
+        {"torque_scale": 1.5},
+        {"press_speed": 0.0},
+        {"workers": -1},
+    ],
 )
 def test_bad_settings(kwargs: dict) -> None:
     with pytest.raises(SettingsError):
@@ -389,7 +398,10 @@ def test_small_kink_is_painted_through_and_a_true_corner_stops() -> None:
     kink = _painted_speed(robot, traj, 0, s)
     assert kink.min() > 0.8 * s.tcp_speed
     corner = _painted_speed(robot, traj, 1, s)
-    assert corner.min() < 0.05 * s.tcp_speed  # rests on the 90 deg corner
+    # rests on the 90 deg corner: a sample lands up to dt/2 from the rest, where the speed
+    # is a_tcp dt / 2 = 4 mm/s (8 % of the paint speed); a blend passed within the 60 um
+    # budget would keep v = sqrt(a_tcp r) ~ 14 mm/s (28 %)
+    assert corner.min() < 0.1 * s.tcp_speed
     assert np.sum(corner < 0.2 * s.tcp_speed) < 0.2 * len(corner)
 
 
@@ -461,3 +473,154 @@ def test_landing_while_moving_stays_within_tolerance() -> None:
         m = np.abs(traj.t - span.t_start) <= 3 * traj.t[1]
         speeds[mode] = float(_tcp_speed(robot, traj.q[m], traj.qd[m]).min())
     assert speeds["rest"] < 0.1 * RetimeSettings().tcp_speed < speeds["moving"]
+
+
+# -- grid, press speed, cost per path (issue 13, retiming half) -------------------------------
+
+
+def _wave_plan() -> tuple[JointPlan, RobotModel]:
+    from planner.path.plan import plan_drawing
+    from strokes.types import Drawing, Stroke
+
+    cell = default_cell()
+    wave = np.column_stack(
+        [np.linspace(0.05, 0.25, 60), 0.10 + 0.03 * np.sin(np.linspace(0, 3 * np.pi, 60))]
+    )
+    drawing = Drawing(cell.canvas.width, cell.canvas.height, (Stroke(wave, 0.002),))
+    return plan_drawing(drawing, cell), robot_for(cell)
+
+
+@pytest.fixture(scope="module")
+def wave() -> tuple[JointPlan, RobotModel]:
+    return _wave_plan()
+
+
+def test_overshoot_finds_the_acceleration_peak_between_gridpoints(wave: tuple) -> None:
+    # Independent check of the exact (quadratic) peak: a dense evaluation of every interval.
+    from planner.retime import _overshoot, plan_pieces, retime_piece, segment_constraints
+
+    plan, robot = wave
+    settings = RetimeSettings(grid=GridPolicy(interval=0.03))  # coarse on purpose
+    v, a, _ = settings.limits(robot)
+    common, _, _ = segment_constraints(robot, settings)
+    f = np.linspace(0.0, 1.0, 203)[1:-1]  # interior: at a gridpoint sdd jumps
+    peak = 0.0
+    for piece in plan_pieces(plan, robot, settings):
+        prof = retime_piece(piece, plan, robot, settings, common)
+        if prof.path is None:
+            continue
+        exact = _overshoot(prof, np.full(6, np.inf), a)  # acceleration only
+        dt = np.diff(prof.ts)
+        t = (prof.ts[:-1, None] + f[None, :] * dt[:, None]).ravel()
+        _, _, _, qdd = prof.evaluate(t)
+        dense = (np.abs(qdd) / a).max(axis=1).reshape(-1, len(f)).max(axis=1)
+        assert np.all(exact >= dense - 1e-9)  # never below what the samples show
+        # and the peak, not a loose bound: qdd densely in s, ends included, with each
+        # interval's own sdd (at a gridpoint the next interval's sdd takes over in time)
+        fs = np.linspace(0.0, 1.0, 1001)
+        ds = np.diff(prof.grid)
+        sv = (prof.grid[:-1, None] + fs * ds[:, None]).ravel()
+        u = np.repeat(prof.sdd, len(fs))
+        x = np.repeat(prof.sd[:-1] ** 2, len(fs)) + 2.0 * u * (
+            sv - np.repeat(prof.grid[:-1], len(fs))
+        )
+        q2 = prof.path(sv, 1) * u[:, None] + prof.path(sv, 2) * x[:, None]
+        brute = (np.abs(q2) / a).max(axis=1).reshape(-1, len(fs)).max(axis=1)
+        np.testing.assert_allclose(exact, brute, atol=1e-6)
+        peak = max(peak, float(dense.max()))
+    assert peak > 0.9  # the air moves do use their acceleration limits
+
+
+def test_coarse_time_grid_keeps_the_limits_between_gridpoints(wave: tuple) -> None:
+    # Tolerance 1e-4 relative, as for the fine grid; checked 40 times per grid interval.
+    from planner.retime import plan_pieces, retime_piece, segment_constraints
+
+    plan, robot = wave
+    fine = RetimeSettings(grid=GridPolicy(interval=None), tcp_speed=0.2)
+    coarse = replace(fine, grid=GridPolicy(interval=0.02))
+    v, a, _ = fine.limits(robot)
+    counts = {}
+    for label, settings in (("fine", fine), ("coarse", coarse)):
+        common, _, _ = segment_constraints(robot, settings)
+        counts[label] = 0
+        for piece in plan_pieces(plan, robot, settings):
+            prof = retime_piece(piece, plan, robot, settings, common)
+            if prof.path is None:
+                continue
+            counts[label] += len(prof.grid)
+            t = np.linspace(0.0, prof.duration, 40 * len(prof.grid))
+            _, _, qd, qdd = prof.evaluate(t)
+            assert np.max(np.abs(qd) / v) <= 1 + 1e-4
+            assert np.max(np.abs(qdd) / a) <= 1 + 1e-4
+    assert counts["coarse"] < counts["fine"]
+
+
+def test_time_grid_spacing_follows_the_speed(setup: tuple) -> None:
+    # One gridpoint per `interval` of motion at the speed the limits allow: a slow paint
+    # segment gets more gridpoints per radian than a fast travel move.
+    plan, robot, _, _ = setup
+    policy = GridPolicy(interval=0.01, per_waypoint=0.0)
+    v, a, _ = RetimeSettings().limits(robot)
+    travel = next(s for s in plan.segments if s.kind == "travel")
+    path, knots, _ = joint_path(travel.q)
+    assert path is not None
+    g = policy.gridpoints(path, knots, (v, a))
+    g_capped = policy.gridpoints(path, knots, (v, a), np.full(len(knots) - 1, 0.1))
+    with np.errstate(divide="ignore"):
+        sd_v = np.min(v / np.abs(path(knots, 1)), axis=1)  # velocity-limited sd per knot
+    assert np.max(np.diff(g)) <= 0.01 * sd_v.max() * (1 + 1e-9)
+    np.testing.assert_allclose(np.diff(g_capped), knots[-1] / (len(g_capped) - 1), rtol=1e-6)
+    assert len(g_capped) - 1 == int(np.ceil(knots[-1] / (0.01 * 0.1) - 1e-9))
+
+
+def test_press_and_landing_speeds() -> None:
+    # Below the paper the TCP is held to press_speed, in the landing zone to contact_speed.
+    plan, robot, traj = _planned([STRAIGHT])
+    s = RetimeSettings()
+    T = plan.cell.base_T_canvas
+    tip = np.array([fk(robot, q)[:3, 3] for q in traj.q])
+    height = (tip - T[:3, 3]) @ T[:3, 2]
+    speed = _tcp_speed(robot, traj.q, traj.qd)
+    kinds = np.full(len(traj.t), "", dtype=object)
+    for g in traj.segments:
+        kinds[(traj.t >= g.t_start) & (traj.t < g.t_end)] = g.kind
+    below = (height < -1e-4) & (kinds != "paint")
+    landing = (kinds == "approach") & (height > 1e-4) & (height < s.contact_zone - 1e-4)
+    assert below.any() and landing.any()
+    assert speed[below].max() <= s.press_speed * 1.01
+    assert speed[landing].max() <= s.contact_speed * 1.01
+    slow = retime(plan, robot, replace(s, press_speed=s.contact_speed))
+    assert slow.duration > traj.duration  # the press is faster than the old contact crawl
+
+
+def test_pieces_are_the_problems_and_a_pool_gives_the_same_timing(wave: tuple) -> None:
+    # Cost per path: one TOPP-RA problem per piece (plus refinement re-solves of that piece),
+    # fewer pieces than segments; a process pool retimes the same pieces to the same result.
+    import planner.retime as rt
+
+    plan, robot = wave
+    settings = RetimeSettings(workers=1)
+    pieces = rt.plan_pieces(plan, robot, settings)
+    assert len(pieces) < len(plan.segments)
+    solves = []
+    original = rt.talgo.TOPPRA
+
+    def counting(*args: object, **kw: object) -> object:
+        solves.append(1)
+        return original(*args, **kw)
+
+    rt.talgo.TOPPRA = counting  # type: ignore[assignment]
+    try:
+        serial = retime(plan, robot, settings)
+    finally:
+        rt.talgo.TOPPRA = original
+    assert len(pieces) <= len(solves) <= len(pieces) * (rt._REFINE_ROUNDS + 1)
+    old = rt.POOL_MIN_PIECES
+    rt.POOL_MIN_PIECES = 1
+    try:
+        assert rt.workers_for(replace(settings, workers=2), len(pieces)) == 2
+        pooled = retime(plan, robot, replace(settings, workers=2))
+    finally:
+        rt.POOL_MIN_PIECES = old
+    np.testing.assert_array_equal(pooled.q, serial.q)
+    np.testing.assert_array_equal(pooled.t, serial.t)
