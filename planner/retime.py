@@ -273,8 +273,9 @@ class RetimeSettings:
             ~24 ms at speed, a few periods of a 20 mm tuft's bending (tens of Hz), i.e.
             still quasi-static. Measured (paint case, 178 strokes, 6 mm presses): cycle
             161.0 s at 0.1 m/s (the old contact crawl), 146.1 s at 0.25, 145.6 s at 0.5
-            (a 12 ms grid): above 0.25 the press is bound by the joint accelerations (a 6 mm rest-to-rest
-            move takes ``2 sqrt(d / a)``), so a faster setting buys nothing.
+            (a 12 ms grid): above 0.25 the press is bound by the joint accelerations (a
+            6 mm rest-to-rest move takes ``2 sqrt(d / a)``), so a faster setting buys
+            nothing.
         workers: processes for the continuous timing's TOPP-RA problems (independent
             pieces, same result); 0: one per core this process may use. Plans of fewer
             than :data:`POOL_MIN_PIECES` pieces are retimed in this process.
@@ -562,9 +563,11 @@ def _solve(
     index: int,
     owner: np.ndarray | None = None,
     sd_cap: np.ndarray | None = None,
+    extra: np.ndarray | None = None,
 ) -> SegmentProfile:
     """Rest-to-rest TOPP-RA over ``path`` with ``constraints(grid)``, on the grid of
-    ``settings.grid`` (``sd_cap``: its speed cap per knot interval); where the profile
+    ``settings.grid`` (``sd_cap``: its speed cap per knot interval; ``extra``: more
+    gridpoints); where the profile
     exceeds a joint velocity or acceleration limit between gridpoints
     (:func:`_overshoot`), those intervals and their neighbours are
     quartered and the problem solved again (the discretisation error falls with the
@@ -575,6 +578,12 @@ def _solve(
     """
     v_lim, a_lim, _ = settings.limits(robot)
     grid = settings.grid.gridpoints(path, knots, (v_lim, a_lim), sd_cap)
+    if extra is not None and len(extra) and settings.grid.fixed is None:
+        # extra gridpoints (zone ends), none closer than 1e-6 of the path to another
+        extra = extra[(extra > 0.0) & (extra < grid[-1])]
+        j = np.clip(np.searchsorted(grid, extra), 1, len(grid) - 1)
+        gap = np.minimum(extra - grid[j - 1], grid[j] - extra)
+        grid = np.union1d(grid, extra[gap > 1e-6 * grid[-1]])
     best: tuple[SegmentProfile, float] | None = None
     for _ in range(_REFINE_ROUNDS + 1):
         try:
@@ -927,6 +936,8 @@ _MERGE_STEP = 1e-5
 #: Shortest TCP step [m] (painted) or joint step [rad] (air) that is halved near a turn.
 MIN_CHORD = 2.5e-4
 MIN_AIR_CHORD = 2e-3
+#: Heights [m] this far above the contact zone still count as in it (its top waypoint).
+_ZONE_TOL = 1e-5
 #: Speed bound [m/s] standing for "no TCP limit" (a finite x bound keeps the LPs finite).
 _FREE = 1e3
 #: Refinement rounds of the grid where limits fail between gridpoints.
@@ -1180,10 +1191,6 @@ def _tcp_constraints(
     v = np.minimum(
         _zone_speed(kind[j], height, settings), _zone_speed(kind[before], height, settings)
     )
-    # The limit holds at gridpoints and x = sd^2 is linear between them: a zone's limit
-    # also binds the gridpoints just outside it, so it holds over the whole zone.
-    if len(v) > 1:
-        v = np.minimum(v, np.minimum(np.append(v[1:], np.inf), np.insert(v[:-1], 0, np.inf)))
     rate2 = np.maximum(np.einsum("ij,ij->i", ps, ps), 1e-300)
     xbound = np.column_stack([np.zeros(len(grid)), v**2 / rate2])
     speed = _Precomputed((None, None, None, None, None, None, xbound), False, False, "TCP speed")
@@ -1204,8 +1211,12 @@ def _zone_speed(kind: np.ndarray, height: np.ndarray, settings: RetimeSettings) 
     touch-down's last ``contact_zone`` above the paper (the landing); ``press_speed``
     with the tip below the paper (pressing into or releasing the bristles) and on a
     lift-off's first ``contact_zone``; free elsewhere."""
-    v = np.where(height < settings.contact_zone, settings.press_speed, _FREE)
-    landing = (kind == "approach") & (height >= 0.0) & (height < settings.contact_zone)
+    # The zones' ends (the paper, the zone's top) are gridpoints (_level_crossings) and
+    # belong to the slower side to within 10 um: otherwise the grid interval across an
+    # end would be limited at one end only, and the speed between would exceed it.
+    zone = height < settings.contact_zone + _ZONE_TOL
+    v = np.where(zone, settings.press_speed, _FREE)
+    landing = (kind == "approach") & (height >= -_ZONE_TOL) & zone
     v = np.where(landing | (kind == "dip"), settings.contact_speed, v)
     return np.where(kind == "paint", settings.tcp_speed, v)
 
@@ -1294,10 +1305,25 @@ def retime_piece(
         _zone_speed(kind, height[:-1], settings), _zone_speed(kind, height[1:], settings)
     )
     cap = _sd_cap(tk, knots, v)
+    levels = _level_crossings(knots, height, (0.0, settings.contact_zone))
     return _solve(
         lambda grid: [*common, *_tcp_constraints(path, grid, knots, owner, plan, robot, settings)],
-        seg, path, knots, press, robot, settings, index, owner, cap,
+        seg, path, knots, press, robot, settings, index, owner, cap, levels,
     )  # fmt: skip
+
+
+def _level_crossings(
+    knots: np.ndarray, height: np.ndarray, levels: tuple[float, ...]
+) -> np.ndarray:
+    """Path positions ``s`` where the waypoints' tip height crosses one of ``levels`` [m]
+    (linear in ``s`` within a knot interval: the planner's vertical moves are straight)."""
+    out = []
+    for level in levels:
+        d = height - level
+        i = np.flatnonzero(d[:-1] * d[1:] < 0.0)
+        f = d[i] / (d[i] - d[i + 1])
+        out.append(knots[i] + f * (knots[i + 1] - knots[i]))
+    return np.concatenate(out)
 
 
 def retime_continuous(plan: JointPlan, robot: RobotModel, settings: RetimeSettings) -> Trajectory:
