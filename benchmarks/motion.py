@@ -1,8 +1,9 @@
 """``python -m benchmarks.motion [--case NAME ...] [--cache DIR]``: motion quality of the timing.
 
-Per case, the same joint plan is retimed twice, side by side in one run: rest to rest per
-segment (``RetimeSettings(continuous=False)``, the old timing) and continuous
-(the default). For each it prints
+Per case, the same joint plan is retimed three times, side by side in one run: rest to
+rest per segment (``RetimeSettings(continuous=False)``, the oldest timing), ``before``
+(the continuous timing as the previous round left it, :func:`before_settings`) and
+continuous (the default). For each it prints
 
 * ``cycle``: the trajectory's duration [s];
 * ``bound``: a lower bound on any cycle over these strokes: painted length / paint speed
@@ -15,6 +16,11 @@ segment (``RetimeSettings(continuous=False)``, the old timing) and continuous
   ``corners/stroke``: TCP turns above the stop angle (where a stop is expected);
 * ``within10``: share of painting samples within 10 % of the paint speed;
 * time in each segment kind [s], and the retiming wall time [s].
+
+``--cost`` adds, per case, the retiming wall with one process and with the pool
+(``RetimeSettings.workers``), and for ``before`` and the default the cost model of
+:func:`cost_model`: problems (paths), solves, gridpoints, CPU per path and the fitted set-up
+per problem and cost per gridpoint.
 
 TCP speeds come from independent forward kinematics (the validator's DH chain) of the
 sampled ``q``, differenced over the controller period. Plans are cached (pickled) in
@@ -42,7 +48,7 @@ from benchmarks.cases import _bundled, _picture_case, _skimage
 from planner.check import ValidationSettings, validate_plan
 from planner.path.plan import plan_drawing
 from planner.pipeline import StrokeOptions
-from planner.retime import RetimeSettings, retime
+from planner.retime import RetimeSettings, plan_pieces, retime, workers_for
 from planner.settings import PlanSettings
 from planner.types import SEGMENT_KINDS, JointPlan, Trajectory
 from robot import irb120
@@ -112,6 +118,11 @@ def bang_bang(d: np.ndarray, v: np.ndarray, a: np.ndarray) -> float:
 
 def lower_bound(plan: JointPlan, settings: RetimeSettings) -> float:
     """Painted length / paint speed + bang-bang times between consecutive paint segments."""
+    return sum(lower_bound_parts(plan, settings))
+
+
+def lower_bound_parts(plan: JointPlan, settings: RetimeSettings) -> tuple[float, float]:
+    """(painted length / paint speed, bang-bang air time) of :func:`lower_bound`."""
     v = irb120.VELOCITY_LIMITS * settings.velocity_scale
     a = irb120.ACCELERATION_LIMITS * settings.acceleration_scale
     paints = [s for s in plan.segments if s.kind == "paint"]
@@ -119,7 +130,7 @@ def lower_bound(plan: JointPlan, settings: RetimeSettings) -> float:
     air = sum(
         bang_bang(b.q[0] - a_.q[-1], v, a) for a_, b in zip(paints[:-1], paints[1:], strict=True)
     )
-    return length / settings.tcp_speed + air
+    return length / settings.tcp_speed, air
 
 
 def tcp_turns(tcp: np.ndarray, angle: float) -> int:
@@ -162,10 +173,13 @@ def motion_figures(
         slow += int(sum(1 for a, b in zip(runs, ends, strict=True) if a > 0 and b < len(sp)))
     all_sp = np.concatenate(painting) if painting else np.zeros(0)
     corners = sum(tcp_turns(s.tcp, stop_angle) for s in plan.segments if s.kind == "paint")
-    bound = lower_bound(plan, settings)
+    bound_paint, bound_air = lower_bound_parts(plan, settings)
+    bound = bound_paint + bound_air
     return {
         "cycle": traj.duration,
         "bound": bound,
+        "bound_paint": bound_paint,
+        "bound_air": bound_air,
         "ratio": traj.duration / bound,
         "strokes": strokes,
         "slow_per_stroke": slow / max(strokes, 1),
@@ -176,26 +190,52 @@ def motion_figures(
 
 
 def cost_model(plan: JointPlan, robot: RobotModel, settings: RetimeSettings) -> dict[str, float]:
-    """Retiming cost split into set-up per TOPP-RA problem and work per gridpoint: a
-    least-squares fit ``t = a + b n`` of each piece's wall time against its gridpoints."""
-    from planner.retime import plan_pieces, retime_piece, segment_constraints
+    """Retiming cost split into set-up per TOPP-RA problem (path) and work per gridpoint: a
+    least-squares fit ``t = a + b n`` of each piece's CPU time (this process's, so other
+    jobs on a shared machine do not count) against its final gridpoints; also the TOPP-RA
+    solves (refinement re-solves included) and the gridpoints they solved over, counted
+    by wrapping ``toppra.algorithm.TOPPRA``."""
+    import planner.retime as rt
 
-    t0 = time.perf_counter()
-    pieces = plan_pieces(plan, robot, settings)
-    t_cut = time.perf_counter() - t0
-    common, _, _ = segment_constraints(robot, settings)
+    t0 = time.process_time()
+    pieces = rt.plan_pieces(plan, robot, settings)
+    t_cut = time.process_time() - t0
+    common, _, _ = rt.segment_constraints(robot, settings)
+    solves = [0, 0]
+    original = rt.talgo.TOPPRA
+
+    def counting(constraints: Any, path: Any, gridpoints: Any = None, **kw: Any) -> Any:
+        solves[0] += 1
+        solves[1] += len(gridpoints)
+        return original(constraints, path, gridpoints=gridpoints, **kw)
+
     n, t = [], []
-    for k, piece in enumerate(pieces):
-        t0 = time.perf_counter()
-        prof = retime_piece(piece, plan, robot, settings, common, k)
-        t.append(time.perf_counter() - t0)
-        n.append(len(prof.grid))
+    rt.talgo.TOPPRA = counting
+    try:
+        for k, piece in enumerate(pieces):
+            t0 = time.process_time()
+            prof = rt.retime_piece(piece, plan, robot, settings, common, k)
+            t.append(time.process_time() - t0)
+            n.append(len(prof.grid))
+    finally:
+        rt.talgo.TOPPRA = original
     A = np.column_stack([np.ones(len(n)), n])
     (a, b), *_ = np.linalg.lstsq(A, np.array(t), rcond=None)
     return {
         "pieces": len(pieces), "gridpoints": float(sum(n)), "cut_s": t_cut,
         "solve_s": float(sum(t)), "per_path_ms": 1e3 * a, "per_gridpoint_us": 1e6 * b,
+        "solves": solves[0], "solved_gridpoints": solves[1],
+        "ms_per_path": 1e3 * float(sum(t)) / max(len(pieces), 1),
     }  # fmt: skip
+
+
+def before_settings(new: RetimeSettings) -> RetimeSettings:
+    """The continuous timing as the previous round left it, for side-by-side figures: the
+    length and chord-error grid (``GridPolicy(interval=None)``), the contact crawl below
+    the paper (``press_speed = contact_speed``), one process."""
+    return replace(
+        new, grid=replace(new.grid, interval=None), press_speed=new.contact_speed, workers=1
+    )
 
 
 def _timed(fn: Callable[[], Trajectory], repeats: int) -> tuple[Trajectory, float]:
@@ -216,10 +256,13 @@ def run(
     speed: float | None,
     check: bool = True,
     cost: bool = False,
+    only: tuple[str, ...] = (),
 ) -> int:
     robot = RobotModel(brush=default_cell().brush, payload_mass=default_cell().payload_mass)
     new = RetimeSettings() if speed is None else RetimeSettings(tcp_speed=speed)
     old = replace(new, continuous=False)
+    before = before_settings(new)
+    serial = replace(new, workers=1)
     failures = 0
     print(
         f"{'case':11} {'timing':11} {'cycle':>8} {'bound':>8} {'ratio':>6} {'slow/st':>7} "
@@ -229,7 +272,10 @@ def run(
         if names and case.name not in names:
             continue
         plan = joint_plan(case, cache)
-        for label, settings in (("rest2rest", old), ("continuous", new)):
+        timings = (("rest2rest", old), ("before", before), ("continuous", new))
+        for label, settings in timings:
+            if only and label not in only:
+                continue
             traj, wall = _timed(partial(retime, plan, robot, settings), repeats)
             f = motion_figures(plan, traj, settings, new.stop_angle)
             report = validate_plan(traj, plan, ValidationSettings()) if check else None
@@ -240,17 +286,29 @@ def run(
             print(
                 f"{case.name:11} {label:11} {f['cycle']:8.1f} {f['bound']:8.1f} "
                 f"{f['ratio']:6.2f} {f['slow_per_stroke']:7.2f} {f['corners_per_stroke']:7.2f} "
-                f"{f['within10']:8.1%} {wall:8.2f}  {kinds}  ({f['strokes']} paint segments)"
+                f"{f['within10']:8.1%} {wall:8.2f}  {kinds}  ({f['strokes']} strokes; "
+                f"bound: paint {f['bound_paint']:.1f} + air {f['bound_air']:.1f})"
             )
             sys.stdout.flush()
         if cost:  # continuous timing only (rest to rest: benchmarks/bench_retime.py)
-            c = cost_model(plan, robot, new)
+            _, wall1 = _timed(partial(retime, plan, robot, serial), repeats)
+            _, wall_n = _timed(partial(retime, plan, robot, new), repeats)
+            workers = workers_for(new, len(plan_pieces(plan, robot, new)))
             print(
-                f"{case.name:11} continuous  cost: {c['pieces']} problems, "
-                f"{c['gridpoints']:.0f} gridpoints; cutting {c['cut_s']:.2f} s, solving "
-                f"{c['solve_s']:.2f} s = {c['per_path_ms']:.2f} ms a problem + "
-                f"{c['per_gridpoint_us']:.1f} us a gridpoint"
+                f"{case.name:11} pool        retime wall 1 process {wall1:.2f} s, "
+                f"{workers} processes {wall_n:.2f} s: speed-up {wall1 / wall_n:.2f}"
             )
+            for label, settings in (("before", before), ("continuous", serial)):
+                c = cost_model(plan, robot, settings)
+                print(
+                    f"{case.name:11} {label:11} cost (CPU): {c['pieces']} problems, "
+                    f"{c['solves']} solves over {c['solved_gridpoints']} gridpoints, "
+                    f"{c['gridpoints']:.0f} final; cutting {c['cut_s']:.2f} s, solving "
+                    f"{c['solve_s']:.2f} s = {c['ms_per_path']:.2f} ms a path; fit "
+                    f"{c['per_path_ms']:.2f} ms a problem + "
+                    f"{c['per_gridpoint_us']:.1f} us a gridpoint"
+                )
+            sys.stdout.flush()
     return failures
 
 
@@ -262,9 +320,22 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--paint-speed", type=float, default=None, help="TCP paint speed [m/s]")
     parser.add_argument("--no-check", action="store_true", help="skip the validator")
     parser.add_argument("--cost", action="store_true", help="fit set-up and per-gridpoint cost")
+    parser.add_argument(
+        "--timing",
+        action="append",
+        default=[],
+        choices=("rest2rest", "before", "continuous"),
+        help="only these timings (default: all three)",
+    )
     args = parser.parse_args(argv)
     failed = run(
-        args.case, args.cache, args.repeats, args.paint_speed, not args.no_check, args.cost
+        args.case,
+        args.cache,
+        args.repeats,
+        args.paint_speed,
+        not args.no_check,
+        args.cost,
+        tuple(args.timing),
     )
     return 1 if failed else 0
 

@@ -1174,14 +1174,16 @@ def _tcp_constraints(
     plan: JointPlan,
     robot: RobotModel,
     settings: RetimeSettings,
+    cache: _GridCache | None = None,
 ) -> list[object]:
-    """TCP speed (x bound) and, on painted gridpoints, TCP acceleration constraints.
+    """TCP speed (x bound) and, on painted gridpoints, TCP acceleration constraints
+    (kinematics from ``cache`` when given).
 
     Speed at gridpoint ``s``: :func:`_zone_speed` of the segments on either side (the
     lower). Acceleration, per base axis: ``|p'(s) sdd + p''(s) sd^2| <= a_tcp``.
     """
-    q, qs, qss = path(grid), path(grid, 1), path(grid, 2)
-    p, ps, pss = _tcp_kinematics(robot, q, qs, qss)
+    at = (cache or _GridCache(path, robot)).at(grid)
+    p, ps, pss = at["p"], at["ps"], at["pss"]
     kind = np.array([plan.segments[k].kind for k in owner])
     j = np.clip(np.searchsorted(knots, grid, side="right") - 1, 0, len(owner) - 1)
     before = np.clip(np.searchsorted(knots, grid, side="left") - 1, 0, len(owner) - 1)
@@ -1203,6 +1205,63 @@ def _tcp_constraints(
     )
     accel = _Precomputed(params, True, True, "TCP acceleration")
     return [speed, accel] if paint.any() else [speed]
+
+
+class _GridCache:
+    """Kinematics and inverse dynamics of one path at gridpoints, each computed once.
+
+    The refinement rounds of :func:`_solve` only add gridpoints, so a round computes the
+    new ones only. Per gridpoint ``s``: ``q``, ``qs = q'``, ``qss = q''``; the TCP's
+    ``p``, ``ps = p'``, ``pss = p''`` (:func:`_tcp_kinematics`); and the torque
+    constraint's ``tau = a sdd + b sd^2 + c`` with ``c = g(q) = RNEA(q, 0, 0)``,
+    ``a = M q' = RNEA(q, 0, q') - c``, ``b = M q'' + C(q, q') q' = RNEA(q, q', q'') - c``
+    (toppra's ``JointTorqueConstraint`` computes the same, per problem).
+    """
+
+    def __init__(self, path: toppra.SplineInterpolator, robot: RobotModel) -> None:
+        self.path = path
+        self.robot = robot
+        self.s = np.zeros(0)
+        self.data: dict[str, np.ndarray] = {}
+
+    def _compute(self, s: np.ndarray) -> dict[str, np.ndarray]:
+        q, qs, qss = self.path(s), self.path(s, 1), self.path(s, 2)
+        p, ps, pss = _tcp_kinematics(self.robot, q, qs, qss)
+        model, data = self.robot.model, self.robot.data
+        zero = np.zeros(6)
+        a, b, c = np.empty((len(s), 6)), np.empty((len(s), 6)), np.empty((len(s), 6))
+        for i in range(len(s)):
+            c[i] = pin.rnea(model, data, q[i], zero, zero)
+            a[i] = pin.rnea(model, data, q[i], zero, qs[i])
+            b[i] = pin.rnea(model, data, q[i], qs[i], qss[i])
+        return {"p": p, "ps": ps, "pss": pss, "a": a - c, "b": b - c, "c": c}
+
+    def at(self, grid: np.ndarray) -> dict[str, np.ndarray]:
+        """The quantities at ``grid`` (computing those not seen before)."""
+        new = np.setdiff1d(grid, self.s)
+        if len(new):
+            fresh = self._compute(new)
+            s = np.concatenate((self.s, new))
+            order = np.argsort(s, kind="stable")
+            self.s = s[order]
+            self.data = {
+                k: np.concatenate((self.data[k], v))[order] if self.data else v[order]
+                for k, v in fresh.items()
+            }
+        idx = np.searchsorted(self.s, grid)
+        return {k: v[idx] for k, v in self.data.items()}
+
+
+def _torque_constraint(cache: _GridCache, grid: np.ndarray, tau_lim: np.ndarray) -> _Precomputed:
+    """``|a sdd + b sd^2 + c| <= tau_max`` from the cached dynamics, interpolation
+    discretisation (as ``segment_constraints``' toppra constraint)."""
+    at = cache.at(grid)
+    F = np.vstack([np.eye(6), -np.eye(6)])
+    g = np.concatenate((tau_lim, tau_lim))
+    params = canlinear_colloc_to_interpolate(
+        at["a"], at["b"], at["c"], F, g, None, None, grid, identical=True
+    )
+    return _Precomputed(params, True, True, "torque limit")
 
 
 def _zone_speed(kind: np.ndarray, height: np.ndarray, settings: RetimeSettings) -> np.ndarray:
@@ -1306,8 +1365,18 @@ def retime_piece(
     )
     cap = _sd_cap(tk, knots, v)
     levels = _level_crossings(knots, height, (0.0, settings.contact_zone))
+    cache = _GridCache(path, robot)
+    _, _, tau_lim = settings.limits(robot)
+
+    def constraints(grid: np.ndarray) -> list[object]:
+        return [
+            *common[:2],  # joint velocity and acceleration (cheap: the spline's q', q'')
+            _torque_constraint(cache, grid, tau_lim),
+            *_tcp_constraints(path, grid, knots, owner, plan, robot, settings, cache),
+        ]
+
     return _solve(
-        lambda grid: [*common, *_tcp_constraints(path, grid, knots, owner, plan, robot, settings)],
+        constraints,
         seg, path, knots, press, robot, settings, index, owner, cap, levels,
     )  # fmt: skip
 
