@@ -624,3 +624,35 @@ def test_pieces_are_the_problems_and_a_pool_gives_the_same_timing(wave: tuple) -
         rt.POOL_MIN_PIECES = old
     np.testing.assert_array_equal(pooled.q, serial.q)
     np.testing.assert_array_equal(pooled.t, serial.t)
+
+
+def test_cached_torque_constraint_matches_toppra_and_grows_with_the_grid(wave: tuple) -> None:
+    # Independent check: toppra's own JointTorqueConstraint on the same path and grid.
+    import toppra.constraint as tcon
+
+    from planner.retime import _GridCache, _torque_constraint
+    from robot.dynamics import rnea
+
+    plan, robot = wave
+    paint = next(s for s in plan.segments if s.kind == "paint")
+    path, knots, _ = joint_path(paint.q)
+    assert path is not None
+    _, _, tau = RetimeSettings().limits(robot)
+    reference = tcon.JointTorqueConstraint(
+        lambda q, qd, qdd: rnea(robot, q, qd, qdd),
+        np.column_stack([-tau, tau]),
+        np.zeros(6),
+        tcon.DiscretizationType.Interpolation,
+    )
+    cache = _GridCache(path, robot)
+    coarse = np.linspace(0.0, knots[-1], 9)
+    cache.at(coarse)
+    fine = np.union1d(coarse, np.linspace(0.0, knots[-1], 31))  # a refinement round
+    ours = _torque_constraint(cache, fine, tau).compute_constraint_params(path, fine)
+    theirs = reference.compute_constraint_params(path, fine)
+    for x, y in zip(ours, theirs, strict=True):
+        if x is None:
+            assert y is None
+        else:
+            np.testing.assert_allclose(x, y, rtol=1e-12, atol=1e-12)
+    assert len(cache.s) == len(fine)  # the coarse points were not computed twice
