@@ -40,7 +40,10 @@ The profile is exact under constant path acceleration per grid interval (toppra'
 ``ParametrizeConstAccel``), evaluated here vectorised for all controller samples of a
 segment at once; a test checks the two agree.
 
-Grid rule (:class:`GridPolicy`): the gridpoint density along ``s`` is
+Grid rule (:class:`GridPolicy`): by default about one gridpoint per ``interval`` (8 ms) of
+motion at the speed the joint limits and the TCP limit allow (see :class:`GridPolicy`),
+every waypoint a gridpoint, and the zones' ends (the paper, the contact zone's top). The
+older rule (``interval=None``): the gridpoint density along ``s`` is
 
 .. math::
 
@@ -52,6 +55,12 @@ Grid rule (:class:`GridPolicy`): the gridpoint density along ``s`` is
 e_tol``, and a minimum per waypoint interval so the path's knots are resolved), and the
 ``ceil(int rho ds)`` intervals are equidistributed in it. The cost is linear in the number of
 gridpoints (see ``benchmarks/bench_retime.py``).
+
+Cost (continuous timing): one TOPP-RA problem per piece plus its refinement re-solves; the
+torque constraint's three RNEA calls and the TCP kinematics per gridpoint are computed once
+per gridpoint and kept across the re-solves (:class:`_GridCache`); pieces are spread over a
+fork process pool (``RetimeSettings.workers``). ``python -m benchmarks.motion --cost``
+prints the cost per path and per gridpoint.
 """
 
 from __future__ import annotations
