@@ -286,8 +286,9 @@ class RetimeSettings:
             6 mm rest-to-rest move takes ``2 sqrt(d / a)``), so a faster setting buys
             nothing.
         workers: processes for the continuous timing's TOPP-RA problems (independent
-            pieces, same result); 0: one per core this process may use. Plans of fewer
-            than :data:`POOL_MIN_PIECES` pieces are retimed in this process.
+            pieces, same result); 0: one per core this process may use, or 1 in a child
+            process (``workers_for``). Plans of fewer than :data:`POOL_MIN_PIECES` pieces
+            are retimed in this process.
     """
 
     dt: float = 0.004
@@ -1438,7 +1439,11 @@ def _retime_range(bounds: tuple[int, int]) -> list[SegmentProfile]:
 
 def workers_for(settings: RetimeSettings, n_pieces: int) -> int:
     """Processes the continuous retiming uses: ``settings.workers`` (0: one per core this
-    process may run on), 1 below :data:`POOL_MIN_PIECES` pieces or without fork."""
+    process may run on), 1 below :data:`POOL_MIN_PIECES` pieces, without fork, or when
+    this process is itself a child process and ``workers`` is 0 (``paintplan batch`` runs
+    plans in parallel already: a pool in each would oversubscribe the cores)."""
+    if settings.workers == 0 and multiprocessing.parent_process() is not None:
+        return 1
     n = settings.workers or len(os.sched_getaffinity(0))
     if n_pieces < POOL_MIN_PIECES or "fork" not in multiprocessing.get_all_start_methods():
         return 1

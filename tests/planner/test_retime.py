@@ -656,3 +656,22 @@ def test_cached_torque_constraint_matches_toppra_and_grows_with_the_grid(wave: t
         else:
             np.testing.assert_allclose(x, y, rtol=1e-12, atol=1e-12)
     assert len(cache.s) == len(fine)  # the coarse points were not computed twice
+
+
+def _workers_in_child(n_pieces: int) -> int:
+    from planner.retime import workers_for
+
+    return workers_for(RetimeSettings(), n_pieces)
+
+
+def test_no_pool_inside_a_child_process() -> None:
+    # paintplan batch plans in worker processes: the retiming there stays in one process.
+    import multiprocessing
+    from concurrent.futures import ProcessPoolExecutor
+
+    from planner.retime import workers_for
+
+    assert workers_for(RetimeSettings(workers=2), 10_000) == 2
+    assert workers_for(RetimeSettings(workers=2), 3) == 1  # too few pieces for a pool
+    with ProcessPoolExecutor(1, mp_context=multiprocessing.get_context("fork")) as pool:
+        assert pool.submit(_workers_in_child, 10_000).result() == 1
