@@ -1428,13 +1428,34 @@ _CHUNKS_PER_WORKER = 8
 _WORK: tuple[JointPlan, RobotModel, RetimeSettings, list[object], list[Piece]] | None = None
 
 
-def _retime_range(bounds: tuple[int, int]) -> list[SegmentProfile]:
+#: What a worker sends back per piece: (grid, sd, sdd, ts) of its profile, or None when the
+#: piece does not move; the parent already holds the piece's spline and segment data.
+_Timing = tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray] | None
+
+
+def _retime_range(bounds: tuple[int, int]) -> list[_Timing]:
     assert _WORK is not None, "only in a worker forked by _map_pieces"
     plan, robot, settings, common, pieces = _WORK
-    return [
-        retime_piece(p, plan, robot, settings, common, int(p.owner[0]))
-        for p in pieces[bounds[0] : bounds[1]]
-    ]
+    out: list[_Timing] = []
+    for p in pieces[bounds[0] : bounds[1]]:
+        prof = retime_piece(p, plan, robot, settings, common, int(p.owner[0]))
+        out.append(None if prof.path is None else (prof.grid, prof.sd, prof.sdd, prof.ts))
+    return out
+
+
+def _with_timing(
+    piece: Piece, plan: JointPlan, robot: RobotModel, settings: RetimeSettings, timing: _Timing
+) -> SegmentProfile:
+    """The profile :func:`retime_piece` returned in a worker, rebuilt from its timing."""
+    path = piece.spline[0] if piece.spline is not None else None
+    if timing is None or path is None:  # static pieces are cheap: redo them here
+        return retime_piece(piece, plan, robot, settings, [], int(piece.owner[0]))
+    _, knots, _ = piece.spline  # type: ignore[misc]
+    moving = np.linalg.norm(np.diff(piece.q, axis=0), axis=1) > _DUPLICATE_STEP
+    seg0 = plan.segments[int(piece.owner[0])]
+    seg = PathSegment(seg0.kind, seg0.stroke, piece.q, piece.tcp, piece.press)
+    press = _press_at_knots(seg, np.cumsum(np.concatenate(([True], moving))) - 1, len(knots))
+    return SegmentProfile(seg, path, knots, press, *timing, piece.owner[moving])
 
 
 def workers_for(settings: RetimeSettings, n_pieces: int) -> int:
@@ -1469,6 +1490,9 @@ def _map_pieces(
     try:
         ctx = multiprocessing.get_context("fork")
         with ProcessPoolExecutor(workers, mp_context=ctx) as pool:
-            return [prof for chunk in pool.map(_retime_range, ranges) for prof in chunk]
+            timings = [t for chunk in pool.map(_retime_range, ranges) for t in chunk]
+        return [
+            _with_timing(p, plan, robot, settings, t) for p, t in zip(pieces, timings, strict=True)
+        ]
     finally:
         _WORK = None
