@@ -82,6 +82,7 @@ import toppra.constraint as tcon
 from toppra.constraint import canlinear_colloc_to_interpolate
 
 from planner.errors import RetimingError, SettingsError
+from planner.settings import PlanSettings
 from planner.types import JointPlan, PathSegment, SegmentTiming, Trajectory
 from robot import irb120
 from robot.dynamics import rnea
@@ -240,8 +241,10 @@ class RetimeSettings:
         dt: controller period [s]; the trajectory is sampled at ``k dt`` plus the final instant.
         tcp_speed: TCP speed limit on paint segments [m/s].
         contact_speed: TCP speed limit on approach, retreat and dip segments [m/s]
-            (rest-to-rest timing); continuous timing: on dips and over a touch-down's last
-            ``contact_zone`` above the paper, where the bristles meet it (the landing).
+            (rest-to-rest timing); continuous timing: over a touch-down's last
+            ``contact_zone`` above the paper, where the bristles meet it (the landing), and
+            on a dip in the paint and over ``contact_zone`` above its surface (free above:
+            a dip from the rest pose no longer crawls 50 mm down to the pot).
         velocity_scale, acceleration_scale, torque_scale: fractions (0, 1] of the IRB120
             limits (``robot.irb120`` velocity/acceleration, the model's torque limits).
         grid: the gridpoint policy.
@@ -1198,10 +1201,9 @@ def _tcp_constraints(
     j = np.clip(np.searchsorted(knots, grid, side="right") - 1, 0, len(owner) - 1)
     before = np.clip(np.searchsorted(knots, grid, side="left") - 1, 0, len(owner) - 1)
     paint = (kind[j] == "paint") | (kind[before] == "paint")
-    T = plan.cell.base_T_canvas
-    height = (p - T[:3, 3]) @ T[:3, 2]
     v = np.minimum(
-        _zone_speed(kind[j], height, settings), _zone_speed(kind[before], height, settings)
+        _zone_speed(kind[j], _heights(plan, p, owner[j]), settings),
+        _zone_speed(kind[before], _heights(plan, p, owner[before]), settings),
     )
     rate2 = np.maximum(np.einsum("ij,ij->i", ps, ps), 1e-300)
     xbound = np.column_stack([np.zeros(len(grid)), v**2 / rate2])
@@ -1276,8 +1278,9 @@ def _torque_constraint(cache: _GridCache, grid: np.ndarray, tau_lim: np.ndarray)
 
 def _zone_speed(kind: np.ndarray, height: np.ndarray, settings: RetimeSettings) -> np.ndarray:
     """TCP speed limit [m/s] by segment kind and tip height above the canvas [m]
-    (continuous timing): ``tcp_speed`` on paint; ``contact_speed`` on dips and on a
-    touch-down's last ``contact_zone`` above the paper (the landing); ``press_speed``
+    (continuous timing): ``tcp_speed`` on paint; ``contact_speed`` on a touch-down's last
+    ``contact_zone`` above the paper (the landing) and on a dip in the paint and in the
+    ``contact_zone`` above its surface (heights from :func:`_heights`); ``press_speed``
     with the tip below the paper (pressing into or releasing the bristles) and on a
     lift-off's first ``contact_zone``; free elsewhere."""
     # The zones' ends (the paper, the zone's top) are gridpoints (_level_crossings) and
@@ -1286,7 +1289,8 @@ def _zone_speed(kind: np.ndarray, height: np.ndarray, settings: RetimeSettings) 
     zone = height < settings.contact_zone + _ZONE_TOL
     v = np.where(zone, settings.press_speed, _FREE)
     landing = (kind == "approach") & (height >= -_ZONE_TOL) & zone
-    v = np.where(landing | (kind == "dip"), settings.contact_speed, v)
+    v = np.where(kind == "dip", np.where(zone, settings.contact_speed, _FREE), v)
+    v = np.where(landing, settings.contact_speed, v)
     return np.where(kind == "paint", settings.tcp_speed, v)
 
 
@@ -1368,13 +1372,10 @@ def retime_piece(
         return replace(_static_profile(seg, knots, press), owner=np.full(0, first))
     kind = np.array([plan.segments[k].kind for k in owner])
     tk = piece.tcp[keep]
-    T = plan.cell.base_T_canvas
-    height = (tk - T[:3, 3]) @ T[:3, 2]
-    v = np.minimum(
-        _zone_speed(kind, height[:-1], settings), _zone_speed(kind, height[1:], settings)
-    )
+    h0, h1 = _heights(plan, tk[:-1], owner), _heights(plan, tk[1:], owner)
+    v = np.minimum(_zone_speed(kind, h0, settings), _zone_speed(kind, h1, settings))
     cap = _sd_cap(tk, knots, v)
-    levels = _level_crossings(knots, height, (0.0, settings.contact_zone))
+    levels = _level_crossings(knots, h0, h1, (0.0, settings.contact_zone))
     cache = _GridCache(path, robot)
     _, _, tau_lim = settings.limits(robot)
 
@@ -1392,17 +1393,37 @@ def retime_piece(
 
 
 def _level_crossings(
-    knots: np.ndarray, height: np.ndarray, levels: tuple[float, ...]
+    knots: np.ndarray, h0: np.ndarray, h1: np.ndarray, levels: tuple[float, ...]
 ) -> np.ndarray:
-    """Path positions ``s`` where the waypoints' tip height crosses one of ``levels`` [m]
-    (linear in ``s`` within a knot interval: the planner's vertical moves are straight)."""
+    """Path positions ``s`` where the tip height crosses one of ``levels`` [m], from the
+    heights ``h0``, ``h1`` at the two ends of each knot interval (linear in ``s`` in
+    between: the planner's vertical moves are straight)."""
     out = []
     for level in levels:
-        d = height - level
-        i = np.flatnonzero(d[:-1] * d[1:] < 0.0)
-        f = d[i] / (d[i] - d[i + 1])
+        d0, d1 = h0 - level, h1 - level
+        i = np.flatnonzero(d0 * d1 < 0.0)
+        f = d0[i] / (d0[i] - d1[i])
         out.append(knots[i] + f * (knots[i + 1] - knots[i]))
     return np.concatenate(out)
+
+
+def _heights(plan: JointPlan, p: np.ndarray, owner: np.ndarray) -> np.ndarray:
+    """Tip height [m] of TCP points ``p`` (base frame) belonging to plan segments ``owner``:
+    above the canvas, or, on a dip, above the pot's paint surface (``dip_depth`` above the
+    dip's lowest end; the planner dips along base z)."""
+    T = plan.cell.base_T_canvas
+    h = (p - T[:3, 3]) @ T[:3, 2]
+    ps = plan.settings  # a dict in plans pickled by older trees (benchmark caches)
+    default = PlanSettings().dip_depth
+    depth = float(ps.get("dip_depth", default) if isinstance(ps, dict) else ps.dip_depth)
+    for k in np.unique(owner):
+        seg = plan.segments[int(k)]
+        if seg.kind != "dip":
+            continue
+        low = min(float(seg.tcp[0, 2]), float(seg.tcp[-1, 2]))
+        m = owner == k
+        h[m] = p[m, 2] - low - depth
+    return h
 
 
 def retime_continuous(plan: JointPlan, robot: RobotModel, settings: RetimeSettings) -> Trajectory:

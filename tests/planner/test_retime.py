@@ -591,6 +591,21 @@ def test_press_and_landing_speeds() -> None:
     assert speed[landing].max() <= s.contact_speed * 1.01
     slow = retime(plan, robot, replace(s, press_speed=s.contact_speed))
     assert slow.duration > traj.duration  # the press is faster than the old contact crawl
+    # Dips: contact speed in the paint (below the rim, dip_depth above the dip's bottom)
+    # and over the contact zone above it; free above that.
+    from planner.settings import PlanSettings
+
+    dips = [g for g in traj.segments if g.kind == "dip"]
+    bottom = min(float(seg.tcp[:, 2].min()) for seg in plan.segments if seg.kind == "dip")
+    in_dip = np.zeros(len(traj.t), dtype=bool)
+    for g in dips:
+        in_dip |= (traj.t >= g.t_start) & (traj.t < g.t_end)
+    above_paint = tip[:, 2] - bottom - PlanSettings().dip_depth
+    wet = in_dip & (above_paint < s.contact_zone - 1e-4)
+    dry = in_dip & (above_paint > s.contact_zone + 0.01)
+    assert wet.any() and dry.any()
+    assert speed[wet].max() <= s.contact_speed * 1.01
+    assert speed[dry].max() > 2 * s.contact_speed  # the way down to the pot is not a crawl
 
 
 def test_pieces_are_the_problems_and_a_pool_gives_the_same_timing(wave: tuple) -> None:
