@@ -230,9 +230,11 @@ def cost_model(plan: JointPlan, robot: RobotModel, settings: RetimeSettings) -> 
 
 
 def before_settings(new: RetimeSettings) -> RetimeSettings:
-    """The continuous timing as the previous round left it, for side-by-side figures: the
-    length and chord-error grid (``GridPolicy(interval=None)``), the contact crawl below
-    the paper (``press_speed = contact_speed``), one process."""
+    """The continuous timing with the previous round's choices, for side-by-side figures:
+    the length and chord-error grid (``GridPolicy(interval=None)``), the contact crawl
+    below the paper (``press_speed = contact_speed``), one process. The fixes (exact
+    between-gridpoint check, zone ends as gridpoints, dips slow only near the paint) apply
+    to both, so this is close to, not identical with, the previous round's timing."""
     return replace(
         new, grid=replace(new.grid, interval=None), press_speed=new.contact_speed, workers=1
     )
