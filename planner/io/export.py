@@ -189,6 +189,7 @@ def write_program(
         tracking_tolerance=float(plan.get("tracking_tolerance", 1e-4)),
         paint_speed=float(retime.get("tcp_speed", 0.05)),
         contact_speed=float(retime.get("contact_speed", 0.1)),
+        press_speed=float(retime.get("press_speed", retime.get("contact_speed", 0.1))),
     )
 
 

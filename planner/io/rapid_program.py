@@ -14,8 +14,9 @@ Moves, segment by segment of the plan:
   joints, canvas frame) thinned so the chords stay within :attr:`ProgramOptions.tolerance`
   of every sample; speed ``vPaint`` (the retiming's paint speed), zone ``zPaint`` inside the
   stroke, ``fine`` at touch-down and lift-off;
-* ``approach``/``retreat``: ``MoveL`` at ``vContact`` (straight down/up), ``fine`` at the end of
-  the approach (touch-down);
+* ``approach``/``retreat``: ``MoveL`` straight down/up, at ``vContact`` above the paper and
+  ``vPress`` below it (the paper crossing is a target of its own), ``fine`` at the end of the
+  approach (touch-down);
 * ``travel``/``dip``: ``MoveAbsJ`` through joint targets thinned within
   :attr:`ProgramOptions.air_tolerance`, at ``vmax`` with zone ``z1``.
 
@@ -292,6 +293,8 @@ def thin_path(p: np.ndarray, tol: float) -> list[int]:
 #: as fast as 50,000-sample chunks.
 _CHUNK = 8192
 _CARTESIAN = ("paint", "approach", "retreat")
+#: Canvas-frame height [m] at or below which the tip is on (pressed into) the paper.
+_PAPER = 1e-6
 
 
 def cartesian_moves(
@@ -326,7 +329,23 @@ def cartesian_moves(
     for c in range(0, len(idx), _CHUNK):
         k = idx[c : c + _CHUNK]
         tcp[k] = (canvas_T_base @ (fk_batch(q9[k])[5] @ tip)[..., None])[:, :3, 0]
-    kept_cart = split_keep(cart[:, 0], cart[:, 1], chord_distance2(tcp), tolerance)
+    # The paper crossing of every approach and retreat is a target of its own: above the
+    # paper the brush lands at vContact, below it it presses into (or out of) the bristles
+    # at vPress, the retiming's two speed limits.
+    press_kinds = np.array(
+        [kind in ("approach", "retreat") for kind, _, _ in spans if kind in _CARTESIAN]
+    )
+    cuts = [cart]
+    for a, b in cart[press_kinds] if len(cart) else []:
+        below = np.flatnonzero(tcp[a : b + 1, 2] <= _PAPER) + a
+        for c in {int(below[0]), int(below[-1])} if len(below) else ():
+            if a < c < b:
+                cuts.append(np.array([[a, c], [c, b]]))
+    kept_cart = np.unique(
+        np.concatenate(
+            [split_keep(c[:, 0], c[:, 1], chord_distance2(tcp), tolerance) for c in cuts]
+        )
+    )
     kept_air = split_keep(air[:, 0], air[:, 1], chord_distance2(q), o.air_tolerance)
     # Poses, quaternions and confdata of the kept Cartesian samples only.
     dh = fk_batch(q9[kept_cart])
@@ -346,8 +365,13 @@ def cartesian_moves(
                 out.append((decl, f"MoveAbsJ j{k:06d}\\NoEOffs, vmax, z1, {o.tool};"))
             continue
         lo, hi = np.searchsorted(kept_cart, a, "right"), np.searchsorted(kept_cart, b, "right")
-        speed = "vPaint" if kind == "paint" else "vContact"
         for i in range(lo, hi):
+            if kind == "paint":
+                speed = "vPaint"
+            else:  # pressed at both ends of the move: into or out of the bristles
+                prev = kept_cart[i - 1] if i > 0 else a
+                pressed = max(tcp[prev, 2], tcp[kept_cart[i], 2]) <= _PAPER
+                speed = "vPress" if pressed else "vContact"
             zone = "zPaint" if kind == "paint" else "z1"
             if i == hi - 1 and kind in ("paint", "approach"):
                 zone = "fine"  # lift-off / touch-down
@@ -365,6 +389,7 @@ def write_cartesian_program(
     tracking_tolerance: float = 1e-4,
     paint_speed: float = 0.05,
     contact_speed: float = 0.1,
+    press_speed: float | None = None,
     options: ProgramOptions | None = None,
 ) -> list[Path]:
     """Write the Cartesian program (``program.mod`` + part modules) into ``folder``.
@@ -373,12 +398,15 @@ def write_cartesian_program(
         tracking_tolerance: the plan's tracking tolerance [m]; the path thinning and the
             paint zone use half of it (unless ``options.tolerance`` says otherwise).
         paint_speed, contact_speed: TCP speeds [m/s] of ``vPaint`` and ``vContact``.
+        press_speed: TCP speed [m/s] of ``vPress`` (moves below the paper; default
+            ``contact_speed``).
 
     Returns the files written, ``program.mod`` first.
     """
     o = options or ProgramOptions()
     tol = o.tolerance if o.tolerance is not None else 0.5 * tracking_tolerance
     moves = cartesian_moves(trajectory, cell, tol, o)
+    press = contact_speed if press_speed is None else press_speed
     parts = pack_modules(moves, o.max_moves, o.max_bytes)
     zone_mm = tol * 1e3
     data = [
@@ -386,6 +414,7 @@ def write_cartesian_program(
         wobjdata_line(cell, o.wobj),
         f"CONST speeddata vPaint := [{_num(paint_speed * 1e3, 3)},500,5000,1000];",
         f"CONST speeddata vContact := [{_num(contact_speed * 1e3, 3)},500,5000,1000];",
+        f"CONST speeddata vPress := [{_num(press * 1e3, 3)},500,5000,1000];",
         f"CONST zonedata zPaint := [FALSE,{_num(zone_mm, 4)},{_num(1.5 * zone_mm, 4)},"
         f"{_num(1.5 * zone_mm, 4)},0.1,{_num(1.5 * zone_mm, 4)},0.1];",
     ]

@@ -81,6 +81,34 @@ def test_painting_robtargets_lie_on_their_strokes(case: Case, plan_dir: Path) ->
         assert np.all(np.linalg.norm(x - u[:, None] * d, axis=1) <= 0.5 * TOL + 1e-12)
 
 
+def test_landing_at_vcontact_pressing_at_vpress(case: Case, plan_dir: Path) -> None:
+    """Approach and retreat: the paper crossing is a target; a move with both ends pressed
+    into the paper runs at vPress, one with an end above it at vContact."""
+    from planner.io.rapid_program import _PAPER
+    from robot.kinematics import fk_batch
+
+    traj = case.trajectory
+    T = np.linalg.inv(case.cell.base_T_canvas) @ fk_batch(np.round(traj.q, 9))[5]
+    z = (T @ case.cell.brush.flange_T_tcp)[:, 2, 3]
+    kind = np.full(len(traj), "", dtype=object)
+    for seg in traj.segments:
+        a, b = np.searchsorted(traj.t, [seg.t_start, seg.t_end])
+        kind[a + 1 : b + 1] = seg.kind
+    moves = read_program(plan_dir).moves
+    assert "CONST speeddata vPress :=" in (plan_dir / "program.mod").read_text()
+    speeds, crossings = set(), 0
+    for prev, m in zip(moves[:-1], moves[1:], strict=True):
+        if m.pose is None or kind[m.sample] not in ("approach", "retreat"):
+            continue
+        pressed = max(z[prev.sample], z[m.sample]) <= _PAPER
+        assert m.speed == ("vPress" if pressed else "vContact"), m.name
+        speeds.add(m.speed)
+        # a target at the crossing: pressed, its predecessor above (approach) or v.v.
+        crossings += (z[m.sample] <= _PAPER) != (z[prev.sample] <= _PAPER)
+    assert speeds == {"vPress", "vContact"}
+    assert crossings >= 2
+
+
 def test_confdata_is_the_quadrants_of_axes_1_4_6(case: Case, plan_dir: Path) -> None:
     moves = [m for m in read_program(plan_dir).moves if m.conf is not None]
     assert moves
