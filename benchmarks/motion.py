@@ -83,7 +83,7 @@ CASES = (
     MotionCase("hatch", _picture(_skimage("camera", 160, grey=True), StrokeOptions(mode="hatch"))),
     MotionCase(
         "paint",
-        _picture(_skimage("astronaut", 128), StrokeOptions(mode="paint", colors=3, width=0.015)),
+        _picture(_skimage("astronaut", 128), StrokeOptions(mode="paint", colors=3, width=0.006)),
     ),
     MotionCase(  # about 2,000 strokes: the retiming cost goal
         "paint_2000",
