@@ -288,6 +288,17 @@ def run_case(case: Case, folder: Path) -> tuple[dict[str, Any], FArray, Drawing,
     if peer is not None:
         p_ssim, p_de = tone_scores(_rendered(peer)[rows, cols], placed[rows, cols])
         result.update(hatched_ssim=p_ssim, hatched_de=p_de, hatched_length_m=peer.paint_length())
+        # equal length the other way round: paintplan held to hatched's line length (its
+        # one-family spacing, no cross-hatch overlap, then tone thinned to the budget)
+        options = {**case.options, "spacing": 2e-3}
+        options["options"] = {**options.get("options", {}), "length": peer.paint_length()}
+        budget = strokes.load(source, case.mode, canvas=CANVAS, margin=MARGIN, **options)
+        b_ssim, b_de = tone_scores(_rendered(budget)[rows, cols], placed[rows, cols])
+        result.update(
+            at_hatched_length_ssim=b_ssim,
+            at_hatched_length_de=b_de,
+            at_hatched_length_m=budget.paint_length(),
+        )
     if case.mode == "paint":
         poster_hatch = _posterised_hatched(placed, (rows, cols), folder)
         if poster_hatch is not None:
@@ -519,6 +530,27 @@ def _markdown(
             f"{f(r, 'paint_length_m', '.1f')} | {f(r, 'hatched_length_m', '.1f')} | "
             f"{r['strokes']} | {f(r, 'seconds', '.2f')} |"
         )
+    budget = [r for r in results if "at_hatched_length_ssim" in r]
+    if budget:
+        lines += [
+            "",
+            "## Hatch at equal line length",
+            "",
+            "*paintplan @ hatched length*: the same picture held to `hatched`'s line length"
+            " (hatch option `length`; spacing = line width, one family and no cross-hatch"
+            " overlap, then the tone thinned to the budget). From the strokes.",
+            "",
+            "| case | paintplan SSIM | dE | m | hatched SSIM | dE | m |"
+            " paintplan @ hatched length SSIM | dE | m |",
+            "|---|---|---|---|---|---|---|---|---|---|",
+        ]
+        lines += [
+            f"| {r['case']} | {r['ssim']:.3f} | {r['de']:.2f} | {r['paint_length_m']:.2f} | "
+            f"{r['hatched_ssim']:.3f} | {r['hatched_de']:.2f} | {r['hatched_length_m']:.2f} | "
+            f"{r['at_hatched_length_ssim']:.3f} | {r['at_hatched_length_de']:.2f} | "
+            f"{r['at_hatched_length_m']:.2f} |"
+            for r in budget
+        ]
     planned = [r for r in results if "trajectory_ssim" in r]
     if planned:
         lines += [
@@ -563,6 +595,7 @@ def _line(r: dict[str, Any]) -> str:
         ("reference", "posterised"),
         ("hatched", "hatched"),
         ("posterised_hatched", "posterised+hatched"),
+        ("at_hatched_length", "@ hatched length"),
     ):
         if f"{key}_ssim" in r:
             out += f"   {label} SSIM {r[f'{key}_ssim']:.3f} dE {r[f'{key}_de']:5.2f}"

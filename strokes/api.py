@@ -187,7 +187,8 @@ def load(
         max_length: split strokes longer than this, the paint of one dip [m]; ``None``
             never splits.
         max_side: longest side of the raster working copy [px].
-        options: mode-specific extras (``outline``: ``method``; ``paint``: ``widths``).
+        options: mode-specific extras (``outline``: ``method``; ``paint``: ``widths``;
+            ``hatch``: ``fill``, ``length``, a line length budget [m]).
         palette: the pots' paint colours "#rrggbb" (the paper is implied).
         brush: the widths the brush can paint; no stroke gets another.
 

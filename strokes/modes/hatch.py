@@ -16,10 +16,15 @@ A family with base spacing s draws the fraction :math:`f = c\,s / w` of its cand
 lines: line k is inked where :math:`f > t_k`, with :math:`t_k` the van der Corput sequence
 (bit-reversed k), so the drawn lines are spread evenly at local spacing about
 :math:`s / f`. Each inked run is shortened by w/2 at both ends, so that the round cap of
-the brush ends where the tone does, within half a line width of a region's edge; a line's
-centre must also lie where the picture, eroded by half a line width, is dark, so its
-footprint does not spill over an edge. Darkness below :data:`PAPER_DARKNESS` is left to the
-paper.
+the brush ends where the tone does; a line's centre must also lie where the unblurred
+picture is dark, so its footprint reaches at most half a line width past a region's edge.
+Darkness below :data:`PAPER_DARKNESS` is left to the paper.
+
+A length budget (mode option ``length`` [m]) holds the total line length to at most that:
+the tone families draw a fraction ``gain`` of their lines and the fill lines stand
+``1 / gain`` farther apart, the largest gain in [0, 1] that fits (bisection). It is for
+comparing at equal length (benchmarks.fidelity's *@ hatched length*): it lightens
+everything, it does not choose where line is best spent.
 
 Filled shapes (:func:`solid_shapes`: ink components at least :data:`SOLID_DARKNESS` dark on
 :data:`SOLID_SHARE` of their area, a black silhouette) are painted as a draughtsman fills
@@ -36,6 +41,7 @@ from __future__ import annotations
 
 import logging
 import math
+from collections.abc import Callable
 
 import numpy as np
 from numpy.typing import NDArray
@@ -123,7 +129,7 @@ def _family(
     r0, c0 = np.nonzero(change == 1)
     _, c1 = np.nonzero(change == -1)
     out = []
-    cut = int(math.ceil(2 * inset)) + 1  # samples are 0.5 px apart; one more for the blur
+    cut = int(math.ceil(2 * inset))  # samples are 0.5 px apart
     for row, a, b in zip(r0, c0, c1 - 1, strict=True):
         if (b - a) * 0.5 < min_run:
             continue
@@ -149,6 +155,27 @@ def _coverages(dark: NDArray[np.float64], c1_max: float) -> tuple[NDArray[np.flo
     c1 = np.minimum(dark, c1_max)
     c2 = np.clip((dark - c1) / np.maximum(1.0 - c1, 1e-9), 0.0, 1.0)
     return c1, c2
+
+
+def _length(strokes: list[Stroke]) -> float:
+    """Total centre-line length [m]."""
+    return float(sum(s.length for s in strokes))
+
+
+def _within(lines: Callable[[float], list[Stroke]], budget: float) -> list[Stroke]:
+    """The strokes ``lines(gain)`` of the largest gain in [0, 1] whose total length is at
+    most ``budget`` [m] (bisection to 0.2 % of the gain; the length grows with the gain,
+    in steps as lines come in). A budget below the contours' length keeps the contours."""
+    lo, hi = 0.0, 1.0
+    best = lines(0.0)
+    while hi - lo > 2e-3:
+        mid = 0.5 * (lo + hi)
+        candidate = lines(mid)
+        if _length(candidate) <= budget:
+            lo, best = mid, candidate
+        else:
+            hi = mid
+    return best
 
 
 def solid_shapes(dark: NDArray[np.float64], width: float) -> NDArray[np.bool_]:
@@ -218,13 +245,11 @@ def run(picture: Picture, params: ModeParams) -> list[Stroke]:
     # near-white is left to the paper: a few lone lines there read as texture, not tone
     dark[dark < PAPER_DARKNESS] = 0.0
     c1, c2 = _coverages(dark, w_px / s1)
-    # the footprint of a line, not just its centre, must lie on dark: darkness eroded by
-    # a disc of half the line width (pixel centres within it)
-    reach = 0.5 * w_px
-    if reach >= 1.0:
-        k = int(math.ceil(reach))
-        yy, xx = np.mgrid[-k : k + 1, -k : k + 1]
-        raw = ndimage.grey_erosion(raw, footprint=xx**2 + yy**2 <= reach**2, mode="nearest")
+    # a line's centre stays where the unblurred darkness is (``_family``'s f_raw test),
+    # so its footprint reaches at most w/2 past a region's edge. (Eroding the darkness by
+    # w/2 to keep the whole footprint inside cut every line at each light speck of a
+    # photo's texture: astronaut grey painted 0.07-0.14 too light in every band from 0.4
+    # to 0.8 darkness, dE 8.72 vs 7.36 without; camera 8.54 vs 7.95.)
     r1, r2 = _coverages(raw, w_px / s1)
     # canvas y is up and image v is down: a canvas angle theta is -theta in the image
     Family = tuple[NDArray[np.float64], NDArray[np.float64], float, float, NDArray[np.bool_] | None]
@@ -232,20 +257,42 @@ def run(picture: Picture, params: ModeParams) -> list[Stroke]:
         (c1 * s1 / w_px, r1 * s1 / w_px, params.angle, s1, None),
         (c2 * s2 / w_px, r2 * s2 / w_px, params.angle + math.pi / 2, s2, None),
     ]
-    strokes: list[Stroke] = []
+    contours: list[Stroke] = []
     if signed is not None:
-        strokes += to_strokes(solid_contours(signed, w_px), placement, width, params.ink, 2)
+        contours = to_strokes(solid_contours(signed, w_px), placement, width, params.ink, 2)
         # a fill line's centre stays w/2 inside the edge (interpolated signed distance)
         inner = np.clip(signed - 0.5 * w_px, 0.0, 1.0)
         fill = (solid.astype(np.float64), inner, params.angle + math.pi / 2, FILL_SPACING * w_px)
         families.append((*fill, solid))
-    for f, f_raw, theta, spacing, keep_ends in families:
-        if not np.any(f > 0.02):
-            continue
-        runs = _family(f, f_raw, -theta, spacing, max(1.0, 0.5 * w_px), 0.5 * w_px, keep_ends)
-        for a, b in runs:
-            pts = placement.to_canvas(np.vstack([a, b]))
-            strokes.append(Stroke(pts, width, params.ink, 0))
+
+    def lines(gain: float) -> list[Stroke]:
+        """The contours and every family's lines: each tone family drawing ``gain`` times
+        the fraction of its lines that matches the tone, the fill lines ``1 / gain`` times
+        farther apart."""
+        out = list(contours)
+        for f, f_raw, theta, spacing, keep_ends in families:
+            # a fill's lines are spread apart (even gaps), a tone's thinned out
+            tone = 1.0 if keep_ends is not None else gain
+            if gain <= 0.0 or not np.any(tone * f > 0.02):
+                continue
+            runs = _family(
+                tone * f,
+                tone * f_raw,
+                -theta,
+                spacing if keep_ends is None else spacing / gain,
+                max(1.0, 0.5 * w_px),
+                0.5 * w_px,
+                keep_ends,
+            )
+            for a, b in runs:
+                pts = placement.to_canvas(np.vstack([a, b]))
+                out.append(Stroke(pts, width, params.ink, 0))
+        return out
+
+    strokes = lines(1.0)
+    budget = params.option("length", None)
+    if budget is not None and _length(strokes) > budget:
+        strokes = _within(lines, float(budget))
     if not strokes:
         raise NothingToDrawError("picture too light to hatch", picture.path)
     return strokes

@@ -9,6 +9,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 from PIL import Image
+from scipy import ndimage
 
 import strokes
 from strokes.brush import DEFAULT_BRUSH, BrushSpec
@@ -165,6 +166,63 @@ def test_grey_ramp_coverage_rises_with_darkness() -> None:
     # and is close to the darkness itself (coverage = 1 - grey), the black step solid
     assert np.allclose(np.asarray(cover)[painted], dark[painted], atol=0.12), cover
     assert cover[-1] > 0.9
+
+
+def _textured_steps(width: int = 800) -> np.ndarray:
+    """8 flat grey steps (darkness 0.3 .. 1.0) with a photo's fine texture: Gaussian noise
+    of 0.1 grey, blurred by 1 px (at 800 px the 2 mm line is about 6 px wide, as on
+    scikit-image's 512 px astronaut)."""
+    height = width * 5 // 16
+    levels = np.linspace(0.7, 0.0, 8)
+    img = np.repeat(levels, width // 8)[None, :].repeat(height, axis=0)
+    noise = ndimage.gaussian_filter(np.random.default_rng(1).standard_normal(img.shape), 1.0)
+    return np.clip(img + 0.1 * noise / noise.std(), 0.0, 1.0)
+
+
+def test_textured_grey_steps_are_painted_at_their_mean_tone() -> None:
+    img = _textured_steps()
+    height, width = img.shape
+    d = strokes.vectorize(img, "hatch", ModeParams(), GeometryOptions(max_length=None))
+    k = 2000.0
+    painted = 1.0 - np.asarray(render(d, k, supersample=2))[:, :, 0] / 255.0
+    placement = fit_placement((-0.5, -0.5, width - 0.5, height - 0.5), d.size, 0.01)
+    x0 = placement.origin[0] * k
+    step = width / 8 * placement.scale * k
+    top = int(round((d.height - placement.origin[1] - height * placement.scale) * k))
+    rows = slice(top + 20, top + int(height * placement.scale * k) - 20)
+    error = []
+    for i in range(1, 8):  # the first step, 0.3 dark, is partly below PAPER_DARKNESS
+        cover = painted[rows, int(x0 + (i + 0.2) * step) : int(x0 + (i + 0.8) * step)].mean()
+        dark = 1.0 - img[:, int((i + 0.2) * width / 8) : int((i + 0.8) * width / 8)].mean()
+        error.append(cover - dark)
+    # the painting's mean tone follows the picture's in every step (eroding the darkness by
+    # w/2 before placing lines cut them at every light speck: up to 0.14 too light)
+    assert np.max(np.abs(error)) <= 0.08, error
+    assert abs(float(np.mean(error))) <= 0.05, error
+
+
+def test_hatch_length_budget_is_met() -> None:
+    img = _textured_steps(320)
+    full = strokes.vectorize(img, "hatch", ModeParams(), GeometryOptions(max_length=None))
+    budget = 0.7 * full.paint_length()
+    params = ModeParams(options=(("length", budget),))
+    held = strokes.vectorize(img, "hatch", params, GeometryOptions(max_length=None))
+    assert 0.95 * budget <= held.paint_length() <= budget
+    # a budget above the full length changes nothing
+    loose = ModeParams(options=(("length", 2 * full.paint_length()),))
+    same = strokes.vectorize(img, "hatch", loose, GeometryOptions(max_length=None))
+    assert same.paint_length() == pytest.approx(full.paint_length())
+
+
+def test_grey_square_lines_stay_inside_its_edge() -> None:
+    img = np.ones((100, 100))
+    img[20:80, 20:80] = 0.4  # mid-grey: tone lines, not a filled shape
+    d = strokes.vectorize(img, "hatch", ModeParams(), GeometryOptions())
+    assert len(d) > 0
+    placement = fit_placement((-0.5, -0.5, 99.5, 99.5), d.size, 0.01)
+    src = np.concatenate([placement.to_source(s.points) for s in d])
+    # line centres lie inside the square (footprints reach at most w/2 past its edge)
+    assert src.min() >= 19.5 - 0.6 and src.max() <= 79.5 + 0.6
 
 
 # -- smooth outlines ------------------------------------------------------------------
