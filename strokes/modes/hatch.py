@@ -21,10 +21,11 @@ picture is dark, so its footprint reaches at most half a line width past a regio
 Darkness below :data:`PAPER_DARKNESS` is left to the paper.
 
 A length budget (mode option ``length`` [m]) holds the total line length to at most that:
-the tone families draw a fraction ``gain`` of their lines and the fill lines stand
-``1 / gain`` farther apart, the largest gain in [0, 1] that fits (bisection). It is for
-comparing at equal length (benchmarks.fidelity's *@ hatched length*): it lightens
-everything, it does not choose where line is best spent.
+as a gain g falls from 1 the paper is left on more of the light tones (darkness below
+:math:`1 - g (1 - d_{paper})`) and the fill lines stand ``1 / g`` farther apart; the
+largest g in [0, 1] that fits is found by bisection. It is for comparing at equal length
+(benchmarks.fidelity's *@ hatched length*). (Thinning every tone family by g instead
+lightened every tone: astronaut grey at 7.8 m SSIM / dE 0.602 / 8.89 vs 0.668 / 8.56.)
 
 Filled shapes (:func:`solid_shapes`: ink components at least :data:`SOLID_DARKNESS` dark on
 :data:`SOLID_SHARE` of their area, a black silhouette) are painted as a draughtsman fills
@@ -266,18 +267,20 @@ def run(picture: Picture, params: ModeParams) -> list[Stroke]:
         families.append((*fill, solid))
 
     def lines(gain: float) -> list[Stroke]:
-        """The contours and every family's lines: each tone family drawing ``gain`` times
-        the fraction of its lines that matches the tone, the fill lines ``1 / gain`` times
-        farther apart."""
+        """The contours and every family's lines, the paper left where the darkness is
+        below :math:`1 - g (1 - d_{paper})` for the gain g (the lightest tones first) and
+        the fill lines ``1 / gain`` times farther apart."""
         out = list(contours)
+        if gain <= 0.0:
+            return out
+        toned = dark >= 1.0 - gain * (1.0 - PAPER_DARKNESS)
         for f, f_raw, theta, spacing, keep_ends in families:
-            # a fill's lines are spread apart (even gaps), a tone's thinned out
-            tone = 1.0 if keep_ends is not None else gain
-            if gain <= 0.0 or not np.any(tone * f > 0.02):
+            f = f if keep_ends is not None else np.where(toned, f, 0.0)
+            if not np.any(f > 0.02):
                 continue
             runs = _family(
-                tone * f,
-                tone * f_raw,
+                f,
+                f_raw,
                 -theta,
                 spacing if keep_ends is None else spacing / gain,
                 max(1.0, 0.5 * w_px),
