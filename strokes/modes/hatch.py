@@ -21,7 +21,9 @@ picture is dark, so its footprint reaches at most half a line width past a regio
 Darkness below :data:`PAPER_DARKNESS` is left to the paper.
 
 A length budget (mode option ``length`` [m]) holds the total line length to at most that:
-as a gain g falls from 1 the paper is left on more of the light tones (darkness below
+below the full length the filled shapes' contours go first (the fill lines' caps still
+reach the edge: horse at 7.0 m SSIM 0.765 -> 0.963), and as a gain g falls from 1 the
+paper is left on more of the light tones (darkness below
 :math:`1 - g (1 - d_{paper})`) and the fill lines stand ``1 / g`` farther apart; the
 largest g in [0, 1] that fits is found by bisection. It is for comparing at equal length
 (benchmarks.fidelity's *@ hatched length*). (Thinning every tone family by g instead
@@ -267,10 +269,10 @@ def run(picture: Picture, params: ModeParams) -> list[Stroke]:
         families.append((*fill, solid))
 
     def lines(gain: float) -> list[Stroke]:
-        """The contours and every family's lines, the paper left where the darkness is
-        below :math:`1 - g (1 - d_{paper})` for the gain g (the lightest tones first) and
-        the fill lines ``1 / gain`` times farther apart."""
-        out = list(contours)
+        """The contours (at full gain only) and every family's lines, the paper left
+        where the darkness is below :math:`1 - g (1 - d_{paper})` for the gain g (the
+        lightest tones first) and the fill lines ``1 / gain`` times farther apart."""
+        out = list(contours) if gain >= 1.0 else []
         if gain <= 0.0:
             return out
         toned = dark >= 1.0 - gain * (1.0 - PAPER_DARKNESS)
