@@ -121,10 +121,11 @@ MUTANTS: tuple[Mutant, ...] = (
     Mutant(
         "retime_without_torque",
         "planner/retime.py",
-        "            np.column_stack([-tau_lim, tau_lim]),\n            np.zeros(6),\n",
-        "            np.column_stack([-tau_lim, tau_lim]) * 1e9,\n            np.zeros(6),\n",
+        "        tau = np.asarray(robot.model.effortLimit, dtype=float) * self.torque_scale\n",
+        "        tau = np.asarray(robot.model.effortLimit, dtype=float)"
+        " * self.torque_scale * 1e9\n",
         ("tests/planner/test_retime_binding.py", "tests/planner/test_retime.py"),
-        "retiming without the torque constraint (its limits made 1e9 times wider)",
+        "retiming without the torque constraint (the retimer's torque limits made 1e9 times wider)",
     ),
     Mutant(
         "period_5ms",
