@@ -636,7 +636,15 @@ def _solve(
         grid = np.union1d(grid, (grid[bad, None] + f * np.diff(grid)[bad, None]).ravel())
     assert best is not None  # at least one round ran
     if best[1] > 1.0 + _LIMIT_SLACK:
-        logger.warning("segment %d: limits exceeded by %.2g between gridpoints", index, best[1] - 1)
+        # Within the validator's default limit tolerance this is a note, not a warning: the
+        # plan is still checked at every controller sample, and a user cannot act on it.
+        level = logging.WARNING if best[1] > 1.0 + _WARN_EXCESS else logging.INFO
+        logger.log(
+            level,
+            "segment %d: a joint limit exceeded by %.2g (relative) between TOPP-RA gridpoints",
+            index,
+            best[1] - 1,
+        )
     return best[0]
 
 
@@ -959,6 +967,9 @@ _REFINE_ROUNDS = 6
 _CHECKS = 4
 #: Relative excess between gridpoints taken as round-off, far below the validator's 1e-3.
 _LIMIT_SLACK = 1e-4
+#: Relative excess between gridpoints above which the retimer warns (the validator's default
+#: ``limit_tolerance``, 1e-3, checked at every controller sample).
+_WARN_EXCESS = 1e-3
 #: Smallest grid interval [rad] the refinement still splits.
 _MIN_STEP = 2e-6
 

@@ -690,3 +690,29 @@ def test_no_pool_inside_a_child_process() -> None:
     assert workers_for(RetimeSettings(workers=2), 3) == 1  # too few pieces for a pool
     with ProcessPoolExecutor(1, mp_context=multiprocessing.get_context("fork")) as pool:
         assert pool.submit(_workers_in_child, 10_000).result() == 1
+
+
+@pytest.mark.parametrize(("excess", "level"), [(5e-4, "INFO"), (2e-3, "WARNING")])
+def test_between_gridpoint_excess_warns_only_beyond_the_validator_tolerance(
+    setup: tuple[JointPlan, RobotModel, RetimeSettings, Trajectory],
+    monkeypatch: pytest.MonkeyPatch,
+    caplog: pytest.LogCaptureFixture,
+    excess: float,
+    level: str,
+) -> None:
+    """An excess the refinement cannot remove is logged; a warning only above the validator's
+    default limit tolerance (1e-3), below it a note (the samples are validated anyway)."""
+    import logging
+
+    import planner.retime as rt
+
+    plan, robot, settings, _ = setup
+    monkeypatch.setattr(rt, "_REFINE_ROUNDS", 0)
+    monkeypatch.setattr(
+        rt, "_overshoot", lambda prof, v, a: np.full(len(prof.grid) - 1, 1 + excess)
+    )
+    with caplog.at_level(logging.INFO, logger="planner.retime"):
+        retime_segment(plan.segments[1], robot, settings, 1)
+    records = [r for r in caplog.records if "between TOPP-RA gridpoints" in r.getMessage()]
+    assert [r.levelname for r in records] == [level]
+    assert "segment 1" in records[0].getMessage()
