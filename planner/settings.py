@@ -6,6 +6,8 @@ import math
 from dataclasses import asdict, dataclass, field
 from typing import Any
 
+import numpy as np
+
 from planner.errors import SettingsError
 
 #: largest tool-axis tilt the planner accepts [rad]: beyond it the bristles paint sideways
@@ -38,7 +40,12 @@ class BrushModel:
         return min(max((width - self.tip_width) / self.slope, 0.0), self.max_depth)
 
     def width_at_depth(self, depth: float) -> float:
-        return self.tip_width + self.slope * min(max(depth, 0.0), self.max_depth)
+        """Mark width [m] at press ``depth`` [m]: ``w(clip(d, 0, max_depth))``."""
+        return float(self.widths_at_depths(np.asarray(depth, dtype=float)))
+
+    def widths_at_depths(self, depth: np.ndarray) -> np.ndarray:
+        """:meth:`width_at_depth` of every depth in ``depth`` [m] at once."""
+        return self.tip_width + self.slope * np.clip(depth, 0.0, self.max_depth)
 
 
 @dataclass(frozen=True)

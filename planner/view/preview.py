@@ -62,7 +62,7 @@ def painted_image(
         if stroke < 0:
             continue
         tip = tips[run]
-        radius = np.array([brush.width_at_depth(-z) for z in tip[:, 2]]) * (0.5 * k)
+        radius = brush.widths_at_depths(-tip[:, 2]) * (0.5 * k)
         uv = np.column_stack([tip[:, 0] * k, (drawing.height - tip[:, 1]) * k])
         rgb = ImageColor.getrgb(colors[stroke])
         paint_sweep(canvas, uv, radius, (rgb[0], rgb[1], rgb[2]))
