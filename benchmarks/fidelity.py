@@ -289,7 +289,7 @@ def run_case(case: Case, folder: Path) -> tuple[dict[str, Any], FArray, Drawing,
         p_ssim, p_de = tone_scores(_rendered(peer)[rows, cols], placed[rows, cols])
         result.update(hatched_ssim=p_ssim, hatched_de=p_de, hatched_length_m=peer.paint_length())
         # equal length the other way round: paintplan held to hatched's line length (its
-        # one-family spacing, no cross-hatch overlap; the lightest tones then left bare)
+        # one-family spacing, no cross-hatch overlap; see strokes.modes.hatch's budget)
         options = {**case.options, "spacing": 2e-3}
         options["options"] = {**options.get("options", {}), "length": peer.paint_length()}
         budget = strokes.load(source, case.mode, canvas=CANVAS, margin=MARGIN, **options)
@@ -537,8 +537,10 @@ def _markdown(
             "## Hatch at equal line length",
             "",
             "*paintplan @ hatched length*: the same picture held to `hatched`'s line length"
-            " (hatch option `length`; spacing = line width, one family and no cross-hatch"
-            " overlap, the lightest tones then left to the paper to fit). From the strokes.",
+            " (hatch option `length`; spacing = line width: one family, no cross-hatch"
+            " overlap, tones near 1/2 and above 3/4 snapped to the stripe-free every-other"
+            " and solid; to fit, the tone lines spread, the lightest tones left to the paper,"
+            " filled shapes' fill lines reach the edge without a contour). From the strokes.",
             "",
             "| case | paintplan SSIM | dE | m | hatched SSIM | dE | m |"
             " paintplan @ hatched length SSIM | dE | m |",

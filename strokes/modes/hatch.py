@@ -20,14 +20,24 @@ the brush ends where the tone does; a line's centre must also lie where the unbl
 picture is dark, so its footprint reaches at most half a line width past a region's edge.
 Darkness below :data:`PAPER_DARKNESS` is left to the paper.
 
+With ``spacing`` = w there is one family on a lattice of one line width; it shows only
+0, 1/2 and 1 without gaps a line wide repeating at 3 w or more (stripes through the 2 mm
+blur), so there darkness from :data:`SOLID_TONE` up is painted solid and darkness within
+:data:`HALF_TONE_BAND` of 1/2 as every other line.
+
 A length budget (mode option ``length`` [m]) holds the total line length to at most that:
-below the full length the filled shapes' contours go first (the fill lines' caps still
-reach the edge: horse at 7.0 m SSIM 0.765 -> 0.963), and as a gain g falls from 1 the
-paper is left on more of the light tones (darkness below
-:math:`1 - g (1 - d_{paper})`) and the fill lines stand ``1 / g`` farther apart; the
-largest g in [0, 1] that fits is found by bisection. It is for comparing at equal length
-(benchmarks.fidelity's *@ hatched length*). (Thinning every tone family by g instead
-lightened every tone: astronaut grey at 7.8 m SSIM / dE 0.602 / 8.89 vs 0.668 / 8.56.)
+below the full length the filled shapes lose their contour and their fill lines reach
+the (sub-pixel) edge instead, ``A / w`` being the least length that covers an area A;
+as a gain g falls from 1 the tone lines stand :math:`1 / g^{3/4}` farther apart (in
+darks that leaves hairlines the blur hides; leaving lines out of a lattice leaves
+stripes), the paper is left where the darkness is below :math:`1 - g^{1/4} (1 -
+d_{paper})`, and the fill lines stand ``1 / g`` farther apart; the largest g in [0, 1]
+that fits is found by bisection. It is for comparing at equal length (benchmarks.
+fidelity's *@ hatched length*, at ``spacing`` = w: camera / horse / ramp / astronaut grey
+SSIM / dE 0.803 / 7.12, 0.992 / 0.45, 0.754 / 8.05, 0.690 / 7.89 against ``hatched``'s
+0.472 / 9.06, 0.991 / 0.53, 0.501 / 10.14, 0.619 / 8.01; before, with the contour
+dropped, the fill lines kept w/2 inside and only light tones left to the paper: 0.556 /
+9.26, 0.963 / 1.46, 0.597 / 8.87, 0.666 / 8.48).
 
 Filled shapes (:func:`solid_shapes`: ink components at least :data:`SOLID_DARKNESS` dark on
 :data:`SOLID_SHARE` of their area, a black silhouette) are painted as a draughtsman fills
@@ -64,6 +74,8 @@ __all__ = [
     "signed_distance",
     "solid_contours",
     "PAPER_DARKNESS",
+    "SOLID_TONE",
+    "HALF_TONE_BAND",
 ]
 
 #: darkness below which the paper is left bare. Measured on scikit-image's camera
@@ -77,6 +89,30 @@ SOLID_SHARE = 0.9
 #: spacing of a filled shape's fill lines [line widths]: 0.1 mm overlap at 2 mm, the
 #: planner's tracking tolerance (at 1.0, SSIM 0.991 on the horse: hairlines)
 FILL_SPACING = 0.95
+#: one family on a lattice of one line width (``spacing`` = w) shows only the coverages
+#: 0, 1/2 and 1 without gaps a line wide at a period of 3 w or more, which the 2 mm blur
+#: leaves as stripes (ramp, spacing w: dE 8-10 in the 0.6-0.9 bands at the exact mean
+#: tone, 3-5 with the cross family); so there darkness from this up is painted solid ...
+SOLID_TONE = 0.75
+#: ... and darkness within this of 1/2 as every other line. Camera / ramp / astronaut
+#: grey held to ``hatched``'s length (benchmarks.fidelity): SSIM / dE 0.740 / 7.61,
+#: 0.661 / 8.03, 0.630 / 8.23 without either, 0.803 / 7.12, 0.754 / 8.05, 0.690 / 7.89
+#: with both (0.75 / 0.15; 0.8 / 0: 0.738 / 7.77, 0.680 / 8.16, 0.639 / 8.40).
+HALF_TONE_BAND = 0.15
+#: under a length budget a filled shape's fill lines end this many line widths inside a
+#: sub-pixel edge (the caps reach w/2 - this past it) and stand this far apart [line
+#: widths] at full gain (horse at 7.05 m: 0.15 / 0.97 SSIM 0.990, 0.25 / 0.97 0.992; at
+#: 1.0 apart hairlines: 0.969)
+BUDGET_FILL_INSET = 0.25
+BUDGET_FILL_SPACING = 0.97
+#: share of the budget gain g spent on spreading the tone lines (spacing / g^a) rather
+#: than on leaving light tones to the paper (g^(1 - a)); at 0.5 / 0.75 / 0.9 camera dE
+#: 7.77 / 7.61 / 7.66, ramp 8.16 / 8.03 / 8.18 (without the tone snapping above)
+BUDGET_SPREAD = 0.75
+#: the sub-pixel edge of a filled shape is found at this many times the picture's
+#: resolution (fewer when that would exceed :data:`_FINE_PIXELS`)
+FINE_EDGE = 4
+_FINE_PIXELS = 4_000_000
 
 log = logging.getLogger(__name__)
 
@@ -101,6 +137,7 @@ def _family(
     min_run: float,
     inset: float,
     keep_ends: NDArray[np.bool_] | None = None,
+    raw_scale: int = 1,
 ) -> list[tuple[NDArray[np.float64], NDArray[np.float64]]]:
     """Runs of inked samples along parallel lines at image angle ``theta_img`` [rad], each
     shortened by ``inset`` [px] at both ends (the brush's round cap), except ends that lie
@@ -108,7 +145,7 @@ def _family(
     the clipping to the picture eroded by w/2 already keeps the cap inside). A sample is
     inked where the blurred line fraction ``f`` exceeds the line's threshold and the
     unblurred one ``f_raw`` half of it, so that the blur's tail does not carry lines past
-    an edge."""
+    an edge. ``f_raw`` may be ``raw_scale`` times finer than ``f`` (same extent)."""
     h, w = f.shape
     direction = np.array([math.cos(theta_img), math.sin(theta_img)])  # (u, v)
     normal = np.array([-direction[1], direction[0]])
@@ -122,7 +159,10 @@ def _family(
     inside = (u >= 0) & (u <= w - 1) & (v >= 0) & (v <= h - 1)
     values = ndimage.map_coordinates(f, [v.ravel(), u.ravel()], order=1, mode="nearest")
     values = values.reshape(u.shape)
-    raw = ndimage.map_coordinates(f_raw, [v.ravel(), u.ravel()], order=1, mode="nearest")
+    k = raw_scale  # pixel centre j of f is at (j + 1/2) k - 1/2 in f_raw
+    raw = ndimage.map_coordinates(
+        f_raw, [(v.ravel() + 0.5) * k - 0.5, (u.ravel() + 0.5) * k - 0.5], order=1, mode="nearest"
+    )
     thresholds = van_der_corput(offsets.size)[:, None]  # line k is inked where f > t_k
     ink = inside & (values > thresholds) & (raw.reshape(u.shape) > 0.5 * thresholds)
     gap = max(1, int(round(0.5 * min_run)))  # samples are 0.5 px apart
@@ -168,7 +208,8 @@ def _length(strokes: list[Stroke]) -> float:
 def _within(lines: Callable[[float], list[Stroke]], budget: float) -> list[Stroke]:
     """The strokes ``lines(gain)`` of the largest gain in [0, 1] whose total length is at
     most ``budget`` [m] (bisection to 0.2 % of the gain; the length grows with the gain,
-    in steps as lines come in). A budget below the contours' length keeps the contours."""
+    in steps as lines come in, and not strictly: the lattice changes with the gain; the
+    best length found within the budget is kept). Gain 0 draws nothing."""
     lo, hi = 0.0, 1.0
     best = lines(0.0)
     while hi - lo > 2e-3:
@@ -238,15 +279,20 @@ def run(picture: Picture, params: ModeParams) -> list[Stroke]:
     raw = 1.0 - np.asarray(picture.grey, dtype=np.float64)
     # filled shapes: a contour half a line inside the edge (hatch lines end up to w/2 + a
     # bit short of an edge at any angle: the band along it would stay paper) and fill
-    # lines at FILL_SPACING line widths (they overlap: touching lines leave hairlines for
+    # lines at FILL_SPACING line widths (they overlap: touching lines left hairlines for
     # the least tracking error) whose caps reach the edge; the tone families stay out
     solid = solid_shapes(raw, w_px) if params.option("fill", True) else np.zeros_like(raw, bool)
     signed = signed_distance(solid) if solid.any() else None
+    grey_raw = raw
     raw = np.where(solid, 0.0, raw)
     # blur just enough that line sampling does not alias the picture's pixels
     dark = ndimage.gaussian_filter(raw, sigma=max(0.5, 0.25 * w_px))
     # near-white is left to the paper: a few lone lines there read as texture, not tone
     dark[dark < PAPER_DARKNESS] = 0.0
+    if s1 <= w_px * (1.0 + 1e-9):
+        # one family on a lattice of one line width: the stripe-free coverages only
+        dark = np.where(dark >= SOLID_TONE, 1.0, dark)
+        dark = np.where(np.abs(dark - 0.5) <= HALF_TONE_BAND, 0.5, dark)
     c1, c2 = _coverages(dark, w_px / s1)
     # a line's centre stays where the unblurred darkness is (``_family``'s f_raw test),
     # so its footprint reaches at most w/2 past a region's edge. (Eroding the darkness by
@@ -260,44 +306,104 @@ def run(picture: Picture, params: ModeParams) -> list[Stroke]:
         (c1 * s1 / w_px, r1 * s1 / w_px, params.angle, s1, None),
         (c2 * s2 / w_px, r2 * s2 / w_px, params.angle + math.pi / 2, s2, None),
     ]
+    min_run = max(1.0, 0.5 * w_px)
+
+    def to_line(a: NDArray[np.float64], b: NDArray[np.float64]) -> Stroke:
+        return Stroke(placement.to_canvas(np.vstack([a, b])), width, params.ink, 0)
+
     contours: list[Stroke] = []
+    fills: list[Stroke] = []
+    budget = params.option("length", None)
+    fine, k = np.zeros((0, 0)), 1
     if signed is not None:
         contours = to_strokes(solid_contours(signed, w_px), placement, width, params.ink, 2)
         # a fill line's centre stays w/2 inside the edge (interpolated signed distance)
         inner = np.clip(signed - 0.5 * w_px, 0.0, 1.0)
-        fill = (solid.astype(np.float64), inner, params.angle + math.pi / 2, FILL_SPACING * w_px)
-        families.append((*fill, solid))
+        runs = _fill(solid, inner, FILL_SPACING * w_px, params.angle, min_run)
+        fills = [to_line(a, b) for a, b in runs]
+        if budget is not None:
+            fine, k = _fine_signed(grey_raw, solid)
 
     def lines(gain: float) -> list[Stroke]:
-        """The contours (at full gain only) and every family's lines, the paper left
-        where the darkness is below :math:`1 - g (1 - d_{paper})` for the gain g (the
-        lightest tones first) and the fill lines ``1 / gain`` times farther apart."""
-        out = list(contours) if gain >= 1.0 else []
-        if gain <= 0.0:
-            return out
-        toned = dark >= 1.0 - gain * (1.0 - PAPER_DARKNESS)
-        for f, f_raw, theta, spacing, keep_ends in families:
-            f = f if keep_ends is not None else np.where(toned, f, 0.0)
+        """Full gain: the filled shapes' contours and fill lines, and the tone. Below it
+        (a length budget) the filled shapes lose their contour and their fill lines reach
+        the edge instead (centres :data:`BUDGET_FILL_INSET` w inside it, spaced
+        :data:`BUDGET_FILL_SPACING` / g), the tone lines stand :math:`1 / g^a` farther
+        apart (a = :data:`BUDGET_SPREAD`) and the paper is left where the darkness is
+        below :math:`1 - g^{1-a} (1 - d_{paper})`."""
+        out: list[Stroke] = []
+        solids: list[Stroke] = []
+        if gain >= 1.0:
+            out, solids = list(contours), fills
+            spread, toned = 1.0, dark > 0.0
+        else:
+            if gain <= 0.0:
+                return out
+            if signed is not None:
+                # steep ramp: the centre is inked where the fine signed distance
+                # exceeds the inset, whatever the line's threshold
+                inner = np.clip((fine - BUDGET_FILL_INSET * w_px) * 1e3, 0.0, 1.0)
+                spacing = BUDGET_FILL_SPACING * w_px / gain
+                runs = _fill(solid, inner, spacing, params.angle, min_run, k)
+                solids = [to_line(a, b) for a, b in runs]
+            spread = gain**BUDGET_SPREAD
+            toned = dark >= 1.0 - gain ** (1.0 - BUDGET_SPREAD) * (1.0 - PAPER_DARKNESS)
+        for f, f_raw, theta, spacing, _ in families:
+            f = np.where(toned, f, 0.0)
             if not np.any(f > 0.02):
                 continue
-            runs = _family(
-                f,
-                f_raw,
-                -theta,
-                spacing if keep_ends is None else spacing / gain,
-                max(1.0, 0.5 * w_px),
-                0.5 * w_px,
-                keep_ends,
-            )
-            for a, b in runs:
-                pts = placement.to_canvas(np.vstack([a, b]))
-                out.append(Stroke(pts, width, params.ink, 0))
-        return out
+            runs = _family(f, f_raw, -theta, spacing / spread, min_run, 0.5 * w_px)
+            out += [to_line(a, b) for a, b in runs]
+        return out + solids
 
     strokes = lines(1.0)
-    budget = params.option("length", None)
     if budget is not None and _length(strokes) > budget:
         strokes = _within(lines, float(budget))
+        if not strokes:
+            raise NothingToDrawError(
+                f"hatch length budget {float(budget):.3g} m is too small to draw a line",
+                picture.path,
+            )
     if not strokes:
         raise NothingToDrawError("picture too light to hatch", picture.path)
     return strokes
+
+
+def _fine_signed(
+    dark: NDArray[np.float64], solid: NDArray[np.bool_]
+) -> tuple[NDArray[np.float64], int]:
+    """The :func:`signed_distance` [source px] to the filled shapes' edge found at k times
+    the resolution (k = :data:`FINE_EDGE`, fewer for big pictures): the darkness
+    upsampled bilinearly, blurred by half a source pixel, at least 1/2, within the
+    (upsampled) shapes. The mask's own edge is a staircase of whole pixels, and fill
+    lines ending on it end up to half a pixel off at a slant. Returns (distance, k)."""
+    k = max(1, min(FINE_EDGE, int(math.sqrt(_FINE_PIXELS / dark.size))))
+    if k == 1:
+        return signed_distance(solid), 1
+    fine = ndimage.zoom(dark, k, order=1, grid_mode=True, mode="nearest")
+    fine = ndimage.gaussian_filter(fine, 0.5 * k)
+    mask = (fine >= 0.5) & ndimage.zoom(solid, k, order=0, grid_mode=True, mode="nearest")
+    return signed_distance(mask) / k, k
+
+
+def _fill(
+    solid: NDArray[np.bool_],
+    inner: NDArray[np.float64],
+    spacing: float,
+    angle: float,
+    min_run: float,
+    raw_scale: int = 1,
+) -> list[tuple[NDArray[np.float64], NDArray[np.float64]]]:
+    """Fill lines of the filled shapes ``solid`` at ``spacing`` [px] at canvas ``angle`` +
+    90 deg, their centres where ``inner`` (``raw_scale`` times finer than ``solid``)
+    exceeds half the line's threshold, their ends not shortened. Image-space runs."""
+    return _family(
+        solid.astype(np.float64),
+        inner,
+        -(angle + math.pi / 2),
+        spacing,
+        min_run,
+        0.0,
+        solid,
+        raw_scale,
+    )

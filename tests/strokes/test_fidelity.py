@@ -13,10 +13,10 @@ from scipy import ndimage
 
 import strokes
 from strokes.brush import DEFAULT_BRUSH, BrushSpec
-from strokes.errors import ModeError
+from strokes.errors import ModeError, NothingToDrawError
 from strokes.geometry import GeometryOptions, corners, direction_changes, fit_curve, fit_placement
 from strokes.modes.base import ModeParams
-from strokes.modes.hatch import PAPER_DARKNESS
+from strokes.modes.hatch import HALF_TONE_BAND, PAPER_DARKNESS, SOLID_TONE
 from strokes.palette import (
     DEFAULT_POTS,
     choose_pots,
@@ -212,6 +212,81 @@ def test_hatch_length_budget_is_met() -> None:
     loose = ModeParams(options=(("length", 2 * full.paint_length()),))
     same = strokes.vectorize(img, "hatch", loose, GeometryOptions(max_length=None))
     assert same.paint_length() == pytest.approx(full.paint_length())
+
+
+def _step_cover(d: strokes.Drawing, levels: np.ndarray, width: int = 40) -> list[float]:
+    """Painted share of the middle of each flat step of :func:`test_grey_ramp...`'s ramp."""
+    ink = np.asarray(render(d, K))[:, :, 0] < 128
+    n = len(levels) * width
+    placement = fit_placement((-0.5, -0.5, n - 0.5, 99.5), d.size, 0.01)
+    x0 = int(round(placement.origin[0] * K))
+    step = width * placement.scale * K
+    top = int(round((d.height - placement.origin[1] - 100 * placement.scale) * K))
+    rows = slice(top + 20, top + int(100 * placement.scale * K) - 20)
+    return [
+        float(ink[rows, int(x0 + (i + 0.2) * step) : int(x0 + (i + 0.8) * step)].mean())
+        for i in range(len(levels))
+    ]
+
+
+def test_one_family_at_the_line_width_paints_stripe_free_coverages() -> None:
+    # spacing = w: one family, no cross-hatch; darkness >= SOLID_TONE solid, within
+    # HALF_TONE_BAND of 1/2 every other line, the rest as before, still monotone
+    levels = np.linspace(1.0, 0.0, 8)
+    img = np.repeat(levels, 40)[None, :].repeat(100, axis=0)
+    params = ModeParams(spacing=2e-3)
+    d = strokes.vectorize(img, "hatch", params, GeometryOptions(max_length=None))
+    cover = np.asarray(_step_cover(d, levels))
+    dark = 1 - levels
+    painted = dark >= PAPER_DARKNESS
+    assert np.all(cover[~painted] < 0.01), cover
+    assert np.all(np.diff(cover[painted]) > -0.02), cover
+    assert np.all(cover[dark >= SOLID_TONE] > 0.97), cover
+    half = np.abs(dark - 0.5) <= HALF_TONE_BAND
+    assert half.sum() == 2 and np.allclose(cover[half], 0.5, atol=0.05), cover
+    # every other lattice line: where the 45 deg lines cross the middle of a half step
+    # they stand two widths apart (2 sqrt(2) w along the vertical)
+    placement = fit_placement((-0.5, -0.5, 319.5, 99.5), d.size, 0.01)
+    x = float(placement.to_canvas(np.array([[3.5 * 40 - 0.5, 50.0]]))[0, 0])
+    ys = []
+    for s in d:
+        for (xa, ya), (xb, yb) in zip(s.points[:-1], s.points[1:], strict=True):
+            if min(xa, xb) < x <= max(xa, xb):
+                ys.append(ya + (yb - ya) * (x - xa) / (xb - xa))
+    gaps = np.diff(np.sort(ys)) / math.sqrt(2)
+    assert len(gaps) >= 3 and np.allclose(gaps, 4e-3, atol=0.1e-3), gaps
+
+
+def test_budget_fill_lines_reach_the_edge_of_a_filled_shape() -> None:
+    # under a length budget a black disc loses its contour; its fill lines reach the
+    # edge instead (caps at most w/2 past it) and still cover it
+    img = _disc()
+    full = strokes.vectorize(img, "hatch", ModeParams(), GeometryOptions(max_length=None))
+    budget = 0.92 * full.paint_length()
+    params = ModeParams(options=(("length", budget),))
+    d = strokes.vectorize(img, "hatch", params, GeometryOptions(max_length=None))
+    assert 0.9 * budget <= d.paint_length() <= budget
+
+    def bend(p: np.ndarray) -> float:  # farthest vertex from the chord [m]
+        t = (p[-1] - p[0]) / np.linalg.norm(p[-1] - p[0])
+        rel = p - p[0]
+        return float(np.max(np.abs(rel[:, 0] * t[1] - rel[:, 1] * t[0])))
+
+    assert max(bend(s.points) for s in d) < 1e-6, "a contour is left"
+    ink = np.asarray(render(d, K))[:, :, 0] < 128
+    r = _canvas_radius(ink.shape, 200, d.height)
+    radius = 80 * fit_placement((-0.5, -0.5, 199.5, 199.5), d.size, 0.01).scale
+    assert ink[r < radius].mean() >= 0.97
+    # the band half a line wide along the edge: 0.73 painted (0.34 when the fill lines
+    # stayed w/2 inside, as beside the contour)
+    assert ink[(r < radius) & (r > radius - 1e-3)].mean() >= 0.6
+    assert not np.any(ink & (r > radius + 0.5 * 2e-3 + 1.0 / K))
+
+
+def test_a_budget_too_small_for_one_line_is_refused() -> None:
+    params = ModeParams(options=(("length", 1e-6),))
+    with pytest.raises(NothingToDrawError, match="budget"):
+        strokes.vectorize(_disc(), "hatch", params, GeometryOptions(max_length=None))
 
 
 def test_grey_square_lines_stay_inside_its_edge() -> None:
