@@ -19,7 +19,8 @@ and potrace
 (Debian package ``potrace``) for outline smoothness (direction changes over 8 deg per
 100 mm, :func:`strokes.geometry.direction_changes`). Writes ``benchmarks/results/
 fidelity.md``, ``fidelity.json`` and the contact sheet ``fidelity.png`` (input | strokes |
-painted from the strokes | painted from the trajectory, where planned).
+painted from the strokes | painted from the trajectory, where planned; for hatch cases a
+second row at ``hatched``'s line length: input | strokes | painted | ``hatched``'s).
 """
 
 from __future__ import annotations
@@ -178,11 +179,18 @@ CASES = (
 )
 
 
-def _contact(rows: list[tuple[str, FArray, Drawing, FArray | None]], path: Path) -> None:
+#: a contact sheet row: label, placed input, drawing, last panel (or None), and whether
+#: that panel is the planned trajectory's painting (else ``hatched``'s, at equal length)
+Row = tuple[str, FArray, Drawing, FArray | None, bool]
+
+
+def _contact(rows: list[Row], path: Path) -> None:
     """One row per case: input | strokes (thin lines) | painted from the strokes (brush
-    footprints) | painted from the planned trajectory (blank when not planned)."""
+    footprints) | painted from the planned trajectory (blank when not planned); for hatch
+    cases one more row held to ``hatched``'s length: input | strokes | painted |
+    ``hatched``'s painting."""
     tiles = []
-    for name, placed, drawing, planned in rows:
+    for name, placed, drawing, planned, is_plan in rows:
         thin = Drawing(
             drawing.width,
             drawing.height,
@@ -199,7 +207,7 @@ def _contact(rows: list[tuple[str, FArray, Drawing, FArray | None]], path: Path)
         row = Image.new("RGB", (4 * w + 30, h + 24), "white")
         for i, panel in enumerate(panels):
             row.paste(panel.resize((w, h)), (i * (w + 10), 24))
-        label = name + ("" if planned is not None else "   (not planned)")
+        label = name + ("" if planned is not None or not is_plan else "   (not planned)")
         ImageDraw.Draw(row).text((4, 4), label, fill="black")
         tiles.append(row)
     sheet = Image.new("RGB", (tiles[0].width, sum(t.height for t in tiles)), "white")
@@ -207,7 +215,7 @@ def _contact(rows: list[tuple[str, FArray, Drawing, FArray | None]], path: Path)
     for t in tiles:
         sheet.paste(t, (0, y))
         y += t.height
-    sheet.thumbnail((1600, 4000))
+    sheet.thumbnail((1600, 6000))
     # 64 colours are plenty for pots, paper and photos at this size, and keep the file small
     sheet.quantize(64).save(path, optimize=True)
 
@@ -246,9 +254,10 @@ def planned_painting(
     return np.asarray(image, dtype=np.float64) / 255, figures
 
 
-def run_case(case: Case, folder: Path) -> tuple[dict[str, Any], FArray, Drawing, FArray | None]:
+def run_case(case: Case, folder: Path) -> tuple[dict[str, Any], list[Row]]:
     """Score one case: paintplan (strokes, and the planned trajectory when the case says
-    so), the posterised reference, and what peers are installed."""
+    so), the posterised reference, and what peers are installed. Returns the figures and
+    the case's contact sheet rows."""
     source = case.picture(folder)
     picture = read_picture(source)
     rows, cols = _area(picture)
@@ -275,6 +284,7 @@ def run_case(case: Case, folder: Path) -> tuple[dict[str, Any], FArray, Drawing,
         "seconds": seconds,
     }
     image: FArray | None = None
+    extra: list[Row] = []
     if case.planned:
         image, figures = planned_painting(source, case.mode, case.options)
         t_ssim, t_de = tone_scores(image[rows, cols], placed[rows, cols])
@@ -299,6 +309,12 @@ def run_case(case: Case, folder: Path) -> tuple[dict[str, Any], FArray, Drawing,
             at_hatched_length_de=b_de,
             at_hatched_length_m=budget.paint_length(),
         )
+        label = (
+            f"{case.name} @ hatched length {peer.paint_length():.2f} m:"
+            f" paintplan (3rd, {b_ssim:.3f} / {b_de:.2f})"
+            f" | hatched (4th, {p_ssim:.3f} / {p_de:.2f})"
+        )
+        extra.append((label, placed, budget, _rendered(peer), False))
     if case.mode == "paint":
         poster_hatch = _posterised_hatched(placed, (rows, cols), folder)
         if poster_hatch is not None:
@@ -308,7 +324,7 @@ def run_case(case: Case, folder: Path) -> tuple[dict[str, Any], FArray, Drawing,
                 posterised_hatched_de=h_de,
                 posterised_hatched_length_m=poster_hatch.paint_length(),
             )
-    return result, placed, drawing, image
+    return result, [(case.name, placed, drawing, image, True), *extra]
 
 
 def _patch_hatched() -> Any:
@@ -615,14 +631,14 @@ def main(argv: list[str] | None = None) -> int:
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
     results = []
-    sheet = []
+    sheet: list[Row] = []
     with tempfile.TemporaryDirectory() as tmp:
         for case in CASES:
             if args.case and case.name not in args.case:
                 continue
-            result, placed, drawing, planned = run_case(case, Path(tmp))
+            result, rows = run_case(case, Path(tmp))
             results.append(result)
-            sheet.append((case.name, placed, drawing, planned))
+            sheet += rows
             print(_line(result), flush=True)
         smooth = [outline_smoothness(name, Path(tmp)) for name in ("horse",)]
     for r in smooth:
