@@ -322,7 +322,10 @@ def run(picture: Picture, params: ModeParams) -> list[Stroke]:
         runs = _fill(solid, inner, FILL_SPACING * w_px, params.angle, min_run)
         fills = [to_line(a, b) for a, b in runs]
         if budget is not None:
-            fine, k = _fine_signed(grey_raw, solid)
+            depth, k = _fine_signed(grey_raw, solid)
+            # steep ramp: a budget fill line's centre is inked where the fine depth
+            # exceeds the inset, whatever the line's threshold
+            fine = np.clip((depth - BUDGET_FILL_INSET * w_px) * 1e3, 0.0, 1.0)
 
     def lines(gain: float) -> list[Stroke]:
         """Full gain: the filled shapes' contours and fill lines, and the tone. Below it
@@ -340,11 +343,8 @@ def run(picture: Picture, params: ModeParams) -> list[Stroke]:
             if gain <= 0.0:
                 return out
             if signed is not None:
-                # steep ramp: the centre is inked where the fine signed distance
-                # exceeds the inset, whatever the line's threshold
-                inner = np.clip((fine - BUDGET_FILL_INSET * w_px) * 1e3, 0.0, 1.0)
                 spacing = BUDGET_FILL_SPACING * w_px / gain
-                runs = _fill(solid, inner, spacing, params.angle, min_run, k)
+                runs = _fill(solid, fine, spacing, params.angle, min_run, k)
                 solids = [to_line(a, b) for a, b in runs]
             spread = gain**BUDGET_SPREAD
             toned = dark >= 1.0 - gain ** (1.0 - BUDGET_SPREAD) * (1.0 - PAPER_DARKNESS)
@@ -372,18 +372,21 @@ def run(picture: Picture, params: ModeParams) -> list[Stroke]:
 def _fine_signed(
     dark: NDArray[np.float64], solid: NDArray[np.bool_]
 ) -> tuple[NDArray[np.float64], int]:
-    """The :func:`signed_distance` [source px] to the filled shapes' edge found at k times
-    the resolution (k = :data:`FINE_EDGE`, fewer for big pictures): the darkness
-    upsampled bilinearly, blurred by half a source pixel, at least 1/2, within the
-    (upsampled) shapes. The mask's own edge is a staircase of whole pixels, and fill
-    lines ending on it end up to half a pixel off at a slant. Returns (distance, k)."""
+    """Depth inside the filled shapes' edge [source px] found at k times the resolution
+    (k = :data:`FINE_EDGE`, fewer for big pictures): the darkness upsampled bilinearly,
+    blurred by half a source pixel, at least 1/2, within the (upsampled) shapes. The
+    mask's own edge is a staircase of whole pixels, and fill lines ending on it end up to
+    half a pixel off at a slant. Inside it equals :func:`signed_distance`; outside it is
+    just negative (-1/2 fine pixel): only depths >= 0 are asked for, and one distance
+    transform instead of two halves the cost. Returns (depth, k)."""
     k = max(1, min(FINE_EDGE, int(math.sqrt(_FINE_PIXELS / dark.size))))
-    if k == 1:
-        return signed_distance(solid), 1
-    fine = ndimage.zoom(dark, k, order=1, grid_mode=True, mode="nearest")
-    fine = ndimage.gaussian_filter(fine, 0.5 * k)
-    mask = (fine >= 0.5) & ndimage.zoom(solid, k, order=0, grid_mode=True, mode="nearest")
-    return signed_distance(mask) / k, k
+    if k > 1:
+        fine = ndimage.zoom(dark, k, order=1, grid_mode=True, mode="nearest")
+        fine = ndimage.gaussian_filter(fine, 0.5 * k)
+        mask = (fine >= 0.5) & ndimage.zoom(solid, k, order=0, grid_mode=True, mode="nearest")
+    else:
+        mask = solid
+    return (ndimage.distance_transform_edt(mask) - 0.5) / k, k
 
 
 def _fill(
