@@ -250,7 +250,12 @@ class RetimeSettings:
         grid: the gridpoint policy.
         junction_tol: largest allowed jump [rad] between one segment's end and the next
             one's start.
-        solver: toppra solver wrapper ("seidel": exact 2-D LP, the fastest).
+        solver: "compiled" (the default): the continuous timing's pieces are solved by
+            :mod:`planner.retime_pass`, a compiled TOPP-RA of the same problem, all pieces
+            of a refinement round in one call; a toppra solver wrapper ("seidel": exact
+            2-D LP, the fastest of toppra's) retimes each piece with toppra, the previous
+            path and the reference. Rest-to-rest timing always uses toppra ("seidel" for
+            "compiled").
         corner_angle: a waypoint where the joint-space chord turns by more than this [rad]
             is a corner: the segment's path is split there and the arm stops on it (a cubic
             spline through a corner overshoots, 0.2 mm at a 70 deg stroke corner with 2 mm
@@ -302,7 +307,7 @@ class RetimeSettings:
     torque_scale: float = 1.0
     grid: GridPolicy = field(default_factory=GridPolicy)
     junction_tol: float = 1e-6
-    solver: str = "seidel"
+    solver: str = "compiled"
     corner_angle: float | None = math.radians(20.0)
     continuous: bool = True
     contact_zone: float = 0.003
@@ -590,18 +595,12 @@ def _solve(
         SegmentRetimingError: TOPP-RA found no parametrisation.
     """
     v_lim, a_lim, _ = settings.limits(robot)
-    grid = settings.grid.gridpoints(path, knots, (v_lim, a_lim), sd_cap)
-    if extra is not None and len(extra) and settings.grid.fixed is None:
-        # extra gridpoints (zone ends), none closer than 1e-6 of the path to another
-        extra = extra[(extra > 0.0) & (extra < grid[-1])]
-        j = np.clip(np.searchsorted(grid, extra), 1, len(grid) - 1)
-        gap = np.minimum(extra - grid[j - 1], grid[j] - extra)
-        grid = np.union1d(grid, extra[gap > 1e-6 * grid[-1]])
+    grid = _initial_grid(settings, path, knots, (v_lim, a_lim), sd_cap, extra)
     best: tuple[SegmentProfile, float] | None = None
     for _ in range(_REFINE_ROUNDS + 1):
         try:
             algo = talgo.TOPPRA(
-                constraints(grid), path, gridpoints=grid, solver_wrapper=settings.solver
+                constraints(grid), path, gridpoints=grid, solver_wrapper=_toppra_solver(settings)
             )
             sdd, sd, _ = algo.compute_parameterization(0.0, 0.0)
         except (toppra.exceptions.ToppraError, ValueError) as exc:  # bad input to toppra
@@ -635,17 +634,48 @@ def _solve(
         f = np.array([0.25, 0.5, 0.75])
         grid = np.union1d(grid, (grid[bad, None] + f * np.diff(grid)[bad, None]).ravel())
     assert best is not None  # at least one round ran
-    if best[1] > 1.0 + _LIMIT_SLACK:
+    _report_excess(index, best[1])
+    return best[0]
+
+
+def _toppra_solver(settings: RetimeSettings) -> str:
+    """toppra's solver wrapper for ``settings.solver`` ("compiled" has none: its problems
+    outside the continuous timing go to toppra's "seidel")."""
+    return "seidel" if settings.solver == "compiled" else settings.solver
+
+
+def _report_excess(index: int, worst: float) -> None:
+    """Log a joint limit still exceeded between gridpoints after the refinement (ratio
+    ``worst`` to the limit)."""
+    if worst > 1.0 + _LIMIT_SLACK:
         # Within the validator's default limit tolerance this is a note, not a warning: the
         # plan is still checked at every controller sample, and a user cannot act on it.
-        level = logging.WARNING if best[1] > 1.0 + _WARN_EXCESS else logging.INFO
+        level = logging.WARNING if worst > 1.0 + _WARN_EXCESS else logging.INFO
         logger.log(
             level,
             "segment %d: a joint limit exceeded by %.2g (relative) between TOPP-RA gridpoints",
             index,
-            best[1] - 1,
+            worst - 1,
         )
-    return best[0]
+
+
+def _initial_grid(
+    settings: RetimeSettings,
+    path: toppra.SplineInterpolator,
+    knots: np.ndarray,
+    limits: tuple[np.ndarray, np.ndarray],
+    sd_cap: np.ndarray | None,
+    extra: np.ndarray | None,
+) -> np.ndarray:
+    """The first TOPP-RA grid of a path: ``settings.grid`` plus the ``extra`` gridpoints
+    (zone ends), none closer than 1e-6 of the path to another."""
+    grid = settings.grid.gridpoints(path, knots, limits, sd_cap)
+    if extra is not None and len(extra) and settings.grid.fixed is None:
+        extra = extra[(extra > 0.0) & (extra < grid[-1])]
+        j = np.clip(np.searchsorted(grid, extra), 1, len(grid) - 1)
+        gap = np.minimum(extra - grid[j - 1], grid[j] - extra)
+        grid = np.union1d(grid, extra[gap > 1e-6 * grid[-1]])
+    return grid
 
 
 def _group_first(group: np.ndarray) -> np.ndarray:
@@ -711,6 +741,12 @@ def sample_profiles(
     stroke = np.full(N, -1, dtype=int)
     own_default = np.arange(len(profiles)) if owners is None else np.asarray(owners)
     spans: list[tuple[int, float, float]] = []  # (plan segment, t_start, t_end)
+    labels = (
+        np.array(
+            [-1 if g.stroke is None or g.kind not in _STROKE_KINDS else g.stroke
+             for g in plan.segments]
+        ) if plan is not None else None
+    )  # fmt: skip
     for k, prof in enumerate(profiles):
         if prof.owner is None or plan is None:
             spans.append((int(own_default[k]), float(t_start[k]), float(t_end[k])))
@@ -732,22 +768,31 @@ def sample_profiles(
         pressed = prof.pressed(s, q[lo:hi], robot, base_T_canvas)
         if prof.owner is not None and plan is not None and len(prof.owner):
             j = np.clip(np.searchsorted(prof.knots, s, side="right") - 1, 0, len(prof.owner) - 1)
-            label = np.array(
-                [-1 if g.stroke is None or g.kind not in _STROKE_KINDS else g.stroke
-                 for g in plan.segments]
-            )[prof.owner[j]]  # fmt: skip
-            stroke[lo:hi] = np.where(pressed, label, -1)
+            assert labels is not None
+            stroke[lo:hi] = np.where(pressed, labels[prof.owner[j]], -1)
         else:
             seg = prof.segment
             if seg.stroke is not None and seg.kind in _STROKE_KINDS:
                 stroke[lo:hi] = np.where(pressed, seg.stroke, -1)
-    tau = np.empty((N, 6))
-    for i in range(N):
-        tau[i] = rnea(robot, q[i], qd[i], qdd[i])
+    tau = _inverse_dynamics(robot, q, qd, qdd)
     return Trajectory(
         t=t, q=q, qd=qd, qdd=qdd, tau=tau, stroke=stroke,
         segments=_segment_timings(spans, profiles, plan),
     )  # fmt: skip
+
+
+def _inverse_dynamics(
+    robot: RobotModel, q: np.ndarray, qd: np.ndarray, qdd: np.ndarray
+) -> np.ndarray:
+    """``tau = rnea(q, qd, qdd)`` per row: compiled (:func:`planner.retime_pass.inverse_dynamics`,
+    equal to pinocchio's to 1e-13) for the 6R arm it supports, else pinocchio per row."""
+    from planner import retime_pass
+
+    try:
+        tables = retime_pass.tables_for(robot)
+    except ValueError:
+        return np.array([rnea(robot, a, b, c) for a, b, c in zip(q, qd, qdd, strict=True)])
+    return retime_pass.inverse_dynamics(tables, q, qd, qdd)
 
 
 def _segment_timings(
@@ -1441,7 +1486,12 @@ def retime_continuous(plan: JointPlan, robot: RobotModel, settings: RetimeSettin
     """Continuous timing: :func:`plan_pieces`, one TOPP-RA problem each, sampled."""
     common, _, _ = segment_constraints(robot, settings)
     pieces = plan_pieces(plan, robot, settings)
-    profiles = _map_pieces(pieces, plan, robot, settings, common)
+    if settings.solver == "compiled":
+        from planner.retime_pass import retime_pieces  # (it imports this module)
+
+        profiles = retime_pieces(pieces, plan, robot, settings)
+    else:
+        profiles = _map_pieces(pieces, plan, robot, settings, common)
     logger.debug(
         "retimed %d segments as %d pieces over %d gridpoints",
         len(plan.segments), len(profiles), sum(len(p.grid) for p in profiles),

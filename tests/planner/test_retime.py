@@ -614,7 +614,7 @@ def test_pieces_are_the_problems_and_a_pool_gives_the_same_timing(wave: tuple) -
     import planner.retime as rt
 
     plan, robot = wave
-    settings = RetimeSettings(workers=1)
+    settings = RetimeSettings(workers=1, solver="seidel")  # toppra, the previous path
     pieces = rt.plan_pieces(plan, robot, settings)
     assert len(pieces) < len(plan.segments)
     solves = []

@@ -1,0 +1,804 @@
+"""Compiled, batched TOPP-RA for the continuous retiming (``RetimeSettings.solver="compiled"``).
+
+The same problem :func:`planner.retime.retime_piece` hands to toppra, solved for every piece
+of a plan in one call so that the Python work is per plan, not per path or gridpoint:
+
+* **Spline** ``q(s)``, ``q'``, ``q''`` at all gridpoints of all pieces from the pieces' cubic
+  coefficients (the same ``scipy`` splines the profiles keep), one compiled loop.
+* **Path dynamics** per gridpoint, one recursive Newton-Euler chain (the pinocchio model's
+  joint placements and link inertias, all joints revolute about z) for the torque
+  constraint ``tau = a sdd + b sd^2 + c`` with ``c = g(q)`` (gravity only),
+  ``a = M q'`` (``qd = 0``, ``qdd = q'``, no gravity), ``b = M q'' + C(q, q') q'``
+  (``qd = q'``, ``qdd = q''``, no gravity): RNEA is linear in the base acceleration, so the
+  three share one forward kinematics; the third pass also gives the TCP's ``p``,
+  ``p' = J q'`` and ``p'' = J q'' + Jdot q'`` (classical acceleration of the TCP point).
+  Checked against ``pinocchio.rnea`` and the frame kinematics in the tests.
+* **TOPP-RA** (Pham & Pham 2018) over ``x = sd^2``, ``u = sdd``, with the constraints of
+  stage ``i`` written as rows ``alpha u + beta x <= c`` (joint acceleration, torque and, on
+  painted gridpoints, TCP acceleration at gridpoint ``i`` and, interpolation
+  discretisation, at ``i + 1`` with ``x_{i+1} = x + 2 ds u``) and ``0 <= x <= x_max(s_i)``
+  (joint velocity, TCP speed). Backward: the controllable sets
+  ``K_i = {x : exists u, rows hold, x + 2 ds u in K_{i+1}}``, ``K_N = {0}``, each an
+  interval found exactly: eliminating ``u``, the set is ``{x : L(x) <= U(x)}`` with ``L``
+  the largest lower bound on ``u`` (convex, piecewise linear) and ``U`` the smallest upper
+  one (concave), and its ends are found by Newton steps on ``h = L - U`` from the ends of
+  ``[0, x_max]`` (each step lands on the root of the active linear piece, which lies on the
+  near side of the true end because ``h`` is convex, so the steps stop exactly after a few
+  pieces). Forward: ``x_0 = 0``, ``u_i = U(x_i)`` (the greedy largest path acceleration),
+  ``x_{i+1} = x_i + 2 ds u_i`` kept in ``K_{i+1}``.
+* **Between gridpoints**: the exact joint acceleration peak per grid interval and the
+  velocity at four instants (as :func:`planner.retime._overshoot`); intervals above the
+  limit and their neighbours are quartered and only the pieces that failed are solved again.
+
+toppra stays the reference (``solver="seidel"``): the tests compare the path velocities of
+the two on the same grid and constraints. Compiled with numba (``cache=True``: the first
+call in a fresh checkout compiles for some seconds, later processes load the cache).
+"""
+
+from __future__ import annotations
+
+import logging
+import math
+import multiprocessing
+import os
+from dataclasses import dataclass, replace
+from typing import TYPE_CHECKING
+
+import numba as nb
+import numpy as np
+
+from planner.types import JointPlan, PathSegment
+
+if TYPE_CHECKING:
+    from planner.retime import Piece, RetimeSettings, SegmentProfile
+    from robot.model import RobotModel
+
+logger = logging.getLogger(__name__)
+
+__all__ = [
+    "RobotTables",
+    "inverse_dynamics",
+    "path_dynamics",
+    "retime_pieces",
+    "topp_batch",
+]
+
+
+@dataclass(frozen=True)
+class RobotTables:
+    """The pinocchio model of a 6R serial arm as arrays for the compiled loops.
+
+    ``jR``, ``jp``: joint placements in the parent joint frame (6, 3, 3), (6, 3); joint
+    ``i`` turns about its local z. ``mass`` (6,), ``lever`` (6, 3) (centre of mass in the
+    joint frame), ``inertia`` (6, 3, 3) about the centre of mass; ``gravity`` (3,) in the
+    base frame; ``tcp`` (3,) the TCP point in joint 6's frame.
+    """
+
+    jR: np.ndarray
+    jp: np.ndarray
+    mass: np.ndarray
+    lever: np.ndarray
+    inertia: np.ndarray
+    gravity: np.ndarray
+    tcp: np.ndarray
+
+    @classmethod
+    def of(cls, robot: RobotModel) -> RobotTables:
+        import pinocchio as pin
+
+        m = robot.model
+        if m.njoints != 7 or list(m.parents) != [0, 0, 1, 2, 3, 4, 5]:
+            raise ValueError("retime_pass: needs a serial 6-joint model")
+        for j in range(1, 7):
+            if not isinstance(m.joints[j].extract(), pin.JointModelRZ):
+                raise ValueError("retime_pass: every joint must be revolute about z")
+        if np.any(np.asarray(m.armature) != 0.0):
+            raise ValueError("retime_pass: joint armature is not modelled")
+        frame = m.frames[robot.tcp_id]
+        if frame.parentJoint != 6:
+            raise ValueError("retime_pass: the TCP frame must hang on joint 6")
+        pl = [m.jointPlacements[j] for j in range(1, 7)]
+        ins = [m.inertias[j] for j in range(1, 7)]
+        return cls(
+            jR=np.ascontiguousarray([p.rotation for p in pl], dtype=float),
+            jp=np.ascontiguousarray([p.translation for p in pl], dtype=float),
+            mass=np.array([i.mass for i in ins], dtype=float),
+            lever=np.ascontiguousarray([i.lever for i in ins], dtype=float),
+            inertia=np.ascontiguousarray([i.inertia for i in ins], dtype=float),
+            gravity=np.array(m.gravity.linear, dtype=float),
+            tcp=np.array(frame.placement.translation, dtype=float),
+        )
+
+
+_TABLES: dict[int, RobotTables] = {}
+
+
+def tables_for(robot: RobotModel) -> RobotTables:
+    """:meth:`RobotTables.of`, cached per model object."""
+    key = id(robot.model)
+    if key not in _TABLES:
+        _TABLES[key] = RobotTables.of(robot)
+    return _TABLES[key]
+
+
+# -- rigid-body chain ----------------------------------------------------------------------
+
+
+@nb.njit(cache=True, inline="always")
+def _cross(a0: float, a1: float, a2: float, b0: float, b1: float, b2: float):
+    return a1 * b2 - a2 * b1, a2 * b0 - a0 * b2, a0 * b1 - a1 * b0
+
+
+@nb.njit(cache=True)
+def _chain(q, jR, R):
+    """``R[i] = jR[i] Rz(q_i)``: joint frame i in its parent's axes."""
+    for i in range(6):
+        c = math.cos(q[i])
+        s = math.sin(q[i])
+        for r in range(3):
+            R[i, r, 0] = jR[i, r, 0] * c + jR[i, r, 1] * s
+            R[i, r, 1] = -jR[i, r, 0] * s + jR[i, r, 1] * c
+            R[i, r, 2] = jR[i, r, 2]
+
+
+@nb.njit(cache=True)
+def _rnea(R, jp, qd, qdd, a0, mass, lever, inertia, tau, V, A, F):
+    """Recursive Newton-Euler in joint frames (pinocchio's spatial conventions).
+
+    ``V[i] = (v, w)``, ``A[i] = (a, dw)`` (spatial acceleration), ``F[i] = (f, n)`` (6,
+    linear first); ``a0`` is the base's linear acceleration (``-gravity`` or 0). Writes
+    ``tau``; leaves ``V``, ``A`` of every joint frame for the caller.
+    """
+    vl0 = vl1 = vl2 = 0.0
+    w0 = w1 = w2 = 0.0
+    al0, al1, al2 = a0[0], a0[1], a0[2]
+    dw0 = dw1 = dw2 = 0.0
+    for i in range(6):
+        p0, p1, p2 = jp[i, 0], jp[i, 1], jp[i, 2]
+        c0, c1, c2 = _cross(w0, w1, w2, p0, p1, p2)
+        t0, t1, t2 = vl0 + c0, vl1 + c1, vl2 + c2
+        d0, d1, d2 = _cross(dw0, dw1, dw2, p0, p1, p2)
+        s0, s1, s2 = al0 + d0, al1 + d1, al2 + d2
+        Ri = R[i]
+        # child quantities = R^T (parent quantities at the child's origin)
+        nvl0 = Ri[0, 0] * t0 + Ri[1, 0] * t1 + Ri[2, 0] * t2
+        nvl1 = Ri[0, 1] * t0 + Ri[1, 1] * t1 + Ri[2, 1] * t2
+        nvl2 = Ri[0, 2] * t0 + Ri[1, 2] * t1 + Ri[2, 2] * t2
+        nw0 = Ri[0, 0] * w0 + Ri[1, 0] * w1 + Ri[2, 0] * w2
+        nw1 = Ri[0, 1] * w0 + Ri[1, 1] * w1 + Ri[2, 1] * w2
+        nw2 = Ri[0, 2] * w0 + Ri[1, 2] * w1 + Ri[2, 2] * w2 + qd[i]
+        na0 = Ri[0, 0] * s0 + Ri[1, 0] * s1 + Ri[2, 0] * s2
+        na1 = Ri[0, 1] * s0 + Ri[1, 1] * s1 + Ri[2, 1] * s2
+        na2 = Ri[0, 2] * s0 + Ri[1, 2] * s1 + Ri[2, 2] * s2
+        ndw0 = Ri[0, 0] * dw0 + Ri[1, 0] * dw1 + Ri[2, 0] * dw2
+        ndw1 = Ri[0, 1] * dw0 + Ri[1, 1] * dw1 + Ri[2, 1] * dw2
+        ndw2 = Ri[0, 2] * dw0 + Ri[1, 2] * dw1 + Ri[2, 2] * dw2 + qdd[i]
+        # + v x (S qd): (v_lin x z qd, w x z qd), with u x z = (u1, -u0, 0)
+        na0 += nvl1 * qd[i]
+        na1 -= nvl0 * qd[i]
+        ndw0 += nw1 * qd[i]
+        ndw1 -= nw0 * qd[i]
+        vl0, vl1, vl2, w0, w1, w2 = nvl0, nvl1, nvl2, nw0, nw1, nw2
+        al0, al1, al2, dw0, dw1, dw2 = na0, na1, na2, ndw0, ndw1, ndw2
+        V[i, 0], V[i, 1], V[i, 2], V[i, 3], V[i, 4], V[i, 5] = vl0, vl1, vl2, w0, w1, w2
+        A[i, 0], A[i, 1], A[i, 2], A[i, 3], A[i, 4], A[i, 5] = al0, al1, al2, dw0, dw1, dw2
+        # f = I a + v x* (I v); I (v, w) = (m (v - c x w), Ic w + c x (m (v - c x w)))
+        m = mass[i]
+        cx, cy, cz = lever[i, 0], lever[i, 1], lever[i, 2]
+        Ic = inertia[i]
+        e0, e1, e2 = _cross(cx, cy, cz, w0, w1, w2)
+        hl0, hl1, hl2 = m * (vl0 - e0), m * (vl1 - e1), m * (vl2 - e2)
+        g0, g1, g2 = _cross(cx, cy, cz, hl0, hl1, hl2)
+        ha0 = Ic[0, 0] * w0 + Ic[0, 1] * w1 + Ic[0, 2] * w2 + g0
+        ha1 = Ic[1, 0] * w0 + Ic[1, 1] * w1 + Ic[1, 2] * w2 + g1
+        ha2 = Ic[2, 0] * w0 + Ic[2, 1] * w1 + Ic[2, 2] * w2 + g2
+        e0, e1, e2 = _cross(cx, cy, cz, dw0, dw1, dw2)
+        fl0, fl1, fl2 = m * (al0 - e0), m * (al1 - e1), m * (al2 - e2)
+        g0, g1, g2 = _cross(cx, cy, cz, fl0, fl1, fl2)
+        fa0 = Ic[0, 0] * dw0 + Ic[0, 1] * dw1 + Ic[0, 2] * dw2 + g0
+        fa1 = Ic[1, 0] * dw0 + Ic[1, 1] * dw1 + Ic[1, 2] * dw2 + g1
+        fa2 = Ic[2, 0] * dw0 + Ic[2, 1] * dw1 + Ic[2, 2] * dw2 + g2
+        # v x* h = (w x h_lin, w x h_ang + v x h_lin)
+        k0, k1, k2 = _cross(w0, w1, w2, hl0, hl1, hl2)
+        fl0, fl1, fl2 = fl0 + k0, fl1 + k1, fl2 + k2
+        k0, k1, k2 = _cross(w0, w1, w2, ha0, ha1, ha2)
+        j0, j1, j2 = _cross(vl0, vl1, vl2, hl0, hl1, hl2)
+        F[i, 0], F[i, 1], F[i, 2] = fl0, fl1, fl2
+        F[i, 3], F[i, 4], F[i, 5] = fa0 + k0 + j0, fa1 + k1 + j1, fa2 + k2 + j2
+    for i in range(5, -1, -1):
+        tau[i] = F[i, 5]
+        if i == 0:
+            break
+        Ri = R[i]
+        fl0 = Ri[0, 0] * F[i, 0] + Ri[0, 1] * F[i, 1] + Ri[0, 2] * F[i, 2]
+        fl1 = Ri[1, 0] * F[i, 0] + Ri[1, 1] * F[i, 1] + Ri[1, 2] * F[i, 2]
+        fl2 = Ri[2, 0] * F[i, 0] + Ri[2, 1] * F[i, 1] + Ri[2, 2] * F[i, 2]
+        fa0 = Ri[0, 0] * F[i, 3] + Ri[0, 1] * F[i, 4] + Ri[0, 2] * F[i, 5]
+        fa1 = Ri[1, 0] * F[i, 3] + Ri[1, 1] * F[i, 4] + Ri[1, 2] * F[i, 5]
+        fa2 = Ri[2, 0] * F[i, 3] + Ri[2, 1] * F[i, 4] + Ri[2, 2] * F[i, 5]
+        c0, c1, c2 = _cross(jp[i, 0], jp[i, 1], jp[i, 2], fl0, fl1, fl2)
+        F[i - 1, 0] += fl0
+        F[i - 1, 1] += fl1
+        F[i - 1, 2] += fl2
+        F[i - 1, 3] += fa0 + c0
+        F[i - 1, 4] += fa1 + c1
+        F[i - 1, 5] += fa2 + c2
+
+
+_CHUNK = 256
+
+
+@nb.njit(cache=True, parallel=True)
+def _path_dynamics(q, qs, qss, jR, jp, mass, lever, inertia, gravity, tcp):
+    n = q.shape[0]
+    a = np.empty((n, 6))
+    b = np.empty((n, 6))
+    c = np.empty((n, 6))
+    p = np.empty((n, 3))
+    ps = np.empty((n, 3))
+    pss = np.empty((n, 3))
+    n_chunks = (n + _CHUNK - 1) // _CHUNK
+    for ch in nb.prange(n_chunks):
+        R = np.empty((6, 3, 3))
+        V = np.empty((6, 6))
+        A = np.empty((6, 6))
+        F = np.empty((6, 6))
+        zero = np.zeros(6)
+        z3 = np.zeros(3)
+        ag = -gravity
+        W = np.empty((3, 3))
+        W2 = np.empty((3, 3))
+        for k in range(ch * _CHUNK, min(n, (ch + 1) * _CHUNK)):
+            _chain(q[k], jR, R)
+            _rnea(R, jp, zero, zero, ag, mass, lever, inertia, c[k], V, A, F)
+            _rnea(R, jp, zero, qs[k], z3, mass, lever, inertia, a[k], V, A, F)
+            _rnea(R, jp, qs[k], qss[k], z3, mass, lever, inertia, b[k], V, A, F)
+            # world pose of joint 6: W = R_0 ... R_5, o = sum W_{i-1} p_i
+            o0 = o1 = o2 = 0.0
+            for r in range(3):
+                for s in range(3):
+                    W[r, s] = 1.0 if r == s else 0.0
+            for i in range(6):
+                o0 += W[0, 0] * jp[i, 0] + W[0, 1] * jp[i, 1] + W[0, 2] * jp[i, 2]
+                o1 += W[1, 0] * jp[i, 0] + W[1, 1] * jp[i, 1] + W[1, 2] * jp[i, 2]
+                o2 += W[2, 0] * jp[i, 0] + W[2, 1] * jp[i, 1] + W[2, 2] * jp[i, 2]
+                for r in range(3):
+                    for s in range(3):
+                        W2[r, s] = (
+                            W[r, 0] * R[i, 0, s] + W[r, 1] * R[i, 1, s] + W[r, 2] * R[i, 2, s]
+                        )
+                W[:, :] = W2
+            t0, t1, t2 = tcp[0], tcp[1], tcp[2]
+            c0, c1, c2 = _cross(V[5, 3], V[5, 4], V[5, 5], t0, t1, t2)
+            v0, v1, v2 = V[5, 0] + c0, V[5, 1] + c1, V[5, 2] + c2
+            d0, d1, d2 = _cross(A[5, 3], A[5, 4], A[5, 5], t0, t1, t2)
+            e0, e1, e2 = _cross(V[5, 3], V[5, 4], V[5, 5], v0, v1, v2)
+            x0, x1, x2 = A[5, 0] + d0 + e0, A[5, 1] + d1 + e1, A[5, 2] + d2 + e2
+            p[k, 0], p[k, 1], p[k, 2] = o0, o1, o2
+            for r in range(3):
+                p[k, r] += W[r, 0] * t0 + W[r, 1] * t1 + W[r, 2] * t2
+                ps[k, r] = W[r, 0] * v0 + W[r, 1] * v1 + W[r, 2] * v2
+                pss[k, r] = W[r, 0] * x0 + W[r, 1] * x1 + W[r, 2] * x2
+    return p, ps, pss, a, b, c
+
+
+def path_dynamics(
+    tables: RobotTables, q: np.ndarray, qs: np.ndarray, qss: np.ndarray
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """``(p, p', p'', a, b, c)`` at path points ``q`` with ``q'``, ``q''`` (rows): the TCP
+    position and its first two path derivatives (base frame), and the torque constraint's
+    ``tau = a sdd + b sd^2 + c`` coefficients (see the module docstring)."""
+    t = tables
+    return _path_dynamics(
+        np.ascontiguousarray(q, dtype=float), np.ascontiguousarray(qs, dtype=float),
+        np.ascontiguousarray(qss, dtype=float), t.jR, t.jp, t.mass, t.lever, t.inertia,
+        t.gravity, t.tcp,
+    )  # fmt: skip
+
+
+@nb.njit(cache=True, parallel=True)
+def _inverse_dynamics(q, qd, qdd, jR, jp, mass, lever, inertia, gravity):
+    n = q.shape[0]
+    tau = np.empty((n, 6))
+    n_chunks = (n + _CHUNK - 1) // _CHUNK
+    for ch in nb.prange(n_chunks):
+        R = np.empty((6, 3, 3))
+        V = np.empty((6, 6))
+        A = np.empty((6, 6))
+        F = np.empty((6, 6))
+        ag = -gravity
+        for k in range(ch * _CHUNK, min(n, (ch + 1) * _CHUNK)):
+            _chain(q[k], jR, R)
+            _rnea(R, jp, qd[k], qdd[k], ag, mass, lever, inertia, tau[k], V, A, F)
+    return tau
+
+
+def inverse_dynamics(
+    tables: RobotTables, q: np.ndarray, qd: np.ndarray, qdd: np.ndarray
+) -> np.ndarray:
+    """``tau = M(q) qdd + C(q, qd) qd + g(q)`` for rows of ``q``, ``qd``, ``qdd`` (RNEA)."""
+    t = tables
+    f = np.ascontiguousarray
+    return _inverse_dynamics(
+        f(q, dtype=float), f(qd, dtype=float), f(qdd, dtype=float), t.jR, t.jp, t.mass,
+        t.lever, t.inertia, t.gravity,
+    )  # fmt: skip
+
+
+# -- splines -------------------------------------------------------------------------------
+
+
+@nb.njit(cache=True, parallel=True)
+def _spline_eval(pid, s, knot_off, knots, coef):
+    """``q, q', q''`` of piece ``pid[k]``'s cubic at its local ``s[k]``; also the knot
+    interval ``s`` lies in counting a point on a knot to the right one (``right``) and to the
+    left one (``left``), clipped to the piece (``np.searchsorted`` sides minus one)."""
+    n = len(s)
+    q = np.empty((n, 6))
+    qs = np.empty((n, 6))
+    qss = np.empty((n, 6))
+    right = np.empty(n, dtype=np.int64)
+    left = np.empty(n, dtype=np.int64)
+    for k in nb.prange(n):
+        lo = knot_off[pid[k]]
+        m = knot_off[pid[k] + 1] - lo  # knots of the piece
+        x = s[k]
+        # right: last knot index j with knots[j] <= x; left: last with knots[j] < x
+        a, b = 0, m
+        while a < b:
+            h = (a + b) // 2
+            if knots[lo + h] <= x:
+                a = h + 1
+            else:
+                b = h
+        r = min(max(a - 1, 0), m - 2)
+        a, b = 0, m
+        while a < b:
+            h = (a + b) // 2
+            if knots[lo + h] < x:
+                a = h + 1
+            else:
+                b = h
+        right[k] = r
+        left[k] = min(max(a - 1, 0), m - 2)
+        iv = lo - pid[k] + r  # coefficient rows: one fewer than knots per piece
+        d = x - knots[lo + r]
+        for j in range(6):
+            c0, c1, c2, c3 = coef[iv, 0, j], coef[iv, 1, j], coef[iv, 2, j], coef[iv, 3, j]
+            q[k, j] = ((c0 * d + c1) * d + c2) * d + c3
+            qs[k, j] = (3.0 * c0 * d + 2.0 * c1) * d + c2
+            qss[k, j] = 6.0 * c0 * d + 2.0 * c1
+    return q, qs, qss, right, left
+
+
+# -- TOPP-RA -------------------------------------------------------------------------------
+
+#: Most rows of one stage's LP: 2 sides x (6 joint accelerations + 6 torques + 3 TCP axes)
+#: x 2 gridpoints, plus the two rows of the next controllable set.
+_ROWS = 2 * 15 * 2 + 2
+#: Feasibility tolerance of ``h = L - U`` relative to the size of the bounds on ``u``.
+_TOL = 1e-10
+
+
+@nb.njit(cache=True)
+def _stage_rows(g, ds, qs, qss, ta, tb, tc, ps, pss, a_lim, tau_lim, a_tcp, ra, rb, rc):
+    """Rows ``ra u + rb x <= rc`` of stage ``g`` (gridpoints g, g + 1); returns their count."""
+    n = 0
+    for side in range(2):
+        h = g + side
+        f = 2.0 * ds if side == 1 else 0.0  # x_{g+1} = x + 2 ds u
+        for j in range(6):
+            al = qs[h, j] + f * qss[h, j]
+            be = qss[h, j]
+            ra[n], rb[n], rc[n] = al, be, a_lim[j]
+            ra[n + 1], rb[n + 1], rc[n + 1] = -al, -be, a_lim[j]
+            al = ta[h, j] + f * tb[h, j]
+            be = tb[h, j]
+            ra[n + 2], rb[n + 2], rc[n + 2] = al, be, tau_lim[j] - tc[h, j]
+            ra[n + 3], rb[n + 3], rc[n + 3] = -al, -be, tau_lim[j] + tc[h, j]
+            n += 4
+        for j in range(3):
+            be = pss[h, j]
+            al = ps[h, j] + f * be
+            if al == 0.0 and be == 0.0:
+                continue  # no TCP acceleration limit at this gridpoint
+            ra[n], rb[n], rc[n] = al, be, a_tcp
+            ra[n + 1], rb[n + 1], rc[n + 1] = -al, -be, a_tcp
+            n += 2
+    return n
+
+
+@nb.njit(cache=True)
+def _bounds(n, ra, rb, rc, x):
+    """``(L, dL/dx, U, dU/dx)``: the largest lower and smallest upper bound on ``u`` at ``x``
+    over rows with ``ra != 0`` (``-inf``/``inf`` when there is none)."""
+    lo = -np.inf
+    up = np.inf
+    dlo = 0.0
+    dup = 0.0
+    for r in range(n):
+        a = ra[r]
+        if a > 0.0:
+            v = (rc[r] - rb[r] * x) / a
+            if v < up:
+                up = v
+                dup = -rb[r] / a
+        elif a < 0.0:
+            v = (rc[r] - rb[r] * x) / a
+            if v > lo:
+                lo = v
+                dlo = -rb[r] / a
+    return lo, dlo, up, dup
+
+
+@nb.njit(cache=True)
+def _edge(n, ra, rb, rc, x, xmin, xmax, upward):
+    """The end of ``{x in [xmin, xmax] : L(x) <= U(x)}`` nearest ``x`` (``xmax`` when
+    ``upward`` is False, i.e. moving down from the top; ``xmin`` when True), by Newton steps
+    on the convex ``h = L - U``; NaN when the set is empty."""
+    for _ in range(200):
+        lo, dlo, up, dup = _bounds(n, ra, rb, rc, x)
+        h = lo - up
+        if h <= _TOL * (1.0 + abs(lo) + abs(up)) or not math.isfinite(h):
+            return x
+        slope = dlo - dup
+        if upward:
+            if slope >= 0.0:
+                return np.nan
+        elif slope <= 0.0:
+            return np.nan
+        x_new = x - h / slope
+        if x_new == x:
+            return x
+        x = x_new
+        if x < xmin - 1e-12 * (1.0 + abs(xmin)) or x > xmax + 1e-12 * (1.0 + abs(xmax)):
+            return np.nan
+    return x
+
+
+@nb.njit(cache=True)
+def _solve_one(g0, g1, s, qs, qss, ta, tb, tc, ps, pss, xmax, a_lim, tau_lim, a_tcp, x, klo, khi):
+    """TOPP-RA of the problem on gridpoints ``g0 .. g1`` (inclusive), rest to rest. Writes
+    ``x``; returns -1, or the first stage whose controllable set is empty (``g1 - g0`` when
+    the start at rest is not controllable)."""
+    ra = np.empty(_ROWS)
+    rb = np.empty(_ROWS)
+    rc = np.empty(_ROWS)
+    klo[g1] = 0.0
+    khi[g1] = 0.0
+    for g in range(g1 - 1, g0 - 1, -1):
+        ds = s[g + 1] - s[g]
+        n = _stage_rows(g, ds, qs, qss, ta, tb, tc, ps, pss, a_lim, tau_lim, a_tcp, ra, rb, rc)
+        ra[n], rb[n], rc[n] = 2.0 * ds, 1.0, khi[g + 1]
+        ra[n + 1], rb[n + 1], rc[n + 1] = -2.0 * ds, -1.0, -klo[g + 1]
+        n += 2
+        xl, xh = 0.0, xmax[g]
+        # rows without u bound x directly
+        for r in range(n):
+            if ra[r] == 0.0:
+                if rb[r] > 0.0:
+                    xh = min(xh, rc[r] / rb[r])
+                elif rb[r] < 0.0:
+                    xl = max(xl, rc[r] / rb[r])
+        if xl > xh:
+            return g - g0
+        hi = _edge(n, ra, rb, rc, xh, xl, xh, False)
+        lo = _edge(n, ra, rb, rc, xl, xl, xh, True)
+        if math.isnan(hi) or math.isnan(lo):
+            return g - g0
+        klo[g] = lo
+        khi[g] = max(hi, lo)
+    if klo[g0] > 1e-9 * (1.0 + khi[g0]):
+        return g1 - g0
+    x[g0] = 0.0
+    for g in range(g0, g1):
+        ds = s[g + 1] - s[g]
+        n = _stage_rows(g, ds, qs, qss, ta, tb, tc, ps, pss, a_lim, tau_lim, a_tcp, ra, rb, rc)
+        ra[n], rb[n], rc[n] = 2.0 * ds, 1.0, khi[g + 1]
+        n += 1
+        _, _, up, _ = _bounds(n, ra, rb, rc, x[g])
+        xn = x[g] + 2.0 * ds * up
+        x[g + 1] = min(max(xn, klo[g + 1], 0.0), khi[g + 1])
+    x[g1] = 0.0
+    return -1
+
+
+@nb.njit(cache=True, parallel=True)
+def _topp_batch(off, s, qs, qss, ta, tb, tc, ps, pss, xmax, a_lim, tau_lim, a_tcp):
+    G = len(s)
+    x = np.zeros(G)
+    klo = np.zeros(G)
+    khi = np.zeros(G)
+    P = len(off) - 1
+    status = np.full(P, -1, dtype=np.int64)
+    for k in nb.prange(P):
+        status[k] = _solve_one(
+            off[k], off[k + 1] - 1, s, qs, qss, ta, tb, tc, ps, pss, xmax, a_lim, tau_lim,
+            a_tcp, x, klo, khi,
+        )  # fmt: skip
+    return x, status
+
+
+def topp_batch(
+    off: np.ndarray,
+    s: np.ndarray,
+    qs: np.ndarray,
+    qss: np.ndarray,
+    torque: tuple[np.ndarray, np.ndarray, np.ndarray],
+    tcp: tuple[np.ndarray, np.ndarray],
+    xmax: np.ndarray,
+    a_lim: np.ndarray,
+    tau_lim: np.ndarray,
+    a_tcp: float,
+) -> tuple[np.ndarray, np.ndarray]:
+    """Rest-to-rest TOPP-RA of many problems at once.
+
+    Problem ``k`` has gridpoints ``off[k] .. off[k+1] - 1`` of the concatenated arrays
+    (``s``: path positions, increasing within a problem). Constraints per gridpoint:
+    ``|q' u + q'' x| <= a_lim``, ``|a u + b x + c| <= tau_lim`` (``torque = (a, b, c)``),
+    ``|p' u + p'' x| <= a_tcp`` per axis (``tcp = (p', p'')``, rows of zeros: none there),
+    all interpolated over each grid interval, and ``0 <= x <= xmax``.
+
+    Returns ``(x, status)``: ``x = sd^2`` per gridpoint, and per problem -1 (solved) or
+    the stage (gridpoint index within the problem) where it is infeasible.
+    """
+    f = np.ascontiguousarray
+    return _topp_batch(
+        f(off, dtype=np.int64), f(s, dtype=float), f(qs, dtype=float), f(qss, dtype=float),
+        f(torque[0], dtype=float), f(torque[1], dtype=float), f(torque[2], dtype=float),
+        f(tcp[0], dtype=float), f(tcp[1], dtype=float), f(xmax, dtype=float),
+        f(a_lim, dtype=float), f(tau_lim, dtype=float), float(a_tcp),
+    )  # fmt: skip
+
+
+# -- limits between gridpoints -------------------------------------------------------------
+
+#: Points per grid interval where the velocity is checked (as ``planner.retime._CHECKS``).
+_CHECKS = 4
+
+
+@nb.njit(cache=True)
+def _derivs_at(lo, m, cbase, knots, coef, x, qs, qss):
+    """``q'``, ``q''`` at ``x`` of the piece whose knots are ``knots[lo : lo + m]`` and
+    whose coefficient rows start at ``cbase`` (into ``qs``, ``qss``, (6,) each)."""
+    a, b = 0, m
+    while a < b:
+        h = (a + b) // 2
+        if knots[lo + h] <= x:
+            a = h + 1
+        else:
+            b = h
+    r = min(max(a - 1, 0), m - 2)
+    d = x - knots[lo + r]
+    iv = cbase + r
+    for j in range(6):
+        c0, c1, c2 = coef[iv, 0, j], coef[iv, 1, j], coef[iv, 2, j]
+        qs[j] = (3.0 * c0 * d + 2.0 * c1) * d + c2
+        qss[j] = 6.0 * c0 * d + 2.0 * c1
+
+
+@nb.njit(cache=True, parallel=True)
+def _overshoot_batch(off, pid, s, x, knot_off, knots, coef, v_lim, a_lim):
+    """Per grid interval (at the index of its first gridpoint; a problem's last gridpoint
+    gets 0), the largest ratio of a joint velocity or acceleration to its limit inside it:
+    the velocity at ``_CHECKS`` instants, the acceleration exactly (a quadratic in ``s``
+    within a knot interval: its peak is at an end or at its vertex; see
+    ``planner.retime._overshoot``)."""
+    G = len(s)
+    ratio = np.zeros(G)
+    P = len(off) - 1
+    for k in nb.prange(P):
+        p = pid[off[k]]
+        lo = knot_off[p]
+        m = knot_off[p + 1] - lo
+        cbase = lo - p
+        qs = np.empty(6)
+        qss = np.empty(6)
+        q0 = np.empty(6)
+        q00 = np.empty(6)
+        q1 = np.empty(6)
+        q11 = np.empty(6)
+        for g in range(off[k], off[k + 1] - 1):
+            ds = s[g + 1] - s[g]
+            x0 = max(x[g], 0.0)
+            x1 = max(x[g + 1], 0.0)
+            sd0 = math.sqrt(x0)
+            sd1 = math.sqrt(x1)
+            u = (x1 - x0) / (2.0 * ds)
+            if sd0 + sd1 <= 0.0:
+                # Stalled: the greedy pass met a pinched controllable set on a coarse grid
+                # (toppra leaves sd ~ 1e-4 there, a crawl of seconds); refine it.
+                ratio[g] = np.inf
+                continue
+            dt = 2.0 * ds / (sd0 + sd1)
+            worst = 0.0
+            for c in range(_CHECKS):
+                tau = (c + 0.5) / _CHECKS * dt
+                sc = min(max(s[g] + sd0 * tau + 0.5 * u * tau * tau, s[g]), s[g + 1])
+                sd = max(sd0 + u * tau, 0.0)
+                _derivs_at(lo, m, cbase, knots, coef, sc, qs, qss)
+                for j in range(6):
+                    worst = max(worst, abs(qs[j] * sd) / v_lim[j])
+                    worst = max(worst, abs(qs[j] * u + qss[j] * sd * sd) / a_lim[j])
+            _derivs_at(lo, m, cbase, knots, coef, s[g], q0, q00)
+            _derivs_at(lo, m, cbase, knots, coef, s[g + 1], q1, q11)
+            _derivs_at(lo, m, cbase, knots, coef, s[g] + 0.5 * ds, qs, qss)
+            xm = x0 + u * ds
+            for j in range(6):
+                f0 = q0[j] * u + q00[j] * x0
+                f1 = q1[j] * u + q11[j] * x1
+                fm = qs[j] * u + qss[j] * xm
+                b = 4.0 * fm - 3.0 * f0 - f1
+                c2 = 2.0 * (f0 + f1) - 4.0 * fm
+                t = 0.0
+                if c2 != 0.0:
+                    t = min(max(-b / (2.0 * c2), 0.0), 1.0)
+                fv = f0 + b * t + c2 * t * t
+                worst = max(worst, max(abs(f0), abs(f1), abs(fv)) / a_lim[j])
+            ratio[g] = worst
+    return ratio
+
+
+# -- the plan's pieces, batched ------------------------------------------------------------
+
+
+@dataclass
+class _Item:
+    """One moving piece: its segment view, spline, knots, press flags, interval owners,
+    current grid, and the best profile so far ``(grid, sd, sdd, ts, worst excess ratio)``."""
+
+    index: int
+    seg: PathSegment
+    path: object
+    knots: np.ndarray
+    press: np.ndarray
+    owner: np.ndarray
+    grid: np.ndarray
+    best: tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, float] | None = None
+
+
+def threads_for(settings: RetimeSettings) -> int:
+    """Threads of the compiled loops: ``settings.workers`` (0: one per core this process may
+    use, or 1 in a child process, as ``planner.retime.workers_for``)."""
+    if settings.workers == 0 and multiprocessing.parent_process() is not None:
+        return 1
+    n = settings.workers or len(os.sched_getaffinity(0))
+    return max(1, min(n, int(nb.config.NUMBA_NUM_THREADS)))  # type: ignore[attr-defined]
+
+
+def retime_pieces(
+    pieces: list[Piece], plan: JointPlan, robot: RobotModel, settings: RetimeSettings
+) -> list[SegmentProfile]:
+    """:func:`planner.retime.retime_piece` of every piece (same constraints, grid and
+    refinement), all pieces of a refinement round solved in one compiled call.
+
+    Raises:
+        SegmentRetimingError: TOPP-RA found no parametrisation of a piece (the first one).
+    """
+    from planner import retime as rt
+
+    nb.set_num_threads(threads_for(settings))
+    v_lim, a_lim, tau_lim = settings.limits(robot)
+    tables = tables_for(robot)
+    kinds = np.array([s.kind for s in plan.segments])
+    profiles: list[SegmentProfile | None] = [None] * len(pieces)
+    items: list[_Item] = []
+    prep = []
+    for k, piece in enumerate(pieces):
+        path, knots, _ = piece.spline or rt.joint_path(piece.q)
+        moving = np.linalg.norm(np.diff(piece.q, axis=0), axis=1) > rt._DUPLICATE_STEP
+        owner = piece.owner[moving]
+        first = int(piece.owner[0])
+        seg0 = plan.segments[first]
+        seg = PathSegment(seg0.kind, seg0.stroke, piece.q, piece.tcp, piece.press)
+        keep = np.concatenate(([True], moving))
+        press = rt._press_at_knots(seg, np.cumsum(keep) - 1, len(knots))
+        if path is None:
+            profiles[k] = replace(rt._static_profile(seg, knots, press), owner=np.full(0, first))
+            continue
+        prep.append((k, seg, path, knots, press, owner, piece.tcp[keep]))
+    if not prep:
+        return profiles  # type: ignore[return-value]
+    # Zone speeds as retime_piece sets them, the tip heights of all pieces in one call.
+    own = np.concatenate([o for *_, o, _ in prep])
+    h0 = rt._heights(plan, np.concatenate([tk[:-1] for *_, tk in prep]), own)
+    h1 = rt._heights(plan, np.concatenate([tk[1:] for *_, tk in prep]), own)
+    v_all = np.minimum(
+        rt._zone_speed(kinds[own], h0, settings), rt._zone_speed(kinds[own], h1, settings)
+    )
+    cut = np.cumsum([len(o) for *_, o, _ in prep])[:-1]
+    for (k, seg, path, knots, press, owner, tk), v, a, b in zip(
+        prep, np.split(v_all, cut), np.split(h0, cut), np.split(h1, cut), strict=True
+    ):
+        cap = rt._sd_cap(tk, knots, v)
+        levels = rt._level_crossings(knots, a, b, (0.0, settings.contact_zone))
+        grid = rt._initial_grid(settings, path, knots, (v_lim, a_lim), cap, levels)
+        items.append(_Item(k, seg, path, knots, press, owner, grid))
+    # All splines as one table: piece p's knots are knots[knot_off[p] : knot_off[p + 1]],
+    # its cubic coefficients rows knot_off[p] - p onwards (one interval fewer than knots).
+    knot_off = np.concatenate(([0], np.cumsum([len(it.knots) for it in items]))).astype(np.int64)
+    knots = np.concatenate([it.knots for it in items])
+    coef = np.ascontiguousarray(
+        np.concatenate([np.transpose(it.path.cspl.c, (1, 0, 2)) for it in items])  # type: ignore[attr-defined]
+    )
+    owner_all = np.concatenate([it.owner for it in items])
+    row0 = knot_off[:-1] - np.arange(len(items))
+    active = np.arange(len(items))
+    for _ in range(rt._REFINE_ROUNDS + 1):
+        lens = np.array([len(items[i].grid) for i in active])
+        off = np.concatenate(([0], np.cumsum(lens))).astype(np.int64)
+        s = np.concatenate([items[i].grid for i in active])
+        pid = np.repeat(active, lens).astype(np.int64)
+        q, qs, qss, right, left = _spline_eval(pid, s, knot_off, knots, coef)
+        p, ps, pss, ta, tb, tc = path_dynamics(tables, q, qs, qss)
+        own_r, own_l = owner_all[row0[pid] + right], owner_all[row0[pid] + left]
+        k_r, k_l = kinds[own_r], kinds[own_l]
+        paint = (k_r == "paint") | (k_l == "paint")
+        v = np.minimum(
+            rt._zone_speed(k_r, rt._heights(plan, p, own_r), settings),
+            rt._zone_speed(k_l, rt._heights(plan, p, own_l), settings),
+        )
+        with np.errstate(divide="ignore"):
+            x_vel = np.min((v_lim / np.abs(qs)) ** 2, axis=1)
+        xmax = np.minimum(v**2 / np.maximum(np.einsum("ij,ij->i", ps, ps), 1e-300), x_vel)
+        tcp_rows = (np.where(paint[:, None], ps, 0.0), np.where(paint[:, None], pss, 0.0))
+        x, status = topp_batch(
+            off, s, qs, qss, (ta, tb, tc), tcp_rows, xmax, a_lim, tau_lim,
+            settings.tcp_acceleration,
+        )  # fmt: skip
+        failed = np.flatnonzero(status >= 0)
+        if len(failed):
+            f0 = int(failed[0])
+            it = items[int(active[f0])]
+            raise rt.SegmentRetimingError(
+                int(it.owner[0]), it.seg.kind,
+                f"TOPP-RA found no feasible parametrisation (stage {status[f0]} of "
+                f"{lens[f0] - 1}) over {lens[f0]} gridpoints, path length {it.knots[-1]:.4g} rad",
+            )  # fmt: skip
+        ratio = _overshoot_batch(off, pid, s, x, knot_off, knots, coef, v_lim, a_lim)
+        again = []
+        for j, i in enumerate(active.tolist()):
+            it = items[i]
+            g0, g1 = int(off[j]), int(off[j + 1])
+            grid = it.grid
+            sd = np.sqrt(np.maximum(x[g0:g1], 0.0))
+            sd[0] = sd[-1] = 0.0
+            sdd = (sd[1:] ** 2 - sd[:-1] ** 2) / (2.0 * np.diff(grid))
+            ts = rt._times(grid, sd)
+            r = ratio[g0 : g1 - 1]
+            worst = float(r.max(initial=0.0))
+            if it.best is None or worst < it.best[4]:
+                it.best = (grid, sd, sdd, ts, worst)
+            bad = np.flatnonzero(r > 1.0 + rt._LIMIT_SLACK)
+            if len(bad) == 0:
+                continue
+            bad = np.unique(np.clip(np.concatenate((bad - 1, bad, bad + 1)), 0, len(grid) - 2))
+            bad = bad[np.diff(grid)[bad] > rt._MIN_STEP]
+            if len(bad) == 0:
+                continue
+            f = np.array([0.25, 0.5, 0.75])
+            it.grid = np.union1d(grid, (grid[bad, None] + f * np.diff(grid)[bad, None]).ravel())
+            again.append(i)
+        if not again:
+            break
+        active = np.array(again)
+    for it in items:
+        assert it.best is not None
+        grid, sd, sdd, ts, worst = it.best
+        if not np.isfinite(ts[-1]):
+            raise rt.SegmentRetimingError(
+                int(it.owner[0]), it.seg.kind, "path velocity vanishes inside the segment"
+            )
+        rt._report_excess(int(it.owner[0]), worst)
+        profiles[it.index] = rt.SegmentProfile(
+            it.seg,
+            it.path,
+            it.knots,
+            it.press,
+            grid,
+            sd,
+            sdd,
+            ts,
+            it.owner,
+        )
+    return profiles  # type: ignore[return-value]
