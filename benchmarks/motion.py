@@ -17,10 +17,13 @@ continuous (the default). For each it prints
 * ``within10``: share of painting samples within 10 % of the paint speed;
 * time in each segment kind [s], and the retiming wall time [s].
 
-``--cost`` adds, per case, the retiming wall with one process and with the pool
-(``RetimeSettings.workers``), and for ``before`` and the default the cost model of
-:func:`cost_model`: problems (paths), solves, gridpoints, CPU per path and the fitted set-up
-per problem and cost per gridpoint.
+``--cost`` adds, per case, the ``retime()`` wall of the default (compiled TOPP-RA pass,
+:mod:`planner.retime_pass`) with one thread and with ``RetimeSettings.workers`` threads,
+and of toppra on the same problems (``solver="seidel"``, its process pool), side by side;
+and for ``before``, toppra and the default the cost model of :func:`cost_model`: problems
+(paths), solves, gridpoints, CPU per path and the set-up per problem and cost per
+gridpoint (fitted for toppra; totals per unit for the compiled pass, which solves all
+pieces of a round in one call).
 
 TCP speeds come from independent forward kinematics (the validator's DH chain) of the
 sampled ``q``, differenced over the controller period. Plans are cached (pickled) in
@@ -49,6 +52,7 @@ from planner.check import ValidationSettings, validate_plan
 from planner.path.plan import plan_drawing
 from planner.pipeline import StrokeOptions
 from planner.retime import RetimeSettings, plan_pieces, retime, workers_for
+from planner.retime_pass import threads_for
 from planner.settings import PlanSettings
 from planner.types import SEGMENT_KINDS, JointPlan, Trajectory
 from robot import irb120
@@ -200,6 +204,8 @@ def cost_model(plan: JointPlan, robot: RobotModel, settings: RetimeSettings) -> 
     t0 = time.process_time()
     pieces = rt.plan_pieces(plan, robot, settings)
     t_cut = time.process_time() - t0
+    if settings.solver == "compiled":
+        return _compiled_cost(plan, robot, settings, pieces, t_cut)
     common, _, _ = rt.segment_constraints(robot, settings)
     solves = [0, 0]
     original = rt.talgo.TOPPRA
@@ -229,15 +235,40 @@ def cost_model(plan: JointPlan, robot: RobotModel, settings: RetimeSettings) -> 
     }  # fmt: skip
 
 
+def _compiled_cost(
+    plan: JointPlan, robot: RobotModel, settings: RetimeSettings, pieces: list, t_cut: float
+) -> dict[str, float]:
+    """:func:`cost_model` of the compiled pass (``solver="compiled"``): it solves all pieces
+    of a refinement round in one call, so there is no per-piece time to fit; the figures
+    are the totals over the plan divided by the problems (paths) and by the gridpoints
+    solved (refinement re-solves included). CPU of this process (all its threads)."""
+    from planner.retime_pass import retime_pieces
+
+    stats: dict[str, float] = {}
+    retime_pieces(pieces[:2], plan, robot, settings)  # load the compiled code first
+    t0 = time.process_time()
+    retime_pieces(pieces, plan, robot, settings, stats)
+    t_solve = time.process_time() - t0
+    return {
+        "pieces": len(pieces), "gridpoints": stats["gridpoints"], "cut_s": t_cut,
+        "solve_s": t_solve, "per_path_ms": 1e3 * t_solve / max(stats["problems"], 1),
+        "per_gridpoint_us": 1e6 * t_solve / max(stats["solved_gridpoints"], 1),
+        "solves": int(stats["solves"]), "solved_gridpoints": int(stats["solved_gridpoints"]),
+        "ms_per_path": 1e3 * t_solve / max(len(pieces), 1),
+    }  # fmt: skip
+
+
 def before_settings(new: RetimeSettings) -> RetimeSettings:
     """The continuous timing with the previous round's choices, for side-by-side figures:
     the length and chord-error grid (``GridPolicy(interval=None)``), the contact crawl
-    below the paper (``press_speed = contact_speed``), one process. The fixes (exact
+    below the paper (``press_speed = contact_speed``), one process, and toppra's solver
+    (``solver="seidel"``, per piece) instead of the compiled pass. The fixes (exact
     between-gridpoint check, zone ends as gridpoints, dips slow only near the paint) apply
     to both, so this is close to, not identical with, the previous round's timing."""
     return replace(
-        new, grid=replace(new.grid, interval=None), press_speed=new.contact_speed, workers=1
-    )
+        new, grid=replace(new.grid, interval=None), press_speed=new.contact_speed, workers=1,
+        solver="seidel",
+    )  # fmt: skip
 
 
 def _timed(fn: Callable[[], Trajectory], repeats: int) -> tuple[Trajectory, float]:
@@ -293,22 +324,29 @@ def run(
             )
             sys.stdout.flush()
         if cost:  # continuous timing only (rest to rest: benchmarks/bench_retime.py)
+            toppra = replace(new, solver="seidel")  # the previous solver, same problems
             _, wall1 = _timed(partial(retime, plan, robot, serial), repeats)
             _, wall_n = _timed(partial(retime, plan, robot, new), repeats)
-            workers = workers_for(new, len(plan_pieces(plan, robot, new)))
+            _, wall_t = _timed(partial(retime, plan, robot, toppra), repeats)
+            threads = threads_for(new)
+            procs = workers_for(toppra, len(plan_pieces(plan, robot, new)))
             print(
-                f"{case.name:11} pool        retime wall 1 process {wall1:.2f} s, "
-                f"{workers} processes {wall_n:.2f} s: speed-up {wall1 / wall_n:.2f}"
+                f"{case.name:11} wall        retime() compiled: 1 thread {wall1:.2f} s, "
+                f"{threads} threads {wall_n:.2f} s; toppra ({procs} processes) {wall_t:.2f} s: "
+                f"toppra / compiled {wall_t / wall_n:.1f}"
             )
-            for label, settings in (("before", before), ("continuous", serial)):
+            for label, settings in (
+                ("before", before), ("toppra", replace(toppra, workers=1)), ("continuous", serial)
+            ):  # fmt: skip
                 c = cost_model(plan, robot, settings)
+                fit = "per unit" if settings.solver == "compiled" else "fit"
                 print(
                     f"{case.name:11} {label:11} cost (CPU): {c['pieces']} problems, "
                     f"{c['solves']} solves over {c['solved_gridpoints']} gridpoints, "
                     f"{c['gridpoints']:.0f} final; cutting {c['cut_s']:.2f} s, solving "
-                    f"{c['solve_s']:.2f} s = {c['ms_per_path']:.2f} ms a path; fit "
-                    f"{c['per_path_ms']:.2f} ms a problem + "
-                    f"{c['per_gridpoint_us']:.1f} us a gridpoint"
+                    f"{c['solve_s']:.2f} s = {c['ms_per_path']:.2f} ms a path; {fit} "
+                    f"{c['per_path_ms']:.3f} ms a problem + "
+                    f"{c['per_gridpoint_us']:.2f} us a gridpoint"
                 )
             sys.stdout.flush()
     return failures

@@ -395,7 +395,27 @@ def joint_path(q: np.ndarray) -> tuple[toppra.SplineInterpolator | None, np.ndar
         return None, knots, group
     qk = q[keep].copy()
     qk[-1] = q[-1]  # the segment must end exactly where the next one starts
-    return toppra.SplineInterpolator(knots, qk), knots, group
+    return _Spline(knots, qk), knots, group
+
+
+class _Spline(toppra.SplineInterpolator):
+    """``toppra.SplineInterpolator(knots, q)`` (not-a-knot cubic, the same spline to
+    round-off: a test compares them), set up without ``scipy.interpolate.CubicSpline``'s
+    input checks and dense 3-point solve (about 1 ms a path; the continuous timing builds
+    thousands of them while cutting a plan)."""
+
+    def __init__(self, knots: np.ndarray, q: np.ndarray) -> None:
+        from scipy.interpolate import PPoly
+
+        from planner.retime_pass import cubic_coefficients, not_a_knot_slopes
+
+        x = np.asarray(knots, dtype=float)
+        self.ss_waypoints = x
+        self._q_waypoints = np.asarray(q, dtype=float)
+        c = cubic_coefficients(x, self._q_waypoints, not_a_knot_slopes(x, self._q_waypoints))
+        self.cspl = PPoly.construct_fast(c, x)
+        self.cspld = PPoly.construct_fast(c[:-1] * np.array([3.0, 2.0, 1.0])[:, None, None], x)
+        self.cspldd = PPoly.construct_fast(c[:-2] * np.array([6.0, 2.0])[:, None, None], x)
 
 
 @dataclass(frozen=True)
@@ -1099,7 +1119,28 @@ def _split(whole: Piece, cuts: np.ndarray) -> list[Piece]:
     ]
 
 
+_KINDS: dict[int, tuple[object, np.ndarray]] = {}
+
+
+def _kinds(plan: JointPlan) -> np.ndarray:
+    """The kind of each plan segment as an array (built once per segment list: the cutting
+    looks them up for every piece it tries)."""
+    key = id(plan.segments)
+    hit = _KINDS.get(key)
+    if hit is None or hit[0] is not plan.segments:
+        hit = (plan.segments, np.array([s.kind for s in plan.segments]))
+        _KINDS.clear()
+        _KINDS[key] = hit
+    return hit[1]
+
+
 def _tcp_position(robot: RobotModel, q: np.ndarray) -> np.ndarray:
+    from planner import retime_pass
+
+    try:  # compiled forward kinematics of the 6R arm (equal to pinocchio's, a test)
+        return retime_pass.tcp_positions(retime_pass.tables_for(robot), q)
+    except ValueError:
+        pass
     out = np.empty((len(q), 3))
     for i, qi in enumerate(q):
         pin.forwardKinematics(robot.model, robot.data, qi)
@@ -1125,7 +1166,7 @@ def _blend_cuts(
     dev = np.linalg.norm(path(mid) - lin, axis=1)
     # Intervals on or near the paper (painted, or the vertical moves in the contact zone)
     # are held to the tracking budget in TCP space; free-air ones to a joint-space one.
-    near = np.isin([plan.segments[k].kind for k in piece.owner[moving]], _STROKE_KINDS)
+    near = np.isin(_kinds(plan)[piece.owner[moving]], _STROKE_KINDS)
     painted = near | piece.press[keep][:-1] | piece.press[keep][1:]
     bad = ~painted & (dev > settings.air_tolerance)
     check = np.flatnonzero(painted & (TCP_LEVER * dev > 0.2 * settings.blend_tolerance))
@@ -1472,7 +1513,7 @@ def _heights(plan: JointPlan, p: np.ndarray, owner: np.ndarray) -> np.ndarray:
     ps = plan.settings  # a dict in plans pickled by older trees (benchmark caches)
     default = PlanSettings().dip_depth
     depth = float(ps.get("dip_depth", default) if isinstance(ps, dict) else ps.dip_depth)
-    for k in np.unique(owner):
+    for k in np.unique(owner[_kinds(plan)[owner] == "dip"]):  # (dips only: fast on long plans)
         seg = plan.segments[int(k)]
         if seg.kind != "dip":
             continue

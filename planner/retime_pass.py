@@ -121,6 +121,65 @@ def tables_for(robot: RobotModel) -> RobotTables:
     return _TABLES[key]
 
 
+# -- splines through waypoints --------------------------------------------------------------
+
+
+def not_a_knot_slopes(x: np.ndarray, y: np.ndarray) -> np.ndarray:
+    """Knot slopes ``s_i = q'(x_i)`` (n, d) of the C2 cubic spline through ``(x_i, y_i)`` with
+    not-a-knot ends (third derivative continuous at the second and the second-last knot),
+    the spline ``scipy.interpolate.CubicSpline`` builds by default: for ``0 < i < n - 1``
+
+    .. math::
+
+        h_i s_{i-1} + 2 (h_{i-1} + h_i) s_i + h_{i-1} s_{i+1}
+        = 3 (h_i m_{i-1} + h_{i-1} m_i),
+
+    with ``h_i = x_{i+1} - x_i`` and chord slopes ``m_i``; the end rows are the not-a-knot
+    conditions ``h_1 s_0 + (h_0 + h_1) s_1 = ((h_0 + 2 (h_0 + h_1)) h_1 m_0 + h_0^2 m_1) /
+    (h_0 + h_1)`` (mirrored at the end). Two knots: the chord (a line); three: the parabola
+    through them (``s_0 + s_1 = 2 m_0``, ``s_1 + s_2 = 2 m_1``)."""
+    from scipy.linalg.lapack import dgtsv
+
+    h = np.diff(x)
+    m = np.diff(y, axis=0) / h[:, None]
+    n = len(x)
+    if n == 2:
+        return np.vstack([m[0], m[0]])
+    if n == 3:
+        mid = (h[1] * m[0] + h[0] * m[1]) / (h[0] + h[1])
+        return np.vstack([2.0 * m[0] - mid, mid, 2.0 * m[1] - mid])
+    lower = np.empty(n - 1)
+    diag = np.empty(n)
+    upper = np.empty(n - 1)
+    b = np.empty((n, y.shape[1]))
+    diag[1:-1] = 2.0 * (h[:-1] + h[1:])
+    upper[1:] = h[:-1]
+    lower[:-1] = h[1:]
+    b[1:-1] = 3.0 * (h[1:, None] * m[:-1] + h[:-1, None] * m[1:])
+    d = x[2] - x[0]
+    diag[0], upper[0] = h[1], d
+    b[0] = ((h[0] + 2.0 * d) * h[1] * m[0] + h[0] ** 2 * m[1]) / d
+    d = x[-1] - x[-3]
+    diag[-1], lower[-1] = h[-2], d
+    b[-1] = (h[-1] ** 2 * m[-2] + (2.0 * d + h[-1]) * h[-2] * m[-1]) / d
+    # LAPACK's tridiagonal solver with partial pivoting (the not-a-knot rows are not
+    # diagonally dominant)
+    *_, slopes, info = dgtsv(lower, diag, upper, b, 1, 1, 1, 1)
+    if info != 0:
+        raise ValueError(f"not_a_knot_slopes: singular system (LAPACK info {info})")
+    return np.asarray(slopes)
+
+
+def cubic_coefficients(x: np.ndarray, y: np.ndarray, slopes: np.ndarray) -> np.ndarray:
+    """Piecewise-cubic (Hermite) coefficients (4, n - 1, d), highest power first, local
+    variable ``s - x_i``: ``c_3 = y_i``, ``c_2 = s_i``, ``c_1 = (m_i - s_i) / h_i - t_i``,
+    ``c_0 = t_i / h_i`` with ``t_i = (s_i + s_{i+1} - 2 m_i) / h_i``."""
+    h = np.diff(x)[:, None]
+    m = np.diff(y, axis=0) / h
+    t = (slopes[:-1] + slopes[1:] - 2.0 * m) / h
+    return np.stack([t / h, (m - slopes[:-1]) / h - t, slopes[:-1], y[:-1]])
+
+
 # -- rigid-body chain ----------------------------------------------------------------------
 
 
@@ -228,7 +287,7 @@ def _rnea(R, jp, qd, qdd, a0, mass, lever, inertia, tau, V, A, F):
 _CHUNK = 256
 
 
-@nb.njit(cache=True, parallel=True)
+@nb.njit(cache=True)
 def _path_dynamics(q, qs, qss, jR, jp, mass, lever, inertia, gravity, tcp):
     n = q.shape[0]
     a = np.empty((n, 6))
@@ -296,7 +355,40 @@ def path_dynamics(
     )  # fmt: skip
 
 
-@nb.njit(cache=True, parallel=True)
+@nb.njit(cache=True)
+def _tcp_positions(q, jR, jp, tcp):
+    n = q.shape[0]
+    out = np.empty((n, 3))
+    R = np.empty((6, 3, 3))
+    W = np.empty((3, 3))
+    W2 = np.empty((3, 3))
+    for k in range(n):
+        _chain(q[k], jR, R)
+        o0 = o1 = o2 = 0.0
+        for r in range(3):
+            for c in range(3):
+                W[r, c] = 1.0 if r == c else 0.0
+        for i in range(6):
+            o0 += W[0, 0] * jp[i, 0] + W[0, 1] * jp[i, 1] + W[0, 2] * jp[i, 2]
+            o1 += W[1, 0] * jp[i, 0] + W[1, 1] * jp[i, 1] + W[1, 2] * jp[i, 2]
+            o2 += W[2, 0] * jp[i, 0] + W[2, 1] * jp[i, 1] + W[2, 2] * jp[i, 2]
+            for r in range(3):
+                for c in range(3):
+                    W2[r, c] = W[r, 0] * R[i, 0, c] + W[r, 1] * R[i, 1, c] + W[r, 2] * R[i, 2, c]
+            W[:, :] = W2
+        out[k, 0] = o0 + W[0, 0] * tcp[0] + W[0, 1] * tcp[1] + W[0, 2] * tcp[2]
+        out[k, 1] = o1 + W[1, 0] * tcp[0] + W[1, 1] * tcp[1] + W[1, 2] * tcp[2]
+        out[k, 2] = o2 + W[2, 0] * tcp[0] + W[2, 1] * tcp[1] + W[2, 2] * tcp[2]
+    return out
+
+
+def tcp_positions(tables: RobotTables, q: np.ndarray) -> np.ndarray:
+    """TCP positions (n, 3) [m] in the base frame at joint positions ``q`` (rows): forward
+    kinematics of the same chain."""
+    return _tcp_positions(np.ascontiguousarray(q, dtype=float), tables.jR, tables.jp, tables.tcp)
+
+
+@nb.njit(cache=True)
 def _inverse_dynamics(q, qd, qdd, jR, jp, mass, lever, inertia, gravity):
     n = q.shape[0]
     tau = np.empty((n, 6))
@@ -328,7 +420,7 @@ def inverse_dynamics(
 # -- splines -------------------------------------------------------------------------------
 
 
-@nb.njit(cache=True, parallel=True)
+@nb.njit(cache=True)
 def _spline_eval(pid, s, knot_off, knots, coef):
     """``q, q', q''`` of piece ``pid[k]``'s cubic at its local ``s[k]``; also the knot
     interval ``s`` lies in counting a point on a knot to the right one (``right``) and to the
@@ -503,7 +595,7 @@ def _solve_one(g0, g1, s, qs, qss, ta, tb, tc, ps, pss, xmax, a_lim, tau_lim, a_
     return -1
 
 
-@nb.njit(cache=True, parallel=True)
+@nb.njit(cache=True)
 def _topp_batch(off, s, qs, qss, ta, tb, tc, ps, pss, xmax, a_lim, tau_lim, a_tcp):
     G = len(s)
     x = np.zeros(G)
@@ -577,7 +669,7 @@ def _derivs_at(lo, m, cbase, knots, coef, x, qs, qss):
         qss[j] = 6.0 * c0 * d + 2.0 * c1
 
 
-@nb.njit(cache=True, parallel=True)
+@nb.njit(cache=True)
 def _overshoot_batch(off, pid, s, x, knot_off, knots, coef, v_lim, a_lim):
     """Per grid interval (at the index of its first gridpoint; a problem's last gridpoint
     gets 0), the largest ratio of a joint velocity or acceleration to its limit inside it:
@@ -667,10 +759,17 @@ def threads_for(settings: RetimeSettings) -> int:
 
 
 def retime_pieces(
-    pieces: list[Piece], plan: JointPlan, robot: RobotModel, settings: RetimeSettings
+    pieces: list[Piece],
+    plan: JointPlan,
+    robot: RobotModel,
+    settings: RetimeSettings,
+    stats: dict[str, float] | None = None,
 ) -> list[SegmentProfile]:
     """:func:`planner.retime.retime_piece` of every piece (same constraints, grid and
     refinement), all pieces of a refinement round solved in one compiled call.
+
+    ``stats``, when given, receives ``problems`` (moving pieces), ``rounds``, ``solves``
+    (problems solved over all rounds), ``solved_gridpoints`` and ``gridpoints`` (final).
 
     Raises:
         SegmentRetimingError: TOPP-RA found no parametrisation of a piece (the first one).
@@ -724,8 +823,12 @@ def retime_pieces(
     owner_all = np.concatenate([it.owner for it in items])
     row0 = knot_off[:-1] - np.arange(len(items))
     active = np.arange(len(items))
+    counts = {"problems": len(items), "rounds": 0, "solves": 0, "solved_gridpoints": 0}
     for _ in range(rt._REFINE_ROUNDS + 1):
         lens = np.array([len(items[i].grid) for i in active])
+        counts["rounds"] += 1
+        counts["solves"] += len(active)
+        counts["solved_gridpoints"] += int(lens.sum())
         off = np.concatenate(([0], np.cumsum(lens))).astype(np.int64)
         s = np.concatenate([items[i].grid for i in active])
         pid = np.repeat(active, lens).astype(np.int64)
@@ -782,6 +885,9 @@ def retime_pieces(
         if not again:
             break
         active = np.array(again)
+    if stats is not None:
+        stats.update({k: float(v) for k, v in counts.items()})
+        stats["gridpoints"] = float(sum(len(it.best[0]) for it in items if it.best is not None))
     for it in items:
         assert it.best is not None
         grid, sd, sdd, ts, worst = it.best

@@ -1,0 +1,146 @@
+"""The compiled TOPP-RA pass (planner.retime_pass) against its references: pinocchio for the
+dynamics and kinematics, scipy/toppra for the splines, toppra's TOPPRA for the path velocity.
+
+Tolerances: dynamics and kinematics 1e-10 (round-off of the same equations); splines 1e-12
+relative; path velocity ``sd`` 1e-6 of the piece's largest ``sd`` where both solve the same
+problem on the same grid (toppra's seidel LP and the exact interval ends here differ by
+round-off; at a pinched controllable set a tie-break may move one gridpoint by more, so
+the largest deviation is also bounded, by 1e-3).
+"""
+
+from __future__ import annotations
+
+from dataclasses import replace
+
+import numpy as np
+import pinocchio as pin
+import pytest
+import toppra
+
+import planner.retime as rt
+from planner import retime_pass as rp
+from planner.retime import RetimeSettings, SegmentRetimingError, plan_pieces, retime
+from planner.types import JointPlan
+from robot.model import RobotModel
+from tests.planner.test_retime import _wave_plan
+
+
+@pytest.fixture(scope="module")
+def wave() -> tuple[JointPlan, RobotModel]:
+    return _wave_plan()
+
+
+def test_path_dynamics_and_kinematics_match_pinocchio(wave: tuple) -> None:
+    _, robot = wave
+    rng = np.random.default_rng(3)
+    n = 50
+    q = rng.uniform(robot.q_min, robot.q_max, (n, 6))
+    qs, qss = rng.normal(size=(n, 6)), 3.0 * rng.normal(size=(n, 6))
+    tables = rp.tables_for(robot)
+    p, ps, pss, a, b, c = rp.path_dynamics(tables, q, qs, qss)
+    P, PS, PSS = rt._tcp_kinematics(robot, q, qs, qss)  # pinocchio frame kinematics
+    m, d = robot.model, robot.data
+    z = np.zeros(6)
+    C = np.array([pin.rnea(m, d, q[i], z, z) for i in range(n)])
+    A = np.array([pin.rnea(m, d, q[i], z, qs[i]) for i in range(n)]) - C
+    B = np.array([pin.rnea(m, d, q[i], qs[i], qss[i]) for i in range(n)]) - C
+    for ours, ref in ((p, P), (ps, PS), (pss, PSS), (a, A), (b, B), (c, C)):
+        np.testing.assert_allclose(ours, ref, rtol=0, atol=1e-10)
+    tau = np.array([pin.rnea(m, d, q[i], qs[i], qss[i]) for i in range(n)])
+    np.testing.assert_allclose(rp.inverse_dynamics(tables, q, qs, qss), tau, atol=1e-10)
+    np.testing.assert_allclose(rp.tcp_positions(tables, q), P, atol=1e-12)
+
+
+@pytest.mark.parametrize("n", [2, 3, 4, 7, 300])
+def test_spline_equals_toppras(n: int) -> None:
+    rng = np.random.default_rng(n)
+    x = np.concatenate(([0.0], np.cumsum(rng.uniform(1e-4, 0.1, n - 1))))  # uneven knots
+    y = rng.normal(size=(n, 6))
+    ours, ref = rt._Spline(x, y), toppra.SplineInterpolator(x, y)
+    s = np.linspace(0.0, x[-1], 777)
+    for order in (0, 1, 2):
+        scale = max(float(np.abs(ref(s, order)).max()), 1.0)
+        np.testing.assert_allclose(ours(s, order), ref(s, order), rtol=0, atol=1e-12 * scale)
+
+
+def _single_round(monkeypatch: pytest.MonkeyPatch) -> None:
+    """No refinement: both solvers solve the first grid only (the same problem)."""
+    monkeypatch.setattr(rt, "_REFINE_ROUNDS", 0)
+    monkeypatch.setattr(rt, "logger", rt.logging.getLogger("quiet"))
+
+
+@pytest.mark.parametrize("torque_scale", [1.0, 0.3])
+def test_compiled_pass_gives_toppras_path_velocity(
+    wave: tuple, monkeypatch: pytest.MonkeyPatch, torque_scale: float
+) -> None:
+    # Every piece of a plan (paint, lift-off, travel, touch-down; TCP speed, TCP and joint
+    # acceleration, torque), the same grid and constraints, toppra's TOPPRA against ours.
+    plan, robot = wave
+    settings = RetimeSettings(torque_scale=torque_scale, workers=1)
+    _single_round(monkeypatch)
+    pieces = plan_pieces(plan, robot, settings)
+    common, _, _ = rt.segment_constraints(robot, settings)
+    ref = [rt.retime_piece(p, plan, robot, replace(settings, solver="seidel"), common)
+           for p in pieces]  # fmt: skip
+    ours = rp.retime_pieces(pieces, plan, robot, settings)
+    _, _, tau_lim = settings.limits(robot)
+    worst_torque = 0.0
+    for a, b in zip(ours, ref, strict=True):
+        if b.path is None:
+            assert a.path is None
+            continue
+        np.testing.assert_array_equal(a.grid, b.grid)
+        scale = float(b.sd.max())
+        err = np.abs(a.sd - b.sd) / scale
+        assert np.median(err) < 1e-6 and err.max() < 1e-3
+        # how close toppra's profile comes to a torque limit at the gridpoints
+        q, qs, qss = b.path(b.grid), b.path(b.grid, 1), b.path(b.grid, 2)
+        _, _, _, ta, tb, tc = rp.path_dynamics(rp.tables_for(robot), q, qs, qss)
+        x = b.sd**2
+        u = np.append(b.sdd, 0.0)
+        worst_torque = max(worst_torque, float((np.abs(ta * u[:, None] + tb * x[:, None] + tc)
+                                                / tau_lim).max()))  # fmt: skip
+    if torque_scale < 1.0:
+        assert worst_torque > 0.99  # the torque constraint binds: it was compared too
+    np.testing.assert_allclose(
+        sum(p.duration for p in ours), sum(p.duration for p in ref), rtol=1e-6
+    )
+
+
+def test_compiled_retime_matches_toppra_and_threads_do_not_change_it(wave: tuple) -> None:
+    plan, robot = wave
+    ours = retime(plan, robot, RetimeSettings(workers=1))
+    ref = retime(plan, robot, RetimeSettings(workers=1, solver="seidel"))
+    assert abs(ours.t[-1] - ref.t[-1]) <= 1e-6 * ref.t[-1]
+    two = retime(plan, robot, RetimeSettings(workers=2))
+    np.testing.assert_array_equal(two.q, ours.q)
+    np.testing.assert_array_equal(two.t, ours.t)
+
+
+def test_infeasible_piece_is_named(wave: tuple) -> None:
+    # Gravity alone exceeds the torque limits: no parametrisation, the first piece is named.
+    plan, robot = wave
+    with pytest.raises(SegmentRetimingError, match=r"segment 0 \(.*\): TOPP-RA found no"):
+        retime(plan, robot, RetimeSettings(torque_scale=0.01))
+
+
+def test_topp_batch_solves_a_known_profile() -> None:
+    # Independent check on a problem with a closed-form answer: q(s) = s e_1 (|q'| = 1,
+    # q'' = 0), only |sdd| <= a and sd <= v: the bang-coast-bang profile
+    # x(s) = min(2 a s, v^2, 2 a (L - s)), for three lengths solved in one call.
+    a, v = 2.0, 1.5
+    grids = [np.linspace(0.0, L, n) for L, n in ((0.3, 31), (2.0, 201), (5.0, 101))]
+    off = np.concatenate(([0], np.cumsum([len(g) for g in grids])))
+    s = np.concatenate(grids)
+    G = len(s)
+    qs = np.zeros((G, 6))
+    qs[:, 0] = 1.0
+    zero6, zero3 = np.zeros((G, 6)), np.zeros((G, 3))
+    big = np.full(6, 1e9)
+    a_lim = np.array([a, *big[:5]])
+    x, status = rp.topp_batch(off, s, qs, zero6, (zero6, zero6, zero6), (zero3, zero3),
+                              np.full(G, v**2), a_lim, big, 1.0)  # fmt: skip
+    assert (status == -1).all()
+    for k, g in enumerate(grids):
+        exact = np.minimum(np.minimum(2 * a * g, v**2), 2 * a * (g[-1] - g))
+        np.testing.assert_allclose(x[off[k] : off[k + 1]], exact, atol=1e-9)
