@@ -18,8 +18,8 @@ continuous (the default). For each it prints
 * time in each segment kind [s], and the retiming wall time [s].
 
 ``--cost`` adds, per case, the ``retime()`` wall of the default (compiled TOPP-RA pass,
-:mod:`planner.retime_pass`) with one thread and with ``RetimeSettings.workers`` threads,
-and of toppra on the same problems (``solver="seidel"``, its process pool), side by side;
+:mod:`planner.retime_pass`, in this process) and of toppra on the same problems
+(``solver="seidel"``, its process pool, ``RetimeSettings.workers``), side by side;
 and for ``before``, toppra and the default the cost model of :func:`cost_model`: problems
 (paths), solves, gridpoints, CPU per path and the set-up per problem and cost per
 gridpoint (fitted for toppra; totals per unit for the compiled pass, which solves all
@@ -52,7 +52,6 @@ from planner.check import ValidationSettings, validate_plan
 from planner.path.plan import plan_drawing
 from planner.pipeline import StrokeOptions
 from planner.retime import RetimeSettings, plan_pieces, retime, workers_for
-from planner.retime_pass import threads_for
 from planner.settings import PlanSettings
 from planner.types import SEGMENT_KINDS, JointPlan, Trajectory
 from robot import irb120
@@ -242,7 +241,7 @@ def _compiled_cost(
     of a refinement round in one call, so there is no per-piece time to fit; the figures
     are the totals over the plan divided by the problems (paths) and by the gridpoints
     solved (refinement re-solves included). CPU of this process (all its threads)."""
-    from planner.retime_pass import retime_pieces
+    from planner.retime import retime_pieces
 
     stats: dict[str, float] = {}
     retime_pieces(pieces[:2], plan, robot, settings)  # load the compiled code first
@@ -325,15 +324,12 @@ def run(
             sys.stdout.flush()
         if cost:  # continuous timing only (rest to rest: benchmarks/bench_retime.py)
             toppra = replace(new, solver="seidel")  # the previous solver, same problems
-            _, wall1 = _timed(partial(retime, plan, robot, serial), repeats)
-            _, wall_n = _timed(partial(retime, plan, robot, new), repeats)
+            _, wall_c = _timed(partial(retime, plan, robot, new), repeats)
             _, wall_t = _timed(partial(retime, plan, robot, toppra), repeats)
-            threads = threads_for(new)
             procs = workers_for(toppra, len(plan_pieces(plan, robot, new)))
             print(
-                f"{case.name:11} wall        retime() compiled: 1 thread {wall1:.2f} s, "
-                f"{threads} threads {wall_n:.2f} s; toppra ({procs} processes) {wall_t:.2f} s: "
-                f"toppra / compiled {wall_t / wall_n:.1f}"
+                f"{case.name:11} wall        retime() compiled pass {wall_c:.2f} s; toppra "
+                f"({procs} processes) {wall_t:.2f} s: toppra / compiled {wall_t / wall_c:.1f}"
             )
             for label, settings in (
                 ("before", before), ("toppra", replace(toppra, workers=1)), ("continuous", serial)

@@ -81,6 +81,7 @@ import toppra.algorithm as talgo
 import toppra.constraint as tcon
 from toppra.constraint import canlinear_colloc_to_interpolate
 
+from planner import retime_pass as rp
 from planner.errors import RetimingError, SettingsError
 from planner.settings import PlanSettings
 from planner.types import JointPlan, PathSegment, SegmentTiming, Trajectory
@@ -293,10 +294,12 @@ class RetimeSettings:
             (a 12 ms grid): above 0.25 the press is bound by the joint accelerations (a
             6 mm rest-to-rest move takes ``2 sqrt(d / a)``), so a faster setting buys
             nothing.
-        workers: processes for the continuous timing's TOPP-RA problems (independent
-            pieces, same result); 0: one per core this process may use, or 1 in a child
-            process (``workers_for``). Plans of fewer than :data:`POOL_MIN_PIECES` pieces
-            are retimed in this process.
+        workers: processes for the continuous timing's toppra problems (a toppra
+            ``solver``; independent pieces, same result); 0: one per core this process
+            may use, or 1 in a child process (``workers_for``). Plans of fewer than
+            :data:`POOL_MIN_PIECES` pieces are retimed in this process. The compiled pass
+            (the default) always runs in this process: it retimes a 2,000-stroke plan in
+            a few seconds of one core.
     """
 
     dt: float = 0.004
@@ -399,20 +402,23 @@ def joint_path(q: np.ndarray) -> tuple[toppra.SplineInterpolator | None, np.ndar
 
 
 class _Spline(toppra.SplineInterpolator):
+    # (``coef``: the coefficients when already computed, (4, n - 1, 6))
     """``toppra.SplineInterpolator(knots, q)`` (not-a-knot cubic, the same spline to
     round-off: a test compares them), set up without ``scipy.interpolate.CubicSpline``'s
     input checks and dense 3-point solve (about 1 ms a path; the continuous timing builds
     thousands of them while cutting a plan)."""
 
-    def __init__(self, knots: np.ndarray, q: np.ndarray) -> None:
+    def __init__(self, knots: np.ndarray, q: np.ndarray, coef: np.ndarray | None = None) -> None:
         from scipy.interpolate import PPoly
-
-        from planner.retime_pass import cubic_coefficients, not_a_knot_slopes
 
         x = np.asarray(knots, dtype=float)
         self.ss_waypoints = x
         self._q_waypoints = np.asarray(q, dtype=float)
-        c = cubic_coefficients(x, self._q_waypoints, not_a_knot_slopes(x, self._q_waypoints))
+        c = (
+            rp.cubic_coefficients(x, self._q_waypoints, rp.not_a_knot_slopes(x, self._q_waypoints))
+            if coef is None
+            else coef
+        )
         self.cspl = PPoly.construct_fast(c, x)
         self.cspld = PPoly.construct_fast(c[:-1] * np.array([3.0, 2.0, 1.0])[:, None, None], x)
         self.cspldd = PPoly.construct_fast(c[:-2] * np.array([6.0, 2.0])[:, None, None], x)
@@ -806,13 +812,11 @@ def _inverse_dynamics(
 ) -> np.ndarray:
     """``tau = rnea(q, qd, qdd)`` per row: compiled (:func:`planner.retime_pass.inverse_dynamics`,
     equal to pinocchio's to 1e-13) for the 6R arm it supports, else pinocchio per row."""
-    from planner import retime_pass
-
     try:
-        tables = retime_pass.tables_for(robot)
+        tables = rp.tables_for(robot)
     except ValueError:
         return np.array([rnea(robot, a, b, c) for a, b, c in zip(q, qd, qdd, strict=True)])
-    return retime_pass.inverse_dynamics(tables, q, qd, qdd)
+    return rp.inverse_dynamics(tables, q, qd, qdd)
 
 
 def _segment_timings(
@@ -1135,10 +1139,8 @@ def _kinds(plan: JointPlan) -> np.ndarray:
 
 
 def _tcp_position(robot: RobotModel, q: np.ndarray) -> np.ndarray:
-    from planner import retime_pass
-
     try:  # compiled forward kinematics of the 6R arm (equal to pinocchio's, a test)
-        return retime_pass.tcp_positions(retime_pass.tables_for(robot), q)
+        return rp.tcp_positions(rp.tables_for(robot), q)
     except ValueError:
         pass
     out = np.empty((len(q), 3))
@@ -1203,7 +1205,9 @@ def _subdivide(piece: Piece, intervals: np.ndarray, base_T_canvas: np.ndarray) -
     return Piece(q, tcp, press, owner)
 
 
-def plan_pieces(plan: JointPlan, robot: RobotModel, settings: RetimeSettings) -> list[Piece]:
+def plan_pieces(
+    plan: JointPlan, robot: RobotModel, settings: RetimeSettings, screen: bool = True
+) -> list[Piece]:
     """The plan cut into the pieces that are each one TOPP-RA problem, rest to rest, in order.
 
     Cut at :func:`_hard_cuts`. Where a spline through a waypoint would stray from the
@@ -1211,9 +1215,11 @@ def plan_pieces(plan: JointPlan, robot: RobotModel, settings: RetimeSettings) ->
     spline's overshoot at a turn shrinks with its knot spacing, while the turn's sharper
     curvature lowers the speed through it, ``v^2 k <= a_tcp``); a turn still too sharp
     once they are shorter than :data:`MIN_CHORD` (TCP) or :data:`MIN_AIR_CHORD` (joint
-    space, in air) is cut, and the arm stops on it.
+    space, in air) is cut, and the arm stops on it. ``screen``: first check all pieces at
+    once (:func:`planner.retime_pass.screen_pieces`; the same result, faster).
     """
     whole = _concat(plan)
+    base_T_canvas = plan.cell.base_T_canvas  # (a rotation from Euler angles on every call)
 
     def refine(piece: Piece, depth: int) -> list[Piece]:
         for _ in range(16):
@@ -1231,13 +1237,20 @@ def plan_pieces(plan: JointPlan, robot: RobotModel, settings: RetimeSettings) ->
             if not split.any():
                 break
             at = np.unique(np.concatenate((cuts[split] - 1, cuts[split])))
-            piece = _subdivide(piece, at, plan.cell.base_T_canvas)
+            piece = _subdivide(piece, at, base_T_canvas)
         parts = _split(piece, np.concatenate(([0], cuts, [len(piece.q) - 1])))
         return [p for part in parts for p in refine(part, depth + 1)]
 
-    return [
-        p for piece in _split(whole, _hard_cuts(whole, plan, settings)) for p in refine(piece, 0)
-    ]
+    parts = _split(whole, _hard_cuts(whole, plan, settings))
+    if not screen:
+        return [p for piece in parts for p in refine(piece, 0)]
+    # Most pieces need no cut: one batched check of all of them, with a margin; only those
+    # it cannot clear go through refine() (so the result is the same as without it).
+    splines = screen_pieces(parts, plan, robot, settings)
+    out: list[Piece] = []
+    for piece, spline in zip(parts, splines, strict=True):
+        out.extend([replace(piece, spline=spline)] if spline is not None else refine(piece, 0))
+    return out
 
 
 class _Precomputed(tcon.LinearConstraint):
@@ -1513,14 +1526,29 @@ def _heights(plan: JointPlan, p: np.ndarray, owner: np.ndarray) -> np.ndarray:
     ps = plan.settings  # a dict in plans pickled by older trees (benchmark caches)
     default = PlanSettings().dip_depth
     depth = float(ps.get("dip_depth", default) if isinstance(ps, dict) else ps.dip_depth)
-    for k in np.unique(owner[_kinds(plan)[owner] == "dip"]):  # (dips only: fast on long plans)
-        seg = plan.segments[int(k)]
-        if seg.kind != "dip":
-            continue
-        low = min(float(seg.tcp[0, 2]), float(seg.tcp[-1, 2]))
-        m = owner == k
-        h[m] = p[m, 2] - low - depth
+    low = _dip_lows(plan)[owner]  # per segment: a dip's lowest end, NaN elsewhere
+    dip = ~np.isnan(low)
+    h[dip] = p[dip, 2] - low[dip] - depth
     return h
+
+
+_DIP_LOWS: dict[int, tuple[object, np.ndarray]] = {}
+
+
+def _dip_lows(plan: JointPlan) -> np.ndarray:
+    """Per plan segment, the base z [m] of a dip's lower end, NaN for other kinds (built
+    once per segment list: the continuous timing asks for every gridpoint)."""
+    key = id(plan.segments)
+    hit = _DIP_LOWS.get(key)
+    if hit is None or hit[0] is not plan.segments:
+        lows = np.array(
+            [min(float(g.tcp[0, 2]), float(g.tcp[-1, 2])) if g.kind == "dip" else np.nan
+             for g in plan.segments]
+        )  # fmt: skip
+        hit = (plan.segments, lows)
+        _DIP_LOWS.clear()
+        _DIP_LOWS[key] = hit
+    return hit[1]
 
 
 def retime_continuous(plan: JointPlan, robot: RobotModel, settings: RetimeSettings) -> Trajectory:
@@ -1528,8 +1556,6 @@ def retime_continuous(plan: JointPlan, robot: RobotModel, settings: RetimeSettin
     common, _, _ = segment_constraints(robot, settings)
     pieces = plan_pieces(plan, robot, settings)
     if settings.solver == "compiled":
-        from planner.retime_pass import retime_pieces  # (it imports this module)
-
         profiles = retime_pieces(pieces, plan, robot, settings)
     else:
         profiles = _map_pieces(pieces, plan, robot, settings, common)
@@ -1619,3 +1645,284 @@ def _map_pieces(
         ]
     finally:
         _WORK = None
+
+
+# -- the compiled pass over all pieces (planner.retime_pass) ---------------------------
+
+
+@dataclass
+class _Item:
+    """One moving piece: its segment view, spline, knots, press flags, interval owners,
+    current grid, and the best profile so far ``(grid, sd, worst excess ratio)``."""
+
+    index: int
+    seg: PathSegment
+    path: object
+    knots: np.ndarray
+    press: np.ndarray
+    owner: np.ndarray
+    grid: np.ndarray
+    best: tuple[np.ndarray, np.ndarray, float] | None = None
+
+
+def retime_pieces(
+    pieces: list[Piece],
+    plan: JointPlan,
+    robot: RobotModel,
+    settings: RetimeSettings,
+    stats: dict[str, float] | None = None,
+) -> list[SegmentProfile]:
+    """:func:`planner.retime.retime_piece` of every piece (same constraints, grid and
+    refinement), all pieces of a refinement round solved in one compiled call.
+
+    ``stats``, when given, receives ``problems`` (moving pieces), ``rounds``, ``solves``
+    (problems solved over all rounds), ``solved_gridpoints`` and ``gridpoints`` (final).
+
+    Raises:
+        SegmentRetimingError: TOPP-RA found no parametrisation of a piece (the first one).
+    """
+    v_lim, a_lim, tau_lim = settings.limits(robot)
+    tables = rp.tables_for(robot)
+    kinds = np.array([s.kind for s in plan.segments])
+    profiles: list[SegmentProfile | None] = [None] * len(pieces)
+    items: list[_Item] = []
+    prep = []
+    for k, piece in enumerate(pieces):
+        path, knots, _ = piece.spline or joint_path(piece.q)
+        moving = np.linalg.norm(np.diff(piece.q, axis=0), axis=1) > _DUPLICATE_STEP
+        owner = piece.owner[moving]
+        first = int(piece.owner[0])
+        seg0 = plan.segments[first]
+        seg = PathSegment(seg0.kind, seg0.stroke, piece.q, piece.tcp, piece.press)
+        keep = np.concatenate(([True], moving))
+        press = _press_at_knots(seg, np.cumsum(keep) - 1, len(knots))
+        if path is None:
+            profiles[k] = replace(_static_profile(seg, knots, press), owner=np.full(0, first))
+            continue
+        prep.append((k, seg, path, knots, press, owner, piece.tcp[keep]))
+    if not prep:
+        return profiles  # type: ignore[return-value]
+    # Zone speeds as retime_piece sets them, the tip heights of all pieces in one call.
+    own = np.concatenate([o for *_, o, _ in prep])
+    h0 = _heights(plan, np.concatenate([tk[:-1] for *_, tk in prep]), own)
+    h1 = _heights(plan, np.concatenate([tk[1:] for *_, tk in prep]), own)
+    v_all = np.minimum(_zone_speed(kinds[own], h0, settings), _zone_speed(kinds[own], h1, settings))
+    cut = np.cumsum([len(o) for *_, o, _ in prep])[:-1]
+    for (k, seg, path, knots, press, owner, tk), v, a, b in zip(
+        prep, np.split(v_all, cut), np.split(h0, cut), np.split(h1, cut), strict=True
+    ):
+        cap = _sd_cap(tk, knots, v)
+        levels = _level_crossings(knots, a, b, (0.0, settings.contact_zone))
+        grid = _initial_grid(settings, path, knots, (v_lim, a_lim), cap, levels)
+        items.append(_Item(k, seg, path, knots, press, owner, grid))
+    # All splines as one table: piece p's knots are knots[knot_off[p] : knot_off[p + 1]],
+    # its cubic coefficients rows knot_off[p] - p onwards (one interval fewer than knots).
+    knot_off = np.concatenate(([0], np.cumsum([len(it.knots) for it in items]))).astype(np.int64)
+    knots = np.concatenate([it.knots for it in items])
+    coef = np.ascontiguousarray(
+        np.concatenate([np.transpose(it.path.cspl.c, (1, 0, 2)) for it in items])  # type: ignore[attr-defined]
+    )
+    owner_all = np.concatenate([it.owner for it in items])
+    row0 = knot_off[:-1] - np.arange(len(items))
+    active = np.arange(len(items))
+    counts = {"problems": len(items), "rounds": 0, "solves": 0, "solved_gridpoints": 0}
+    for _ in range(_REFINE_ROUNDS + 1):
+        lens = np.array([len(items[i].grid) for i in active])
+        counts["rounds"] += 1
+        counts["solves"] += len(active)
+        counts["solved_gridpoints"] += int(lens.sum())
+        off = np.concatenate(([0], np.cumsum(lens))).astype(np.int64)
+        s = np.concatenate([items[i].grid for i in active])
+        pid = np.repeat(active, lens).astype(np.int64)
+        q, qs, qss, right, left = rp.spline_eval(pid, s, knot_off, knots, coef)
+        p, ps, pss, ta, tb, tc = rp.path_dynamics(tables, q, qs, qss)
+        own_r, own_l = owner_all[row0[pid] + right], owner_all[row0[pid] + left]
+        k_r, k_l = kinds[own_r], kinds[own_l]
+        paint = (k_r == "paint") | (k_l == "paint")
+        v = np.minimum(
+            _zone_speed(k_r, _heights(plan, p, own_r), settings),
+            _zone_speed(k_l, _heights(plan, p, own_l), settings),
+        )
+        with np.errstate(divide="ignore"):
+            x_vel = np.min((v_lim / np.abs(qs)) ** 2, axis=1)
+        xmax = np.minimum(v**2 / np.maximum(np.einsum("ij,ij->i", ps, ps), 1e-300), x_vel)
+        tcp_rows = (np.where(paint[:, None], ps, 0.0), np.where(paint[:, None], pss, 0.0))
+        x, status = rp.topp_batch(
+            off, s, qs, qss, (ta, tb, tc), tcp_rows, xmax, a_lim, tau_lim,
+            settings.tcp_acceleration,
+        )  # fmt: skip
+        failed = np.flatnonzero(status >= 0)
+        if len(failed):
+            f0 = int(failed[0])
+            it = items[int(active[f0])]
+            raise SegmentRetimingError(
+                int(it.owner[0]), it.seg.kind,
+                f"TOPP-RA found no feasible parametrisation (stage {status[f0]} of "
+                f"{lens[f0] - 1}) over {lens[f0]} gridpoints, path length {it.knots[-1]:.4g} rad",
+            )  # fmt: skip
+        ratio = rp.overshoot_batch(off, pid, s, x, knot_off, knots, coef, v_lim, a_lim)
+        sd_all = np.sqrt(np.maximum(x, 0.0))
+        sd_all[off[:-1]] = 0.0  # rest to rest
+        sd_all[off[1:] - 1] = 0.0
+        worst_all = np.maximum.reduceat(ratio, off[:-1])  # (a piece's last entry is 0)
+        again = []
+        for j, i in enumerate(active.tolist()):
+            it = items[i]
+            worst = float(worst_all[j])
+            if it.best is None or worst < it.best[2]:
+                it.best = (it.grid, sd_all[off[j] : off[j + 1]], worst)
+            if worst <= 1.0 + _LIMIT_SLACK:
+                continue
+            grid = it.grid
+            bad = np.flatnonzero(ratio[off[j] : off[j + 1] - 1] > 1.0 + _LIMIT_SLACK)
+            bad = np.unique(np.clip(np.concatenate((bad - 1, bad, bad + 1)), 0, len(grid) - 2))
+            bad = bad[np.diff(grid)[bad] > _MIN_STEP]
+            if len(bad) == 0:
+                continue
+            f = np.array([0.25, 0.5, 0.75])
+            it.grid = np.union1d(grid, (grid[bad, None] + f * np.diff(grid)[bad, None]).ravel())
+            again.append(i)
+        if not again:
+            break
+        active = np.array(again)
+    if stats is not None:
+        stats.update({k: float(v) for k, v in counts.items()})
+        stats["gridpoints"] = float(sum(len(it.best[0]) for it in items if it.best is not None))
+    for it in items:
+        assert it.best is not None
+        grid, sd, worst = it.best
+        # constant path acceleration per interval, exactly consistent with sd
+        sdd = (sd[1:] ** 2 - sd[:-1] ** 2) / (2.0 * np.diff(grid))
+        ts = _times(grid, sd)
+        if not np.isfinite(ts[-1]):
+            raise SegmentRetimingError(
+                int(it.owner[0]), it.seg.kind, "path velocity vanishes inside the segment"
+            )
+        _report_excess(int(it.owner[0]), worst)
+        profiles[it.index] = SegmentProfile(
+            it.seg,
+            it.path,
+            it.knots,
+            it.press,
+            grid,
+            sd,
+            sdd,
+            ts,
+            it.owner,
+        )
+    return profiles  # type: ignore[return-value]
+
+
+def screen_pieces(
+    pieces: list[Piece], plan: JointPlan, robot: RobotModel, settings: RetimeSettings
+) -> list[tuple[object, np.ndarray, np.ndarray] | None]:
+    """Per piece, ``planner.retime.joint_path`` of its waypoints when the blend check
+    (``planner.retime._blend_cuts``) certainly finds nothing to cut in it, else None.
+
+    All pieces at once: their not-a-knot systems as one block-diagonal tridiagonal solve
+    (zero couplings: LAPACK's elimination never pivots across a block, so each block's
+    slopes are those of its own solve, bitwise on all but 3 of paint_2000's 6,340 pieces
+    and within 1e-12 relative on those), the spline's deviation from the chords at
+    every interval midpoint, and the TCP distance at quarter points (compiled FK) where
+    ``_blend_cuts`` checks it. A piece is cleared only with a margin of
+    :data:`_SCREEN_MARGIN` below every tolerance (the evaluation order differs from
+    scipy's by round-off); the others go through the exact per-piece check.
+    """
+    out: list[tuple[object, np.ndarray, np.ndarray] | None] = [None] * len(pieces)
+    tol = 1.0 - _SCREEN_MARGIN
+    big = []  # pieces of 4 or more kept waypoints: (index, q kept, knots, group, keep)
+    for k, piece in enumerate(pieces):
+        steps = np.linalg.norm(np.diff(piece.q, axis=0), axis=1)
+        moving = steps > _DUPLICATE_STEP
+        keep = np.concatenate(([True], moving))
+        group = np.cumsum(keep) - 1
+        knots = np.concatenate(([0.0], np.cumsum(steps[moving])))
+        if len(knots) < 4:
+            continue  # (short pieces: the exact per-piece path, they are cheap)
+        qk = piece.q[keep].copy()
+        qk[-1] = piece.q[-1]
+        big.append((k, qk, knots, group, keep))
+    if not big:
+        return out
+    from scipy.linalg.lapack import dgtsv
+
+    n_k = np.array([len(b[2]) for b in big])
+    x = np.concatenate([b[2] for b in big])
+    y = np.concatenate([b[1] for b in big])
+    start = np.concatenate(([0], np.cumsum(n_k)[:-1]))
+    end = start + n_k - 1
+    h = np.diff(x)
+    m = np.diff(y, axis=0) / np.where(h == 0.0, 1.0, h)[:, None]
+    diag = np.empty(len(x))
+    lower = np.zeros(len(x) - 1)
+    upper = np.zeros(len(x) - 1)
+    b = np.empty_like(y)
+    inner = np.ones(len(x), dtype=bool)
+    inner[start] = inner[end] = False
+    i = np.flatnonzero(inner)
+    diag[i] = 2.0 * (h[i - 1] + h[i])
+    upper[i] = h[i - 1]
+    lower[i - 1] = h[i]
+    b[i] = 3.0 * (h[i, None] * m[i - 1] + h[i - 1, None] * m[i])
+    d = x[start + 2] - x[start]
+    h0, h1 = h[start], h[start + 1]
+    diag[start], upper[start] = h1, d
+    b[start] = (
+        (h0 + 2.0 * d)[:, None] * h1[:, None] * m[start] + (h0**2)[:, None] * m[start + 1]
+    ) / d[:, None]
+    d = x[end] - x[end - 2]
+    hl, hp = h[end - 1], h[end - 2]
+    diag[end], lower[end - 1] = hp, d
+    b[end] = (
+        (hl**2)[:, None] * m[end - 2] + (2.0 * d + hl)[:, None] * hp[:, None] * m[end - 1]
+    ) / d[:, None]
+    *_, slopes, info = dgtsv(lower, diag, upper, b, 1, 1, 1, 1)
+    if info != 0:
+        return out  # (a singular block: leave every piece to the exact path)
+    valid = np.ones(len(x) - 1, dtype=bool)
+    valid[end[:-1]] = False  # the intervals between two pieces
+    iv = np.flatnonzero(valid)
+    hv = h[iv][:, None]
+    t = (slopes[iv] + slopes[iv + 1] - 2.0 * m[iv]) / hv
+    coef = np.stack([t / hv, (m[iv] - slopes[iv]) / hv - t, slopes[iv], y[iv]])
+    # deviation of the spline from the chord at each interval midpoint (Horner)
+    dm = 0.5 * h[iv][:, None]
+    mid = ((coef[0] * dm + coef[1]) * dm + coef[2]) * dm + coef[3]
+    qlin = np.concatenate([pieces[bb[0]].q[bb[4]] for bb in big])  # (as _blend_cuts: the
+    dev = np.linalg.norm(mid - 0.5 * (qlin[iv] + qlin[iv + 1]), axis=1)  # kept waypoints)
+    kinds = _kinds(plan)
+    own = np.concatenate([pieces[bb[0]].owner[bb[4][1:]] for bb in big])
+    press = np.concatenate([pieces[bb[0]].press[bb[4]] for bb in big])
+    tcp = np.concatenate([pieces[bb[0]].tcp[bb[4]] for bb in big])
+    pv = press[:-1] | press[1:]
+    pv = pv[iv]
+    painted = np.isin(kinds[own], _STROKE_KINDS) | pv
+    bad = ~painted & (dev > tol * settings.air_tolerance)
+    check = np.flatnonzero(painted & (TCP_LEVER * dev > 0.2 * tol * settings.blend_tolerance))
+    if len(check):
+        a, bq = tcp[iv][check], tcp[iv + 1][check]
+        ab = bq - a
+        worst = np.zeros(len(check))
+        tables = rp.tables_for(robot)
+        for f in (0.25, 0.5, 0.75):
+            df = (f * h[iv][check])[:, None]
+            c = coef[:, check]
+            qf = ((c[0] * df + c[1]) * df + c[2]) * df + c[3]
+            p = rp.tcp_positions(tables, qf)
+            u = np.clip(((p - a) * ab).sum(1) / np.maximum((ab * ab).sum(1), 1e-30), 0.0, 1.0)
+            worst = np.maximum(worst, np.linalg.norm(a + u[:, None] * ab - p, axis=1))
+        bad[check[worst > tol * settings.blend_tolerance]] = True
+    # per piece: any bad interval (its intervals are iv rows start_j - j .. end_j - j - 1)
+    first_row = start - np.arange(len(big))
+    n_bad = np.add.reduceat(bad.astype(np.int64), first_row)
+    for j, (k, qk, knots, group, _) in enumerate(big):
+        if n_bad[j] == 0:
+            rows = slice(int(first_row[j]), int(first_row[j] + n_k[j] - 1))
+            spline = _Spline(knots, qk, np.ascontiguousarray(coef[:, rows]))
+            out[k] = (spline, knots, group)
+    return out
+
+
+#: Relative margin below each tolerance within which :func:`screen_pieces` leaves a piece
+#: to the exact per-piece check.
+_SCREEN_MARGIN = 1e-6

@@ -37,29 +37,25 @@ call in a fresh checkout compiles for some seconds, later processes load the cac
 
 from __future__ import annotations
 
-import logging
 import math
-import multiprocessing
-import os
-from dataclasses import dataclass, replace
+from dataclasses import dataclass
 from typing import TYPE_CHECKING
 
 import numba as nb
 import numpy as np
 
-from planner.types import JointPlan, PathSegment
-
 if TYPE_CHECKING:
-    from planner.retime import Piece, RetimeSettings, SegmentProfile
     from robot.model import RobotModel
-
-logger = logging.getLogger(__name__)
 
 __all__ = [
     "RobotTables",
+    "cubic_coefficients",
     "inverse_dynamics",
+    "not_a_knot_slopes",
+    "overshoot_batch",
     "path_dynamics",
-    "retime_pieces",
+    "spline_eval",
+    "tcp_positions",
     "topp_batch",
 ]
 
@@ -421,7 +417,7 @@ def inverse_dynamics(
 
 
 @nb.njit(cache=True)
-def _spline_eval(pid, s, knot_off, knots, coef):
+def spline_eval(pid, s, knot_off, knots, coef):
     """``q, q', q''`` of piece ``pid[k]``'s cubic at its local ``s[k]``; also the knot
     interval ``s`` lies in counting a point on a knot to the right one (``right``) and to the
     left one (``left``), clipped to the piece (``np.searchsorted`` sides minus one)."""
@@ -670,7 +666,7 @@ def _derivs_at(lo, m, cbase, knots, coef, x, qs, qss):
 
 
 @nb.njit(cache=True)
-def _overshoot_batch(off, pid, s, x, knot_off, knots, coef, v_lim, a_lim):
+def overshoot_batch(off, pid, s, x, knot_off, knots, coef, v_lim, a_lim):
     """Per grid interval (at the index of its first gridpoint; a problem's last gridpoint
     gets 0), the largest ratio of a joint velocity or acceleration to its limit inside it:
     the velocity at ``_CHECKS`` instants, the acceleration exactly (a quadratic in ``s``
@@ -729,182 +725,3 @@ def _overshoot_batch(off, pid, s, x, knot_off, knots, coef, v_lim, a_lim):
                 worst = max(worst, max(abs(f0), abs(f1), abs(fv)) / a_lim[j])
             ratio[g] = worst
     return ratio
-
-
-# -- the plan's pieces, batched ------------------------------------------------------------
-
-
-@dataclass
-class _Item:
-    """One moving piece: its segment view, spline, knots, press flags, interval owners,
-    current grid, and the best profile so far ``(grid, sd, sdd, ts, worst excess ratio)``."""
-
-    index: int
-    seg: PathSegment
-    path: object
-    knots: np.ndarray
-    press: np.ndarray
-    owner: np.ndarray
-    grid: np.ndarray
-    best: tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, float] | None = None
-
-
-def threads_for(settings: RetimeSettings) -> int:
-    """Threads of the compiled loops: ``settings.workers`` (0: one per core this process may
-    use, or 1 in a child process, as ``planner.retime.workers_for``)."""
-    if settings.workers == 0 and multiprocessing.parent_process() is not None:
-        return 1
-    n = settings.workers or len(os.sched_getaffinity(0))
-    return max(1, min(n, int(nb.config.NUMBA_NUM_THREADS)))  # type: ignore[attr-defined]
-
-
-def retime_pieces(
-    pieces: list[Piece],
-    plan: JointPlan,
-    robot: RobotModel,
-    settings: RetimeSettings,
-    stats: dict[str, float] | None = None,
-) -> list[SegmentProfile]:
-    """:func:`planner.retime.retime_piece` of every piece (same constraints, grid and
-    refinement), all pieces of a refinement round solved in one compiled call.
-
-    ``stats``, when given, receives ``problems`` (moving pieces), ``rounds``, ``solves``
-    (problems solved over all rounds), ``solved_gridpoints`` and ``gridpoints`` (final).
-
-    Raises:
-        SegmentRetimingError: TOPP-RA found no parametrisation of a piece (the first one).
-    """
-    from planner import retime as rt
-
-    nb.set_num_threads(threads_for(settings))
-    v_lim, a_lim, tau_lim = settings.limits(robot)
-    tables = tables_for(robot)
-    kinds = np.array([s.kind for s in plan.segments])
-    profiles: list[SegmentProfile | None] = [None] * len(pieces)
-    items: list[_Item] = []
-    prep = []
-    for k, piece in enumerate(pieces):
-        path, knots, _ = piece.spline or rt.joint_path(piece.q)
-        moving = np.linalg.norm(np.diff(piece.q, axis=0), axis=1) > rt._DUPLICATE_STEP
-        owner = piece.owner[moving]
-        first = int(piece.owner[0])
-        seg0 = plan.segments[first]
-        seg = PathSegment(seg0.kind, seg0.stroke, piece.q, piece.tcp, piece.press)
-        keep = np.concatenate(([True], moving))
-        press = rt._press_at_knots(seg, np.cumsum(keep) - 1, len(knots))
-        if path is None:
-            profiles[k] = replace(rt._static_profile(seg, knots, press), owner=np.full(0, first))
-            continue
-        prep.append((k, seg, path, knots, press, owner, piece.tcp[keep]))
-    if not prep:
-        return profiles  # type: ignore[return-value]
-    # Zone speeds as retime_piece sets them, the tip heights of all pieces in one call.
-    own = np.concatenate([o for *_, o, _ in prep])
-    h0 = rt._heights(plan, np.concatenate([tk[:-1] for *_, tk in prep]), own)
-    h1 = rt._heights(plan, np.concatenate([tk[1:] for *_, tk in prep]), own)
-    v_all = np.minimum(
-        rt._zone_speed(kinds[own], h0, settings), rt._zone_speed(kinds[own], h1, settings)
-    )
-    cut = np.cumsum([len(o) for *_, o, _ in prep])[:-1]
-    for (k, seg, path, knots, press, owner, tk), v, a, b in zip(
-        prep, np.split(v_all, cut), np.split(h0, cut), np.split(h1, cut), strict=True
-    ):
-        cap = rt._sd_cap(tk, knots, v)
-        levels = rt._level_crossings(knots, a, b, (0.0, settings.contact_zone))
-        grid = rt._initial_grid(settings, path, knots, (v_lim, a_lim), cap, levels)
-        items.append(_Item(k, seg, path, knots, press, owner, grid))
-    # All splines as one table: piece p's knots are knots[knot_off[p] : knot_off[p + 1]],
-    # its cubic coefficients rows knot_off[p] - p onwards (one interval fewer than knots).
-    knot_off = np.concatenate(([0], np.cumsum([len(it.knots) for it in items]))).astype(np.int64)
-    knots = np.concatenate([it.knots for it in items])
-    coef = np.ascontiguousarray(
-        np.concatenate([np.transpose(it.path.cspl.c, (1, 0, 2)) for it in items])  # type: ignore[attr-defined]
-    )
-    owner_all = np.concatenate([it.owner for it in items])
-    row0 = knot_off[:-1] - np.arange(len(items))
-    active = np.arange(len(items))
-    counts = {"problems": len(items), "rounds": 0, "solves": 0, "solved_gridpoints": 0}
-    for _ in range(rt._REFINE_ROUNDS + 1):
-        lens = np.array([len(items[i].grid) for i in active])
-        counts["rounds"] += 1
-        counts["solves"] += len(active)
-        counts["solved_gridpoints"] += int(lens.sum())
-        off = np.concatenate(([0], np.cumsum(lens))).astype(np.int64)
-        s = np.concatenate([items[i].grid for i in active])
-        pid = np.repeat(active, lens).astype(np.int64)
-        q, qs, qss, right, left = _spline_eval(pid, s, knot_off, knots, coef)
-        p, ps, pss, ta, tb, tc = path_dynamics(tables, q, qs, qss)
-        own_r, own_l = owner_all[row0[pid] + right], owner_all[row0[pid] + left]
-        k_r, k_l = kinds[own_r], kinds[own_l]
-        paint = (k_r == "paint") | (k_l == "paint")
-        v = np.minimum(
-            rt._zone_speed(k_r, rt._heights(plan, p, own_r), settings),
-            rt._zone_speed(k_l, rt._heights(plan, p, own_l), settings),
-        )
-        with np.errstate(divide="ignore"):
-            x_vel = np.min((v_lim / np.abs(qs)) ** 2, axis=1)
-        xmax = np.minimum(v**2 / np.maximum(np.einsum("ij,ij->i", ps, ps), 1e-300), x_vel)
-        tcp_rows = (np.where(paint[:, None], ps, 0.0), np.where(paint[:, None], pss, 0.0))
-        x, status = topp_batch(
-            off, s, qs, qss, (ta, tb, tc), tcp_rows, xmax, a_lim, tau_lim,
-            settings.tcp_acceleration,
-        )  # fmt: skip
-        failed = np.flatnonzero(status >= 0)
-        if len(failed):
-            f0 = int(failed[0])
-            it = items[int(active[f0])]
-            raise rt.SegmentRetimingError(
-                int(it.owner[0]), it.seg.kind,
-                f"TOPP-RA found no feasible parametrisation (stage {status[f0]} of "
-                f"{lens[f0] - 1}) over {lens[f0]} gridpoints, path length {it.knots[-1]:.4g} rad",
-            )  # fmt: skip
-        ratio = _overshoot_batch(off, pid, s, x, knot_off, knots, coef, v_lim, a_lim)
-        again = []
-        for j, i in enumerate(active.tolist()):
-            it = items[i]
-            g0, g1 = int(off[j]), int(off[j + 1])
-            grid = it.grid
-            sd = np.sqrt(np.maximum(x[g0:g1], 0.0))
-            sd[0] = sd[-1] = 0.0
-            sdd = (sd[1:] ** 2 - sd[:-1] ** 2) / (2.0 * np.diff(grid))
-            ts = rt._times(grid, sd)
-            r = ratio[g0 : g1 - 1]
-            worst = float(r.max(initial=0.0))
-            if it.best is None or worst < it.best[4]:
-                it.best = (grid, sd, sdd, ts, worst)
-            bad = np.flatnonzero(r > 1.0 + rt._LIMIT_SLACK)
-            if len(bad) == 0:
-                continue
-            bad = np.unique(np.clip(np.concatenate((bad - 1, bad, bad + 1)), 0, len(grid) - 2))
-            bad = bad[np.diff(grid)[bad] > rt._MIN_STEP]
-            if len(bad) == 0:
-                continue
-            f = np.array([0.25, 0.5, 0.75])
-            it.grid = np.union1d(grid, (grid[bad, None] + f * np.diff(grid)[bad, None]).ravel())
-            again.append(i)
-        if not again:
-            break
-        active = np.array(again)
-    if stats is not None:
-        stats.update({k: float(v) for k, v in counts.items()})
-        stats["gridpoints"] = float(sum(len(it.best[0]) for it in items if it.best is not None))
-    for it in items:
-        assert it.best is not None
-        grid, sd, sdd, ts, worst = it.best
-        if not np.isfinite(ts[-1]):
-            raise rt.SegmentRetimingError(
-                int(it.owner[0]), it.seg.kind, "path velocity vanishes inside the segment"
-            )
-        rt._report_excess(int(it.owner[0]), worst)
-        profiles[it.index] = rt.SegmentProfile(
-            it.seg,
-            it.path,
-            it.knots,
-            it.press,
-            grid,
-            sd,
-            sdd,
-            ts,
-            it.owner,
-        )
-    return profiles  # type: ignore[return-value]

@@ -82,7 +82,7 @@ def test_compiled_pass_gives_toppras_path_velocity(
     common, _, _ = rt.segment_constraints(robot, settings)
     ref = [rt.retime_piece(p, plan, robot, replace(settings, solver="seidel"), common)
            for p in pieces]  # fmt: skip
-    ours = rp.retime_pieces(pieces, plan, robot, settings)
+    ours = rt.retime_pieces(pieces, plan, robot, settings)
     _, _, tau_lim = settings.limits(robot)
     worst_torque = 0.0
     for a, b in zip(ours, ref, strict=True):
@@ -107,14 +107,13 @@ def test_compiled_pass_gives_toppras_path_velocity(
     )
 
 
-def test_compiled_retime_matches_toppra_and_threads_do_not_change_it(wave: tuple) -> None:
+def test_compiled_retime_matches_toppra(wave: tuple) -> None:
     plan, robot = wave
-    ours = retime(plan, robot, RetimeSettings(workers=1))
+    ours = retime(plan, robot, RetimeSettings())
     ref = retime(plan, robot, RetimeSettings(workers=1, solver="seidel"))
     assert abs(ours.t[-1] - ref.t[-1]) <= 1e-6 * ref.t[-1]
-    two = retime(plan, robot, RetimeSettings(workers=2))
-    np.testing.assert_array_equal(two.q, ours.q)
-    np.testing.assert_array_equal(two.t, ours.t)
+    assert len(ours.t) == len(ref.t)
+    np.testing.assert_allclose(ours.q, ref.q, atol=1e-5)  # rad: the same motion
 
 
 def test_infeasible_piece_is_named(wave: tuple) -> None:
@@ -144,3 +143,31 @@ def test_topp_batch_solves_a_known_profile() -> None:
     for k, g in enumerate(grids):
         exact = np.minimum(np.minimum(2 * a * g, v**2), 2 * a * (g[-1] - g))
         np.testing.assert_allclose(x[off[k] : off[k + 1]], exact, atol=1e-9)
+
+
+def test_screened_cutting_equals_the_per_piece_cutting(wave: tuple) -> None:
+    # plan_pieces' batched first check (screen_pieces) only clears pieces the exact check
+    # would not cut: the same pieces, the same waypoints, the same splines (to round-off).
+    from benchmarks.bench_retime import plan_from_strokes, robot_for
+    from robot.cell import default_cell
+
+    cell = default_cell()
+    corners = plan_from_strokes(
+        robot_for(cell), cell, [np.array([[0.10, 0.15], [0.12, 0.05], [0.20, 0.06]])]
+    )
+    for plan in (wave[0], corners):
+        settings = RetimeSettings()
+        exact = plan_pieces(plan, wave[1], settings, screen=False)
+        screened = plan_pieces(plan, wave[1], settings)
+        assert len(exact) == len(screened)
+        moving = 0
+        for a, b in zip(exact, screened, strict=True):
+            for name in ("q", "tcp", "press", "owner"):
+                np.testing.assert_array_equal(getattr(a, name), getattr(b, name))
+            assert a.spline is not None and b.spline is not None
+            np.testing.assert_array_equal(a.spline[1], b.spline[1])
+            if a.spline[0] is not None:
+                ca, cb = a.spline[0].cspl.c, b.spline[0].cspl.c
+                np.testing.assert_allclose(cb, ca, rtol=0, atol=1e-12 * np.abs(ca).max())
+                moving += 1
+        assert moving > 0
