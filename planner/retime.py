@@ -773,6 +773,7 @@ def sample_profiles(
              for g in plan.segments]
         ) if plan is not None else None
     )  # fmt: skip
+    fast = _evaluate_all(profiles, t, bounds, t_start)
     for k, prof in enumerate(profiles):
         if prof.owner is None or plan is None:
             spans.append((int(own_default[k]), float(t_start[k]), float(t_end[k])))
@@ -790,7 +791,11 @@ def sample_profiles(
         lo, hi = int(bounds[k]), int(bounds[k + 1])
         if lo == hi:
             continue
-        s, q[lo:hi], qd[lo:hi], qdd[lo:hi] = prof.evaluate(t[lo:hi] - t_start[k])
+        if fast is not None and fast[0][k] >= 0:
+            s = fast[1][lo:hi]
+            q[lo:hi], qd[lo:hi], qdd[lo:hi] = fast[2][lo:hi], fast[3][lo:hi], fast[4][lo:hi]
+        else:
+            s, q[lo:hi], qd[lo:hi], qdd[lo:hi] = prof.evaluate(t[lo:hi] - t_start[k])
         pressed = prof.pressed(s, q[lo:hi], robot, base_T_canvas)
         if prof.owner is not None and plan is not None and len(prof.owner):
             j = np.clip(np.searchsorted(prof.knots, s, side="right") - 1, 0, len(prof.owner) - 1)
@@ -805,6 +810,38 @@ def sample_profiles(
         t=t, q=q, qd=qd, qdd=qdd, tau=tau, stroke=stroke,
         segments=_segment_timings(spans, profiles, plan),
     )  # fmt: skip
+
+
+def _evaluate_all(
+    profiles: list[SegmentProfile], t: np.ndarray, bounds: np.ndarray, t_start: np.ndarray
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray] | None:
+    """:meth:`SegmentProfile.evaluate` of every moving profile at its samples
+    ``t[bounds[k] : bounds[k + 1]]``, in one compiled call (:func:`planner.retime_pass.
+    sample_eval`; the spline evaluated by Horner's rule, equal to scipy's to round-off).
+    Returns ``(index, s, q, qd, qdd)`` over all samples with ``index[k]`` the profile's
+    position among the evaluated ones (-1: not evaluated here), or None when there are none
+    or a path is not a piecewise-polynomial spline."""
+    idx = np.full(len(profiles), -1)
+    parts: list[tuple[np.ndarray, ...]] = []
+    pid = np.full(len(t), -1, dtype=np.int64)
+    for k, prof in enumerate(profiles):
+        lo, hi = int(bounds[k]), int(bounds[k + 1])
+        c = getattr(getattr(prof.path, "cspl", None), "c", None)
+        if prof.path is None or hi == lo or c is None or len(prof.grid) < 2:
+            continue
+        idx[k] = len(parts)
+        pid[lo:hi] = idx[k]
+        parts.append((prof.ts, prof.grid, prof.sd, prof.sdd, prof.path.cspl.x, c))
+    if not parts:
+        return None
+    sel = np.flatnonzero(pid >= 0)
+    which = np.repeat(np.arange(len(profiles)), np.diff(bounds))  # profile of each sample
+    local = t[sel] - t_start[which[sel]]
+    s_, q_, qd_, qdd_ = rp.sample_eval(pid[sel], local, parts)
+    n = len(t)
+    s, q, qd, qdd = np.zeros(n), np.zeros((n, 6)), np.zeros((n, 6)), np.zeros((n, 6))
+    s[sel], q[sel], qd[sel], qdd[sel] = s_, q_, qd_, qdd_
+    return idx, s, q, qd, qdd
 
 
 def _inverse_dynamics(

@@ -725,3 +725,71 @@ def overshoot_batch(off, pid, s, x, knot_off, knots, coef, v_lim, a_lim):
                 worst = max(worst, max(abs(f0), abs(f1), abs(fv)) / a_lim[j])
             ratio[g] = worst
     return ratio
+
+
+@nb.njit(cache=True)
+def _sample_eval(pid, t, goff, ts, grid, sd, sdd, knot_off, knots, coef):
+    n = len(t)
+    s_out = np.empty(n)
+    q = np.empty((n, 6))
+    qd = np.empty((n, 6))
+    qdd = np.empty((n, 6))
+    qs = np.empty(6)
+    qss = np.empty(6)
+    for k in range(n):
+        p = pid[k]
+        g0 = goff[p]
+        m = goff[p + 1] - g0  # gridpoints of the profile
+        tk = min(max(t[k], 0.0), ts[g0 + m - 1])
+        a, b = 0, m  # last gridpoint with ts <= t, within the intervals
+        while a < b:
+            h = (a + b) // 2
+            if ts[g0 + h] <= tk:
+                a = h + 1
+            else:
+                b = h
+        i = g0 + min(max(a - 1, 0), m - 2)
+        tau = tk - ts[i]
+        iv = i - p  # interval rows: one fewer than gridpoints per profile
+        x = grid[i] + sd[i] * tau + 0.5 * sdd[iv] * tau * tau
+        x = min(max(x, grid[i]), grid[i + 1])
+        v = max(sd[i] + sdd[iv] * tau, 0.0)
+        s_out[k] = x
+        lo = knot_off[p]
+        mk = knot_off[p + 1] - lo
+        a, b = 0, mk
+        while a < b:
+            h = (a + b) // 2
+            if knots[lo + h] <= x:
+                a = h + 1
+            else:
+                b = h
+        r = min(max(a - 1, 0), mk - 2)
+        d = x - knots[lo + r]
+        row = lo - p + r
+        for j in range(6):
+            c0, c1, c2, c3 = coef[row, 0, j], coef[row, 1, j], coef[row, 2, j], coef[row, 3, j]
+            q[k, j] = ((c0 * d + c1) * d + c2) * d + c3
+            qs[j] = (3.0 * c0 * d + 2.0 * c1) * d + c2
+            qss[j] = 6.0 * c0 * d + 2.0 * c1
+            qd[k, j] = qs[j] * v
+            qdd[k, j] = qs[j] * sdd[iv] + qss[j] * v * v
+    return s_out, q, qd, qdd
+
+
+def sample_eval(
+    pid: np.ndarray,
+    t: np.ndarray,
+    profiles: list[tuple[np.ndarray, ...]],
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """``(s, q, qd, qdd)`` at local times ``t[k]`` of profile ``pid[k]``, each profile given
+    as ``(ts, grid, sd, sdd, knots, coef)`` (constant path acceleration per grid interval,
+    the cubic spline's coefficients (4, n - 1, 6)), as ``SegmentProfile.evaluate``."""
+    f = np.ascontiguousarray
+    goff = np.concatenate(([0], np.cumsum([len(p[0]) for p in profiles]))).astype(np.int64)
+    koff = np.concatenate(([0], np.cumsum([len(p[4]) for p in profiles]))).astype(np.int64)
+    ts, grid, sd, sdd, knots = (f(np.concatenate([p[j] for p in profiles])) for j in range(5))
+    coef = f(np.concatenate([np.transpose(p[5], (1, 0, 2)) for p in profiles]), dtype=float)
+    return _sample_eval(
+        f(pid, dtype=np.int64), f(t, dtype=float), goff, ts, grid, sd, sdd, koff, knots, coef
+    )
