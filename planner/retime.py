@@ -781,8 +781,8 @@ def sample_profiles(
             change = np.flatnonzero(np.diff(prof.owner)) + 1
             firsts = np.concatenate(([0], change))
             lasts = np.concatenate((change, [len(prof.owner)]))
-            ta = _time_at(prof, prof.knots[firsts]) + t_start[k]
-            tb = _time_at(prof, prof.knots[lasts]) + t_start[k]
+            tt = _time_at(prof, prof.knots[np.concatenate((firsts, lasts))]) + t_start[k]
+            ta, tb = tt[: len(firsts)], tt[len(firsts) :]
             ta[0], tb[-1] = t_start[k], t_end[k]
             spans += [
                 (int(prof.owner[f]), float(x), float(y))
