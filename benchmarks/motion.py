@@ -335,14 +335,17 @@ def run(
                 ("before", before), ("toppra", replace(toppra, workers=1)), ("continuous", serial)
             ):  # fmt: skip
                 c = cost_model(plan, robot, settings)
-                fit = "per unit" if settings.solver == "compiled" else "fit"
+                split = (
+                    f"or {c['per_gridpoint_us']:.2f} us a gridpoint solved (totals / counts)"
+                    if settings.solver == "compiled"
+                    else f"fit {c['per_path_ms']:.3f} ms a problem + "
+                    f"{c['per_gridpoint_us']:.2f} us a gridpoint"
+                )
                 print(
                     f"{case.name:11} {label:11} cost (CPU): {c['pieces']} problems, "
                     f"{c['solves']} solves over {c['solved_gridpoints']} gridpoints, "
                     f"{c['gridpoints']:.0f} final; cutting {c['cut_s']:.2f} s, solving "
-                    f"{c['solve_s']:.2f} s = {c['ms_per_path']:.2f} ms a path; {fit} "
-                    f"{c['per_path_ms']:.3f} ms a problem + "
-                    f"{c['per_gridpoint_us']:.2f} us a gridpoint"
+                    f"{c['solve_s']:.2f} s = {c['ms_per_path']:.2f} ms a path; {split}"
                 )
             sys.stdout.flush()
     return failures
