@@ -324,7 +324,8 @@ def run(
             sys.stdout.flush()
         if cost:  # continuous timing only (rest to rest: benchmarks/bench_retime.py)
             toppra = replace(new, solver="seidel")  # the previous solver, same problems
-            _, wall_c = _timed(partial(retime, plan, robot, new), repeats)
+            compiled = replace(new, solver="compiled")  # at any size ("auto" may pick toppra)
+            _, wall_c = _timed(partial(retime, plan, robot, compiled), repeats)
             _, wall_t = _timed(partial(retime, plan, robot, toppra), repeats)
             procs = workers_for(toppra, len(plan_pieces(plan, robot, new)))
             print(
@@ -332,7 +333,8 @@ def run(
                 f"({procs} processes) {wall_t:.2f} s: toppra / compiled {wall_t / wall_c:.1f}"
             )
             for label, settings in (
-                ("before", before), ("toppra", replace(toppra, workers=1)), ("continuous", serial)
+                ("before", before), ("toppra", replace(toppra, workers=1)),
+                ("continuous", replace(serial, solver="compiled")),
             ):  # fmt: skip
                 c = cost_model(plan, robot, settings)
                 split = (

@@ -251,12 +251,13 @@ class RetimeSettings:
         grid: the gridpoint policy.
         junction_tol: largest allowed jump [rad] between one segment's end and the next
             one's start.
-        solver: "compiled" (the default): the continuous timing's pieces are solved by
+        solver: "compiled": the continuous timing's pieces are solved by
             :mod:`planner.retime_pass`, a compiled TOPP-RA of the same problem, all pieces
             of a refinement round in one call; a toppra solver wrapper ("seidel": exact
             2-D LP, the fastest of toppra's) retimes each piece with toppra, the previous
-            path and the reference. Rest-to-rest timing always uses toppra ("seidel" for
-            "compiled").
+            path and the reference; "auto" (the default): "compiled" for plans of at least
+            :data:`COMPILED_MIN_PIECES` pieces, "seidel" below (:func:`solver_for`).
+            Rest-to-rest timing always uses toppra ("seidel" for "compiled" and "auto").
         corner_angle: a waypoint where the joint-space chord turns by more than this [rad]
             is a corner: the segment's path is split there and the arm stops on it (a cubic
             spline through a corner overshoots, 0.2 mm at a 70 deg stroke corner with 2 mm
@@ -298,7 +299,7 @@ class RetimeSettings:
             ``solver``; independent pieces, same result); 0: one per core this process
             may use, or 1 in a child process (``workers_for``). Plans of fewer than
             :data:`POOL_MIN_PIECES` pieces are retimed in this process. The compiled pass
-            (the default) always runs in this process: it retimes a 2,000-stroke plan in
+            always runs in this process: it retimes a 2,000-stroke plan in
             a few seconds of one core.
     """
 
@@ -310,7 +311,7 @@ class RetimeSettings:
     torque_scale: float = 1.0
     grid: GridPolicy = field(default_factory=GridPolicy)
     junction_tol: float = 1e-6
-    solver: str = "compiled"
+    solver: str = "auto"
     corner_angle: float | None = math.radians(20.0)
     continuous: bool = True
     contact_zone: float = 0.003
@@ -665,9 +666,25 @@ def _solve(
 
 
 def _toppra_solver(settings: RetimeSettings) -> str:
-    """toppra's solver wrapper for ``settings.solver`` ("compiled" has none: its problems
-    outside the continuous timing go to toppra's "seidel")."""
-    return "seidel" if settings.solver == "compiled" else settings.solver
+    """toppra's solver wrapper for ``settings.solver`` ("compiled" and "auto" have none:
+    their problems outside the continuous timing go to toppra's "seidel")."""
+    return "seidel" if settings.solver in ("compiled", "auto") else settings.solver
+
+
+#: Fewest pieces for which ``solver="auto"`` uses the compiled pass. Its kernels compile
+#: once per installation (~12 s on this 2-core machine, then ~0.4 s to load the cache per
+#: process) and then solve ~10x faster than toppra (0.5 ms against 5.8 ms of CPU a piece,
+#: paint_2000): at 500 pieces toppra takes ~3 s, so a small plan (the demo's 60 pieces)
+#: never waits for the first compile, and a big one pays it at most once.
+COMPILED_MIN_PIECES = 500
+
+
+def solver_for(settings: RetimeSettings, pieces: int) -> str:
+    """The solver that retimes ``pieces`` continuous pieces: ``settings.solver``, with
+    "auto" resolved by :data:`COMPILED_MIN_PIECES`."""
+    if settings.solver != "auto":
+        return settings.solver
+    return "compiled" if pieces >= COMPILED_MIN_PIECES else "seidel"
 
 
 def _report_excess(index: int, worst: float) -> None:
@@ -1592,6 +1609,7 @@ def retime_continuous(plan: JointPlan, robot: RobotModel, settings: RetimeSettin
     """Continuous timing: :func:`plan_pieces`, one TOPP-RA problem each, sampled."""
     common, _, _ = segment_constraints(robot, settings)
     pieces = plan_pieces(plan, robot, settings)
+    settings = replace(settings, solver=solver_for(settings, len(pieces)))
     if settings.solver == "compiled":
         profiles = retime_pieces(pieces, plan, robot, settings)
     else:

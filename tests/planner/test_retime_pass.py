@@ -109,18 +109,36 @@ def test_compiled_pass_gives_toppras_path_velocity(
 
 def test_compiled_retime_matches_toppra(wave: tuple) -> None:
     plan, robot = wave
-    ours = retime(plan, robot, RetimeSettings())
+    ours = retime(plan, robot, RetimeSettings(solver="compiled"))
     ref = retime(plan, robot, RetimeSettings(workers=1, solver="seidel"))
     assert abs(ours.t[-1] - ref.t[-1]) <= 1e-6 * ref.t[-1]
     assert len(ours.t) == len(ref.t)
     np.testing.assert_allclose(ours.q, ref.q, atol=1e-5)  # rad: the same motion
 
 
-def test_infeasible_piece_is_named(wave: tuple) -> None:
+@pytest.mark.parametrize("solver", ["compiled", "seidel"])
+def test_infeasible_piece_is_named(wave: tuple, solver: str) -> None:
     # Gravity alone exceeds the torque limits: no parametrisation, the first piece is named.
     plan, robot = wave
     with pytest.raises(SegmentRetimingError, match=r"segment 0 \(.*\): TOPP-RA found no"):
-        retime(plan, robot, RetimeSettings(torque_scale=0.01))
+        retime(plan, robot, RetimeSettings(torque_scale=0.01, solver=solver, workers=1))
+
+
+def test_auto_solver_picks_by_plan_size(wave: tuple, monkeypatch: pytest.MonkeyPatch) -> None:
+    # "auto" is toppra below COMPILED_MIN_PIECES pieces (no compile wait on small plans) and
+    # the compiled pass from there on; explicit solvers are kept at any size.
+    plan, robot = wave
+    auto = RetimeSettings(workers=1)
+    n = len(plan_pieces(plan, robot, auto))
+    assert rt.solver_for(auto, rt.COMPILED_MIN_PIECES - 1) == "seidel"
+    assert rt.solver_for(auto, rt.COMPILED_MIN_PIECES) == "compiled"
+    assert rt.solver_for(replace(auto, solver="compiled"), 1) == "compiled"
+    assert rt.solver_for(replace(auto, solver="seidel"), 10**6) == "seidel"
+    for limit, solver in ((n + 1, "seidel"), (n, "compiled")):
+        monkeypatch.setattr(rt, "COMPILED_MIN_PIECES", limit)
+        ours = retime(plan, robot, auto)
+        ref = retime(plan, robot, replace(auto, solver=solver))
+        np.testing.assert_array_equal(ours.q, ref.q)  # the same solver ran: bit-equal
 
 
 def test_topp_batch_solves_a_known_profile() -> None:
