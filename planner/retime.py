@@ -22,8 +22,10 @@ only where the arm must rest (:func:`plan_pieces`: true stroke corners, joint re
 touch-down and lift-off unless ``touchdown="moving"``, and turns a spline cannot pass
 within the tracking budget even with shortened knot intervals); each piece, possibly
 spanning several segments, is one rest-to-rest TOPP-RA problem. The TCP speed limit is set
-per gridpoint (``tcp_speed`` on paint, ``contact_speed`` on dips and below
-``contact_zone``, none in free air), and painted gridpoints also get the per-axis TCP
+per gridpoint (``tcp_speed`` on paint, ``contact_speed`` on dips near the paint,
+``press_speed`` below ``contact_zone`` above the paper, none in free air; sinking
+through that zone, the speed along the canvas normal is at most ``contact_speed``:
+the landing), and painted gridpoints also get the per-axis TCP
 acceleration limit ``|p'(s) sdd + p''(s) sd^2| <= a_tcp`` (``p'' = J q'' + Jdot q'``).
 
 Rest-to-rest timing (``continuous=False``): every segment starts and ends at rest
@@ -241,10 +243,14 @@ class RetimeSettings:
         dt: controller period [s]; the trajectory is sampled at ``k dt`` plus the final instant.
         tcp_speed: TCP speed limit on paint segments [m/s].
         contact_speed: TCP speed limit on approach, retreat and dip segments [m/s]
-            (rest-to-rest timing); continuous timing: over a touch-down's last
-            ``contact_zone`` above the paper, where the bristles meet it (the landing), and
-            on a dip in the paint and over ``contact_zone`` above its surface (free above:
-            a dip from the rest pose no longer crawls 50 mm down to the pot).
+            (rest-to-rest timing); continuous timing: the limit on the speed along the
+            canvas normal while the tip sinks through the ``contact_zone`` above the
+            paper, where the bristles meet it (the landing: they meet it along the
+            normal, so a hop between strokes may lean along the canvas as it sinks; the
+            zone's ``press_speed`` caps the TCP speed there; on a vertical touch-down
+            this is the old TCP rule), and the TCP limit on a dip in the paint and over
+            ``contact_zone`` above its surface (free above: a dip from the rest pose no
+            longer crawls 50 mm down to the pot).
         velocity_scale, acceleration_scale, torque_scale: fractions (0, 1] of the IRB120
             limits (``robot.irb120`` velocity/acceleration, the model's torque limits).
         grid: the gridpoint policy.
@@ -260,7 +266,8 @@ class RetimeSettings:
             points at speed and strokes are painted through their small turns. False: every
             segment (split at ``corner_angle``) rest to rest, the old timing.
         contact_zone: tip heights above the canvas [m] below which a non-paint move is held
-            to ``contact_speed`` (continuous; above it the joint limits alone apply).
+            to ``press_speed`` and, sinking, to ``contact_speed`` along the normal
+            (continuous; above it the joint limits alone apply).
         tcp_acceleration: per-axis TCP acceleration limit while painting [m/s^2]
             (continuous): with the speed limit it sets the speed on curves, ``v^2 k <= a``.
         stop_angle: a turn of the stroke (TCP polyline) above this is a true corner: the
@@ -278,7 +285,7 @@ class RetimeSettings:
             at touch-down exceeds ``stop_angle``).
         press_speed: TCP speed limit [m/s] while the tip is below the paper off the
             stroke (pressing into the bristles before a stroke, releasing them after it)
-            and over a lift-off's first ``contact_zone`` (continuous timing). The
+            and anywhere in the ``contact_zone`` above it (continuous timing). The
             bristles already touch the paper there, so nothing lands: the speed only sets
             how fast they bend, and the stroke starts at rest at full depth
             (``touchdown="rest"``), so the mark is the same. 0.25 m/s presses 6 mm in
@@ -1204,7 +1211,10 @@ def _tcp_constraints(
     (kinematics from ``cache`` when given).
 
     Speed at gridpoint ``s``: :func:`_zone_speed` of the segments on either side (the
-    lower). Acceleration, per base axis: ``|p'(s) sdd + p''(s) sd^2| <= a_tcp``.
+    lower), and where either side lands (:func:`_landing`) also
+    ``|n . p'(s)| sd <= contact_speed`` (``n`` the canvas normal): both bound ``x = sd^2``
+    from above, so the bound is the smaller. Acceleration, per base axis:
+    ``|p'(s) sdd + p''(s) sd^2| <= a_tcp``.
     """
     at = (cache or _GridCache(path, robot)).at(grid)
     p, ps, pss = at["p"], at["ps"], at["pss"]
@@ -1217,7 +1227,16 @@ def _tcp_constraints(
         _zone_speed(kind[before], _heights(plan, p, owner[before]), settings),
     )
     rate2 = np.maximum(np.einsum("ij,ij->i", ps, ps), 1e-300)
-    xbound = np.column_stack([np.zeros(len(grid)), v**2 / rate2])
+    x_max = v**2 / rate2
+    # The landing: speed along the canvas normal <= contact_speed, |n . p'| sd <= v_c.
+    rise = ps @ plan.cell.base_T_canvas[:3, 2]
+    land = np.zeros(len(grid), dtype=bool)
+    for k in (j, before):
+        land |= _landing(kind[k], _heights(plan, p, owner[k]), rise, settings)
+    x_max = np.where(
+        land, np.minimum(x_max, settings.contact_speed**2 / np.maximum(rise**2, 1e-300)), x_max
+    )
+    xbound = np.column_stack([np.zeros(len(grid)), x_max])
     speed = _Precomputed((None, None, None, None, None, None, xbound), False, False, "TCP speed")
     a = np.where(paint[:, None], ps, 0.0)
     b = np.where(paint[:, None], pss, 0.0)
@@ -1289,20 +1308,30 @@ def _torque_constraint(cache: _GridCache, grid: np.ndarray, tau_lim: np.ndarray)
 
 def _zone_speed(kind: np.ndarray, height: np.ndarray, settings: RetimeSettings) -> np.ndarray:
     """TCP speed limit [m/s] by segment kind and tip height above the canvas [m]
-    (continuous timing): ``tcp_speed`` on paint; ``contact_speed`` on a touch-down's last
-    ``contact_zone`` above the paper (the landing) and on a dip in the paint and in the
-    ``contact_zone`` above its surface (heights from :func:`_heights`); ``press_speed``
-    with the tip below the paper (pressing into or releasing the bristles) and on a
-    lift-off's first ``contact_zone``; free elsewhere."""
+    (continuous timing): ``tcp_speed`` on paint; ``contact_speed`` on a dip in the paint
+    and in the ``contact_zone`` above its surface (heights from :func:`_heights`);
+    ``press_speed`` with the tip below the paper (pressing into or releasing the
+    bristles) and anywhere else in the ``contact_zone`` above it; free elsewhere. The
+    landing's own limit is on the speed along the canvas normal (:func:`_landing`)."""
     # The zones' ends (the paper, the zone's top) are gridpoints (_level_crossings) and
     # belong to the slower side to within 10 um: otherwise the grid interval across an
     # end would be limited at one end only, and the speed between would exceed it.
     zone = height < settings.contact_zone + _ZONE_TOL
     v = np.where(zone, settings.press_speed, _FREE)
-    landing = (kind == "approach") & (height >= -_ZONE_TOL) & zone
     v = np.where(kind == "dip", np.where(zone, settings.contact_speed, _FREE), v)
-    v = np.where(landing, settings.contact_speed, v)
     return np.where(kind == "paint", settings.tcp_speed, v)
+
+
+def _landing(
+    kind: np.ndarray, height: np.ndarray, rise: np.ndarray, settings: RetimeSettings
+) -> np.ndarray:
+    """Where the landing rule holds: off paint and dips, in the ``contact_zone`` above the
+    paper, moving toward it (``rise``: the motion along the canvas normal, < 0). There the
+    speed along the normal is at most ``contact_speed``: the bristles meet the paper
+    along it, while the TCP limit of the zone (``press_speed``) leaves a hop free to lean
+    along the canvas as it sinks. On a vertical touch-down both are the old TCP rule."""
+    zone = (height >= -_ZONE_TOL) & (height < settings.contact_zone + _ZONE_TOL)
+    return zone & (rise < 0.0) & (kind != "paint") & (kind != "dip")
 
 
 def _time_at(prof: SegmentProfile, s: np.ndarray) -> np.ndarray:
@@ -1386,6 +1415,11 @@ def retime_piece(
     h0, h1 = _heights(plan, tk[:-1], owner), _heights(plan, tk[1:], owner)
     v = np.minimum(_zone_speed(kind, h0, settings), _zone_speed(kind, h1, settings))
     cap = _sd_cap(tk, knots, v)
+    # The landing's normal speed limit, from the chord along the canvas normal.
+    rise = np.diff(tk, axis=0) @ plan.cell.base_T_canvas[:3, 2]
+    land = _landing(kind, h0, rise, settings) | _landing(kind, h1, rise, settings)
+    rate_n = np.abs(rise) / np.maximum(np.diff(knots), 1e-300)
+    cap = np.where(land, np.minimum(cap, settings.contact_speed / np.maximum(rate_n, 1e-12)), cap)
     levels = _level_crossings(knots, h0, h1, (0.0, settings.contact_zone))
     cache = _GridCache(path, robot)
     _, _, tau_lim = settings.limits(robot)

@@ -150,10 +150,27 @@ class TransitionPlanner:
 
 
 #: Tip heights above the canvas (or a pot's dip bottom plus its depth) [m] below which the
-#: brush moves straight up or down at contact speed; above it an air move is blended.
+#: brush moves slowly (the retimer's contact zone). A dip's way up and down is straight
+#: inside it; above it an air move is blended.
 CONTACT_ZONE = 0.003
-#: Scales of the end tangents tried for a blended air move: higher lifts in turn.
-BLEND_SCALES = (1.0, 1.6, 2.5, 4.0)
+#: Lowest tip height above the canvas [m] at which a hop between strokes leaves a
+#: lift-off or joins a touch-down: the blend starts on the lift-off's first waypoint at
+#: least this high (and ends on the touch-down's last), inside the contact zone, so that
+#: climbing out of the zone and sinking into it overlap the move along the canvas
+#: instead of adding to it; below this the brush moves straight along the canvas normal.
+HOP_LOW = 0.0005
+#: Longest step [m] of a lift-off or touch-down below :data:`HOP_LOW` (see _with_level).
+NEAR_STEP = 0.00025
+#: Scales of the end tangents tried for a blended air move: higher lifts in turn. The
+#: lowest first: sinking through the contact zone costs 10 ms a millimetre at the
+#: retimer's contact speed, so a hop between nearby strokes should stay low (two 2 mm
+#: strokes 3-40 mm apart: the hop rises 1.4-5.9 mm and the cycle is 33-45 ms shorter
+#: than with 1.0 first, 2.0-13.6 mm).
+BLEND_SCALES = (0.4, 1.0, 1.6, 2.5, 4.0)
+#: Fewest intervals a blended air move is sampled with: the retimer splines through the
+#: samples, and a hop of a few millimetres bends most near its ends (2 intervals of a
+#: 0.4-scaled hop between strokes 2 mm apart gave a spline TOPP-RA could not time).
+MIN_HOP_SAMPLES = 8
 #: Kinds an air move may leave from / arrive in (they rise from / sink into paint).
 _LEAVE = ("retreat", "dip")
 _ARRIVE = ("approach", "dip")
@@ -185,7 +202,7 @@ def smooth_move(
             spline = CubicSpline(chord, P, bc_type=((1, c * d0), (1, c * d1)))
             fine = spline(np.linspace(0.0, chord[-1], 8 * len(P) + 32))
             step = float(np.abs(np.diff(fine, axis=0)).max())
-            n = max(int(np.ceil(step * (len(fine) - 1) / RESOLUTION)), 2)
+            n = max(int(np.ceil(step * (len(fine) - 1) / RESOLUTION)), MIN_HOP_SAMPLES)
             path = spline(np.linspace(0.0, chord[-1], n + 1))
             path[0], path[-1] = P[0], P[-1]
             if tp.path_free(path):
@@ -209,12 +226,15 @@ def blend_air_moves(
     base_T_canvas: np.ndarray,
     dip_depth: float,
     zone: float = CONTACT_ZONE,
+    low: float = HOP_LOW,
 ) -> list[PathSegment]:
     """Air moves without corners: each run lift-off (retreat or a dip's way up), travel
-    legs, touch-down (approach or a dip's way down) becomes the lift-off's part inside the
-    contact ``zone``, one blended travel (:func:`smooth_move` through the travel legs' via
-    points, leaving and arriving along the vertical moves) and the touch-down's part in
-    the zone. Runs whose blend is not free keep their original geometry."""
+    legs, touch-down (approach or a dip's way down) becomes the lift-off's part below its
+    first waypoint at least ``low`` above the canvas (a dip: at least ``zone`` above the
+    pot's paint), one blended travel (:func:`smooth_move` through the travel legs' via
+    points, leaving and arriving along the vertical moves, its tip kept at least half
+    the lower end's height above the canvas) and the touch-down's part below its last
+    such waypoint. Runs whose blend is not free keep their original geometry."""
     out: list[PathSegment] = []
     i = 0
     n = len(segments)
@@ -232,7 +252,9 @@ def blend_air_moves(
             out.append(seg)  # a dip's way down is not a lift-off
             i += 1
             continue
-        blended = _blend_one(seg, segments[i + 1 : j], down, tp, base_T_canvas, dip_depth, zone)
+        blended = _blend_one(
+            seg, segments[i + 1 : j], down, tp, base_T_canvas, dip_depth, zone, low
+        )
         if blended is None:
             out.extend(segments[i:j])
             i = j
@@ -243,6 +265,50 @@ def blend_air_moves(
     return out
 
 
+def _with_level(
+    seg: PathSegment, tp: TransitionPlanner, base_T_canvas: np.ndarray, level: float
+) -> PathSegment:
+    """``seg`` (a straight move along the canvas normal) with a waypoint where its tip
+    crosses ``level`` above the canvas, so that a hop can leave or join it right there,
+    one on the paper, and steps of at most :data:`NEAR_STEP` below the level. The
+    retimer's C2 spline carries the hop's bend into the straight intervals next to it, by
+    an amount growing with their length squared: 0.24 mm sideways with the tip below the
+    paper on a 1.5 mm interval from the level down, against the 0.1 mm tracking
+    tolerance (short steps above the paper only, the original ones below it: up to
+    0.15 mm on the traced photo outline). New waypoints are joint-linear between their
+    neighbours, as the retimer's own subdivision (micrometres from the line on these
+    short straight steps); pressed where at or below the paper."""
+    h = _height(seg.tcp, seg.kind, base_T_canvas, seg.tcp[0], 0.0)
+    q_out, tcp_out = [seg.q[0]], [seg.tcp[0]]
+    for i in range(len(seg.q) - 1):
+        fs = [
+            float((z - h[i]) / (h[i + 1] - h[i]))
+            for z in (0.0, level)
+            if (h[i] - z) * (h[i + 1] - z) < 0.0
+        ]
+        cuts = sorted({0.0, *fs, 1.0})
+        for a, b in zip(cuts[:-1], cuts[1:], strict=True):
+            mid = h[i] + 0.5 * (a + b) * (h[i + 1] - h[i])
+            span = abs(h[i + 1] - h[i]) * (b - a)
+            near = mid < level if seg.kind == "retreat" else 0.0 < mid < level
+            n = max(int(np.ceil(span / NEAR_STEP - 1e-9)), 1) if near else 1
+            for f in np.linspace(a, b, n + 1)[1:]:
+                if f >= 1.0:
+                    q_out.append(seg.q[i + 1])
+                    tcp_out.append(seg.tcp[i + 1])
+                    continue
+                q = seg.q[i] + f * (seg.q[i + 1] - seg.q[i])
+                q_out.append(q)
+                tcp_out.append(fk_all(tp.robot, q, [tp.robot.tcp_id])[0][:3, 3])
+    if len(q_out) == len(seg.q):
+        return seg
+    tcp = np.array(tcp_out)
+    normal = base_T_canvas[:3, 2]
+    press = (((tcp - base_T_canvas[:3, 3]) @ normal) <= 1e-9) & seg.press.any()
+    press[[0, -1]] = seg.press[[0, -1]]
+    return PathSegment(seg.kind, seg.stroke, np.array(q_out), tcp, press)
+
+
 def _blend_one(
     up: PathSegment,
     legs: list[PathSegment],
@@ -251,13 +317,21 @@ def _blend_one(
     base_T_canvas: np.ndarray,
     dip_depth: float,
     zone: float,
+    low: float,
 ) -> tuple[PathSegment, PathSegment, PathSegment] | None:
     if down.kind == "dip" and not (down.tcp[-1, 2] < down.tcp[0, 2]):
         return None
+    if up.kind != "dip":
+        up = _with_level(up, tp, base_T_canvas, low)
+    if down.kind != "dip":
+        down = _with_level(down, tp, base_T_canvas, low)
     h_up = _height(up.tcp, up.kind, base_T_canvas, up.tcp[0], dip_depth)
     h_down = _height(down.tcp, down.kind, base_T_canvas, down.tcp[-1], dip_depth)
-    above_up = np.flatnonzero(h_up >= zone)
-    above_down = np.flatnonzero(h_down >= zone)
+    # A dip stays straight through the zone above the pot's paint (the retimer's dip rule
+    # holds on dip segments only); a stroke's lift-off and touch-down lean from ``low``.
+    # (FK puts the inserted level waypoint within micrometres of ``low``.)
+    above_up = np.flatnonzero(h_up >= (zone if up.kind == "dip" else low - 1e-5))
+    above_down = np.flatnonzero(h_down >= (zone if down.kind == "dip" else low - 1e-5))
     if len(above_up) == 0 or len(above_down) == 0:
         return None
     e, m = int(above_up[0]), int(above_down[-1])
@@ -269,7 +343,9 @@ def _blend_one(
     d1 = down.q[m + 1] - down.q[max(m - 1, 0)]
     if np.linalg.norm(d0) < 1e-12 or np.linalg.norm(d1) < 1e-12:
         return None
-    path = smooth_move(tp, points, d0 / np.linalg.norm(d0), d1 / np.linalg.norm(d1), zone)
+    ends = [h for h, kind in ((h_up[e], up.kind), (h_down[m], down.kind)) if kind != "dip"]
+    floor = min([zone, *(0.5 * h for h in ends)])
+    path = smooth_move(tp, points, d0 / np.linalg.norm(d0), d1 / np.linalg.norm(d1), floor)
     if path is None:
         return None
     tcp = np.array([fk_all(tp.robot, q, [tp.robot.tcp_id])[0][:3, 3] for q in path])

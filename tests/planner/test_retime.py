@@ -417,9 +417,11 @@ def test_transition_between_near_strokes_stays_low_and_never_rests_mid_air() -> 
     tip = np.array([fk(robot, q)[:3, 3] for q in traj.q[air]])
     height = (tip - T[:3, 3]) @ T[:3, 2]
     assert height.max() < PlanSettings().hover_height  # lower than the old hover lift
+    # 5 mm apart, the hop stays inside the contact zone (it rose 4.6 mm when it left and
+    # joined the vertical moves at the zone's top, 2.6 mm with the lowest tangents 1.0)
+    assert height.max() < RetimeSettings().contact_zone
     speed = np.linalg.norm(traj.qd[air], axis=1)
-    above = height > RetimeSettings().contact_zone + 1e-4
-    assert above.any() and speed[above].min() > 1e-3  # moving everywhere above the zone
+    assert speed.min() > 1e-3  # moving at every air sample: no rest between the strokes
     moves = [seg.kind for seg in plan.segments]
     assert moves.count("travel") >= 1
 
@@ -457,22 +459,31 @@ def test_limits_hold_at_samples_and_between_gridpoints_when_fast(speed: float) -
 
 def test_landing_while_moving_stays_within_tolerance() -> None:
     # touchdown="moving": the landing corner is rounded within the tracking budget and
-    # passed without a stop; the default lands at rest (speed ~0 where paint starts).
+    # passed without a stop (no piece ends there, the sampled speed stays above 2 % of the
+    # paint speed); the default lands at rest (a piece, rest to rest, ends where paint
+    # starts). The sampled minimum at a rest depends on where the samples fall (up to
+    # dt / 2 from it, ~8 mm/s at the press's deceleration), so it is not compared.
     from planner.path.plan import plan_drawing
+    from planner.retime import plan_pieces
     from strokes.types import Drawing, Stroke
 
     cell = default_cell()
     robot = robot_for(cell)
     drawing = Drawing(cell.canvas.width, cell.canvas.height, (Stroke(STRAIGHT, 0.002),))
     plan = plan_drawing(drawing, cell)
-    speeds = {}
+    (paint,) = [seg for seg in plan.segments if seg.kind == "paint"]
     for mode in ("rest", "moving"):
-        traj = retime(plan, robot, RetimeSettings(touchdown=mode))
+        settings = RetimeSettings(touchdown=mode)
+        traj = retime(plan, robot, settings)
         _valid(plan, traj)
-        (span,) = [g for g in traj.segments if g.kind == "paint"]
-        m = np.abs(traj.t - span.t_start) <= 3 * traj.t[1]
-        speeds[mode] = float(_tcp_speed(robot, traj.q[m], traj.qd[m]).min())
-    assert speeds["rest"] < 0.1 * RetimeSettings().tcp_speed < speeds["moving"]
+        starts = [p.q[0] for p in plan_pieces(plan, robot, settings)]
+        rests = any(np.abs(q - paint.q[0]).max() < 1e-12 for q in starts)
+        assert rests == (mode == "rest")
+        if mode == "moving":
+            (span,) = [g for g in traj.segments if g.kind == "paint"]
+            m = np.abs(traj.t - span.t_start) <= 3 * traj.t[1]
+            speed = _tcp_speed(robot, traj.q[m], traj.qd[m])
+            assert speed.min() > 0.02 * settings.tcp_speed
 
 
 # -- grid, press speed, cost per path (issue 13, retiming half) -------------------------------
@@ -589,6 +600,19 @@ def test_press_and_landing_speeds() -> None:
     assert below.any() and landing.any()
     assert speed[below].max() <= s.press_speed * 1.01
     assert speed[landing].max() <= s.contact_speed * 1.01
+    # Anywhere in the zone off paint and dips: at most press_speed, and sinking toward
+    # the paper at most contact_speed along its normal; a hop leans (faster along the
+    # canvas than contact_speed, which the old TCP rule would not allow).
+    zone = (height > 1e-4) & (height < s.contact_zone - 1e-4) & (kinds != "paint")
+    zone &= kinds != "dip"
+    # sinking rate over each controller step with both ends in the zone (a chord: at
+    # most the largest rate inside the step)
+    rate = np.diff(height) / np.diff(traj.t)
+    step = zone[:-1] & zone[1:]
+    sinking = np.flatnonzero(step & (rate < 0))
+    assert speed[zone].max() <= s.press_speed * 1.01
+    assert len(sinking) and -rate[sinking].min() <= s.contact_speed * 1.01
+    assert speed[sinking].max() > 1.2 * s.contact_speed
     slow = retime(plan, robot, replace(s, press_speed=s.contact_speed))
     assert slow.duration > traj.duration  # the press is faster than the old contact crawl
     # Dips: contact speed in the paint (below the rim, dip_depth above the dip's bottom)
