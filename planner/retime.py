@@ -282,7 +282,17 @@ class RetimeSettings:
             starts and ends on its end points, with no tail dragged in while landing; costs
             a ramp of ``tcp_speed / tcp_acceleration`` per stroke end); "moving": the
             approach, stroke and retreat are one TOPP-RA problem (still cut where the turn
-            at touch-down exceeds ``stop_angle``).
+            at touch-down exceeds ``stop_angle``). Rest is the better default for the
+            painting: below the paper the brush must stay on the stroke (the tracking
+            tolerance), so a touch-down that keeps moving must press in along the
+            stroke, and the footprint grows from the tip's 1 mm to the stroke's width
+            over that press-in: the mark ends tapered and short by up to
+            ``(width - tip) / 2`` per end, 8-34 % of the painted area of 5-10 mm strokes
+            2-6 mm wide pressed in over a quarter to a half of their depth
+            (``strokes.footprint`` at 20 um pixels), while at rest it ends in the round
+            cap the strokes are drawn with. Over vertical touch-downs "moving" only
+            rounds the landing corner (photo outline, before the low hops: 82.2 s
+            against 82.1 at rest).
         press_speed: TCP speed limit [m/s] while the tip is below the paper off the
             stroke (pressing into the bristles before a stroke, releasing them after it)
             and anywhere in the ``contact_zone`` above it (continuous timing). The

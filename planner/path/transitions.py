@@ -167,6 +167,8 @@ NEAR_STEP = 0.00025
 #: strokes 3-40 mm apart: the hop rises 1.4-5.9 mm and the cycle is 33-45 ms shorter
 #: than with 1.0 first, 2.0-13.6 mm).
 BLEND_SCALES = (0.4, 1.0, 1.6, 2.5, 4.0)
+#: Shortest end tangent [rad] of a blended air move (see smooth_move).
+MIN_TANGENT = 0.002
 #: Fewest intervals a blended air move is sampled with: the retimer splines through the
 #: samples, and a hop of a few millimetres bends most near its ends (2 intervals of a
 #: 0.4-scaled hop between strokes 2 mm apart gave a spline TOPP-RA could not time).
@@ -197,8 +199,13 @@ def smooth_move(
         return None
     keep = tp.min_height
     tp.min_height = floor
+    # End tangents at least MIN_TANGENT long: a shorter one bends the path so sharply at
+    # its ends that the retimer's refinement cannot hold the joint limits between its
+    # gridpoints (a 0.26 mrad hop between two parts of one stroke, tangents 0.4: 0.16 %
+    # over; 1.6 and up: none, and 13 ms faster).
+    scales = [c for c in BLEND_SCALES if c * chord[-1] >= MIN_TANGENT] or [BLEND_SCALES[-1]]
     try:
-        for c in BLEND_SCALES:
+        for c in scales:
             spline = CubicSpline(chord, P, bc_type=((1, c * d0), (1, c * d1)))
             fine = spline(np.linspace(0.0, chord[-1], 8 * len(P) + 32))
             step = float(np.abs(np.diff(fine, axis=0)).max())
