@@ -1385,20 +1385,11 @@ def _tcp_constraints(
     j = np.clip(np.searchsorted(knots, grid, side="right") - 1, 0, len(owner) - 1)
     before = np.clip(np.searchsorted(knots, grid, side="left") - 1, 0, len(owner) - 1)
     paint = (kind[j] == "paint") | (kind[before] == "paint")
-    v = np.minimum(
-        _zone_speed(kind[j], _heights(plan, p, owner[j]), settings),
-        _zone_speed(kind[before], _heights(plan, p, owner[before]), settings),
-    )
+    sides = tuple((kind[k], _heights(plan, p, owner[k])) for k in (j, before))
+    v = np.minimum(*(_zone_speed(k, h, settings) for k, h in sides))
     rate2 = np.maximum(np.einsum("ij,ij->i", ps, ps), 1e-300)
-    x_max = v**2 / rate2
     # The landing: speed along the canvas normal <= contact_speed, |n . p'| sd <= v_c.
-    rise = ps @ plan.cell.base_T_canvas[:3, 2]
-    land = np.zeros(len(grid), dtype=bool)
-    for k in (j, before):
-        land |= _landing(kind[k], _heights(plan, p, owner[k]), rise, settings)
-    x_max = np.where(
-        land, np.minimum(x_max, settings.contact_speed**2 / np.maximum(rise**2, 1e-300)), x_max
-    )
+    x_max = _landing_xmax(v**2 / rate2, ps, sides, plan, settings)
     xbound = np.column_stack([np.zeros(len(grid)), x_max])
     speed = _Precomputed((None, None, None, None, None, None, xbound), False, False, "TCP speed")
     a = np.where(paint[:, None], ps, 0.0)
@@ -1497,6 +1488,43 @@ def _landing(
     return zone & (rise < 0.0) & (kind != "paint") & (kind != "dip")
 
 
+def _landing_cap(
+    cap: np.ndarray,
+    tk: np.ndarray,
+    knots: np.ndarray,
+    kind: np.ndarray,
+    h0: np.ndarray,
+    h1: np.ndarray,
+    plan: JointPlan,
+    settings: RetimeSettings,
+) -> np.ndarray:
+    """The grid's speed cap per knot interval (``cap``) with the landing's normal speed
+    limit (:func:`_landing`): ``sd <= contact_speed / |n . dp / ds|`` from the TCP chord
+    ``tk`` along the canvas normal ``n``, where either end of the interval lands."""
+    rise = np.diff(tk, axis=0) @ plan.cell.base_T_canvas[:3, 2]
+    land = _landing(kind, h0, rise, settings) | _landing(kind, h1, rise, settings)
+    rate_n = np.abs(rise) / np.maximum(np.diff(knots), 1e-300)
+    return np.where(land, np.minimum(cap, settings.contact_speed / np.maximum(rate_n, 1e-12)), cap)
+
+
+def _landing_xmax(
+    x_max: np.ndarray,
+    ps: np.ndarray,
+    sides: tuple[tuple[np.ndarray, np.ndarray], ...],
+    plan: JointPlan,
+    settings: RetimeSettings,
+) -> np.ndarray:
+    """``x_max = sd_max^2`` at gridpoints with the landing's normal speed limit:
+    ``x <= contact_speed^2 / (n . p'(s))^2`` where the segment on either side
+    (``sides``: (kinds, tip heights) of each) lands (:func:`_landing`)."""
+    rise = ps @ plan.cell.base_T_canvas[:3, 2]
+    land = np.zeros(len(ps), dtype=bool)
+    for kind, height in sides:
+        land |= _landing(kind, height, rise, settings)
+    bound = settings.contact_speed**2 / np.maximum(rise**2, 1e-300)
+    return np.where(land, np.minimum(x_max, bound), x_max)
+
+
 def _time_at(prof: SegmentProfile, s: np.ndarray) -> np.ndarray:
     """Times [s] at which the profile reaches path positions ``s`` (inverse of ``s(t)``)."""
     if prof.path is None:
@@ -1577,12 +1605,7 @@ def retime_piece(
     tk = piece.tcp[keep]
     h0, h1 = _heights(plan, tk[:-1], owner), _heights(plan, tk[1:], owner)
     v = np.minimum(_zone_speed(kind, h0, settings), _zone_speed(kind, h1, settings))
-    cap = _sd_cap(tk, knots, v)
-    # The landing's normal speed limit, from the chord along the canvas normal.
-    rise = np.diff(tk, axis=0) @ plan.cell.base_T_canvas[:3, 2]
-    land = _landing(kind, h0, rise, settings) | _landing(kind, h1, rise, settings)
-    rate_n = np.abs(rise) / np.maximum(np.diff(knots), 1e-300)
-    cap = np.where(land, np.minimum(cap, settings.contact_speed / np.maximum(rate_n, 1e-12)), cap)
+    cap = _landing_cap(_sd_cap(tk, knots, v), tk, knots, kind, h0, h1, plan, settings)
     levels = _level_crossings(knots, h0, h1, (0.0, settings.contact_zone))
     cache = _GridCache(path, robot)
     _, _, tau_lim = settings.limits(robot)
@@ -1810,7 +1833,7 @@ def retime_pieces(
     for (k, seg, path, knots, press, owner, tk), v, a, b in zip(
         prep, np.split(v_all, cut), np.split(h0, cut), np.split(h1, cut), strict=True
     ):
-        cap = _sd_cap(tk, knots, v)
+        cap = _landing_cap(_sd_cap(tk, knots, v), tk, knots, kinds[owner], a, b, plan, settings)
         levels = _level_crossings(knots, a, b, (0.0, settings.contact_zone))
         grid = _initial_grid(settings, path, knots, (v_lim, a_lim), cap, levels)
         items.append(_Item(k, seg, path, knots, press, owner, grid))
@@ -1838,13 +1861,12 @@ def retime_pieces(
         own_r, own_l = owner_all[row0[pid] + right], owner_all[row0[pid] + left]
         k_r, k_l = kinds[own_r], kinds[own_l]
         paint = (k_r == "paint") | (k_l == "paint")
-        v = np.minimum(
-            _zone_speed(k_r, _heights(plan, p, own_r), settings),
-            _zone_speed(k_l, _heights(plan, p, own_l), settings),
-        )
+        sides = ((k_r, _heights(plan, p, own_r)), (k_l, _heights(plan, p, own_l)))
+        v = np.minimum(*(_zone_speed(k, h, settings) for k, h in sides))
         with np.errstate(divide="ignore"):
             x_vel = np.min((v_lim / np.abs(qs)) ** 2, axis=1)
-        xmax = np.minimum(v**2 / np.maximum(np.einsum("ij,ij->i", ps, ps), 1e-300), x_vel)
+        x_tcp = v**2 / np.maximum(np.einsum("ij,ij->i", ps, ps), 1e-300)
+        xmax = np.minimum(_landing_xmax(x_tcp, ps, sides, plan, settings), x_vel)
         tcp_rows = (np.where(paint[:, None], ps, 0.0), np.where(paint[:, None], pss, 0.0))
         x, status = rp.topp_batch(
             off, s, qs, qss, (ta, tb, tc), tcp_rows, xmax, a_lim, tau_lim,
