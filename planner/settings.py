@@ -72,6 +72,9 @@ class PlanSettings:
     damping: float = 1e-6  #: Levenberg-Marquardt damping on dq
     max_iterations: int = 8  #: QP iterations per waypoint
     brush: BrushModel = field(default_factory=BrushModel)
+    #: processes planning runs of strokes (same plan as serial, see planner.path.plan);
+    #: 0: one per core this process may use, or 1 in a child process
+    workers: int = 0
 
     def __post_init__(self) -> None:
         for name in (
@@ -81,6 +84,8 @@ class PlanSettings:
             value = getattr(self, name)
             if not (isinstance(value, int | float) and math.isfinite(value) and value > 0):
                 raise SettingsError(f"{name} must be a positive number, got {value!r}")
+        if not (isinstance(self.workers, int) and self.workers >= 0):
+            raise SettingsError(f"workers: 0 (one per core) or more, got {self.workers!r}")
         if self.qp_backend not in ("daqp", "cvxpy"):
             raise SettingsError(f"qp_backend must be 'daqp' or 'cvxpy', got {self.qp_backend!r}")
         if self.tilt_tolerance > MAX_TILT_TOLERANCE:

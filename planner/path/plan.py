@@ -6,13 +6,28 @@ QP (``planner.ik.track``), retreat to the hover height. Between strokes: joint-s
 (``planner.path.transitions``); a dip in the stroke colour's pot whenever the paint load is
 spent, with a rinse at colour changes. Parts that cannot be painted are split off and
 reported, never dropped silently.
+
+Several processes (``PlanSettings.workers``): the drawing is cut into runs of strokes of
+about equal work (waypoints), and each run but the first is planned in a forked process
+from a guessed state: the configuration a stroke starts from is only known once the
+previous stroke is planned, but a stroke's plan depends on nothing else (the paint load
+before each stroke follows from the colours and lengths alone, :func:`paint_loads`). Each
+forked run starts :data:`JOIN_STROKES` strokes before its own part; this process plans the
+first run, then goes on stroke by stroke until its state after a stroke (configuration,
+paint load, colour) is bit-equal to the forked run's after the same stroke, and takes the
+run's strokes from there. From equal states the two computations are the same, so the plan
+is the serial plan (tested); where a run never meets the serial state, its strokes are
+planned here (the serial cost, never a different plan).
 """
 
 from __future__ import annotations
 
 import logging
+import multiprocessing
+import os
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
+from concurrent.futures import Future, ProcessPoolExecutor
 from dataclasses import dataclass, field, replace
 
 import numpy as np
@@ -39,6 +54,15 @@ SEED_LOOKAHEAD = 0.05
 COLOR_WARN_DISTANCE = 60.0
 #: Step along a stroke when looking for a place to restart after a failure [m].
 SKIP_STEP = 0.004
+#: Fewest strokes for which plan() uses several processes (a fork costs ~0.1 s, and each
+#: forked run plans :data:`JOIN_STROKES` strokes twice).
+POOL_MIN_STROKES = 64
+#: Strokes a forked run plans before its own part, from a guessed start, so that its state
+#: can meet the serial one before its part begins.
+JOIN_STROKES = 4
+#: Share of a stroke's planning time spent choosing its start (measured: 3.9 of 22.7 s on
+#: the 2,053-stroke painting); balances the runs, whose guesses cost that much per stroke.
+SEED_SHARE = 0.17
 
 
 @dataclass
@@ -48,6 +72,104 @@ class _State:
     skipped: list[SkippedPart] = field(default_factory=list)
     paint_left: float = 0.0
     color: str | None = None
+
+
+@dataclass(frozen=True)
+class _Stroke:
+    """A stroke prepared for planning: press depth [m], waypoints (base frame [m]), their
+    arc length along the stroke [m], colour."""
+
+    depth: float
+    targets: np.ndarray
+    arc: np.ndarray
+    color: str
+
+
+@dataclass(frozen=True)
+class _Record:
+    """What planning one stroke added (segments, skipped parts, notes) and the state after."""
+
+    segments: list[PathSegment]
+    skipped: list[SkippedPart]
+    notes: list[tuple[str, bool]]
+    q: np.ndarray
+    paint_left: float
+    color: str | None
+
+
+def _needs_refill(color_now: str | None, left: float, color: str, length: float) -> bool:
+    """Whether a stroke of ``color`` and ``length`` [m] needs a dip first: no paint yet, a
+    colour change, or less load left than its length."""
+    return color_now is None or color_now != color or left < length
+
+
+def paint_loads(strokes: Sequence[_Stroke], full: float) -> list[tuple[str | None, float]]:
+    """(colour, load left [m]) before each stroke, as :meth:`Planner._refill` leaves them
+    (``full``: the load after a dip; the same float operations in the same order)."""
+    color: str | None = None
+    left = 0.0
+    out = []
+    for s in strokes:
+        out.append((color, left))
+        length = float(s.arc[-1])
+        if _needs_refill(color, left, s.color, length):
+            color, left = s.color, full
+        left -= length
+    return out
+
+
+def _unique_notes(notes: Sequence[tuple[str, bool]]) -> list[str]:
+    """The notes in order; those marked ``once`` only at their first occurrence."""
+    seen: set[str] = set()
+    out = []
+    for note, once in notes:
+        if once:
+            if note in seen:
+                continue
+            seen.add(note)
+        out.append(note)
+    return out
+
+
+def workers_for(settings: PlanSettings, n_strokes: int) -> int:
+    """Processes :meth:`Planner.plan` uses: ``settings.workers`` (0: one per core this
+    process may run on), 1 below :data:`POOL_MIN_STROKES` strokes, without fork, or when this
+    process is itself a child process and ``workers`` is 0 (``paintplan batch`` plans in
+    parallel already)."""
+    if settings.workers == 0 and multiprocessing.parent_process() is not None:
+        return 1
+    n = settings.workers or len(os.sched_getaffinity(0))
+    if n_strokes < POOL_MIN_STROKES or "fork" not in multiprocessing.get_all_start_methods():
+        return 1
+    return max(1, min(n, n_strokes // POOL_MIN_STROKES))
+
+
+#: What a forked run plans: (planner, strokes, paint loads, configuration before stroke 0);
+#: set only while a pool runs (fork start: the children inherit it, nothing is pickled).
+_RUN: tuple[Planner, list[_Stroke], list[tuple[str | None, float]], np.ndarray] | None = None
+
+
+def _plan_run(bounds: tuple[int, int]) -> tuple[list[_Record], dict[str, float], int]:
+    """In a forked process: plan strokes ``bounds[0]:bounds[1]`` from the guessed start.
+
+    Returns a record per stroke (fewer if planning stopped with an error: the parent plans
+    the rest itself), the stage times spent and the QP steps taken.
+    """
+    assert _RUN is not None, "only in a process forked by Planner._plan_strokes"
+    planner, strokes, loads, q0 = _RUN
+    lo, hi = bounds
+    before = dict(planner.timings)
+    steps = planner.tracker.steps
+    color, left = loads[lo]
+    st = _State(q=planner.guess_start(strokes, loads, q0, lo), paint_left=left, color=color)
+    records: list[_Record] = []
+    try:
+        for k in range(lo, hi):
+            records.append(planner._plan_stroke(st, k, strokes[k]))
+    except Exception as exc:  # the parent plans these strokes again and raises there
+        log.debug("forked run %d-%d stopped at stroke %d: %s", lo, hi, lo + len(records), exc)
+    spent = {k: planner.timings[k] - before.get(k, 0.0) for k in planner.timings}
+    return records, spent, planner.tracker.steps - steps
 
 
 def _hex_rgb(color: str) -> np.ndarray:
@@ -91,7 +213,16 @@ class Planner:
         self.base_T_canvas = cell.base_T_canvas
         self.axis = -self.base_T_canvas[:3, 2]  # tool z along canvas -z
         self.timings: dict[str, float] = {"seed": 0.0, "track": 0.0, "transition": 0.0}
-        self.warnings: list[str] = []
+        #: (note, once): notes for the plan's warnings; ``once`` ones are reported once.
+        self.notes: list[tuple[str, bool]] = []
+        #: Forked runs of the last plan: (first stroke, stroke it joined the serial plan at,
+        #: or None when it never did).
+        self.joins: list[tuple[int, int | None]] = []
+
+    @property
+    def warnings(self) -> list[str]:
+        """The notes so far, each ``once`` note a single time."""
+        return _unique_notes(self.notes)
 
     # -- geometry -------------------------------------------------------------------------
     def to_base(self, xy: np.ndarray, z: float | np.ndarray) -> np.ndarray:
@@ -167,11 +298,7 @@ class Planner:
         s = self.settings
         rim = pot.rim_center
         up = np.array([0.0, 0.0, 1.0])
-        poses = [
-            tool_pose(rim + h * up, -up, self.base_T_canvas[:3, 0])
-            for h in (s.travel_height, -s.dip_depth)
-        ]
-        choice = self.seeder.choose(poses, st.q)
+        choice = self.seeder.choose(self._dip_poses(pot), st.q)
         try:
             if choice is None:
                 raise BlockedMove("cannot be reached upright")
@@ -187,20 +314,29 @@ class Planner:
         except BlockedMove as exc:
             note = f"pot {pot.color}: {exc}; dip skipped"
             log.warning(note)
-            self.warnings.append(note)
+            self.notes.append((note, False))
             return
         st.segments.extend(probe.segments)
         st.q = probe.q
 
+    def _dip_poses(self, pot: Pot) -> list[np.ndarray]:
+        """The TCP poses of a dip: upright at the travel height above ``pot``'s rim, then
+        ``dip_depth`` below it."""
+        s = self.settings
+        up = np.array([0.0, 0.0, 1.0])
+        return [
+            tool_pose(pot.rim_center + h * up, -up, self.base_T_canvas[:3, 0])
+            for h in (s.travel_height, -s.dip_depth)
+        ]
+
     def _refill(self, st: _State, color: str, length: float) -> None:
         """Dip when the load is spent or the colour changes (rinsing first)."""
-        changed = st.color is not None and st.color != color
-        if not changed and st.color is not None and st.paint_left >= length:
+        if not _needs_refill(st.color, st.paint_left, color, length):
             return
         if not self.cell.pots:
-            st.color, st.paint_left = color, float("inf")
+            st.color, st.paint_left = color, self._full_load()
             return
-        if changed:
+        if st.color is not None and st.color != color:
             rinse = next((p for p in self.cell.pots if p.color == "rinse"), None)
             if rinse is not None:
                 self._dip(st, rinse)
@@ -209,10 +345,51 @@ class Planner:
         if pot is not None:
             if float(np.linalg.norm(_hex_rgb(pot.color) - _hex_rgb(color))) > COLOR_WARN_DISTANCE:
                 note = f"colour {color} has no pot of its own: painted with {pot.color}"
-                if note not in self.warnings:
-                    self.warnings.append(note)
+                self.notes.append((note, True))
             self._dip(st, pot)
-        st.color, st.paint_left = color, self.settings.paint_load
+        st.color, st.paint_left = color, self._full_load()
+
+    def guess_start(
+        self,
+        strokes: Sequence[_Stroke],
+        loads: Sequence[tuple[str | None, float]],
+        q: np.ndarray,
+        stop: int,
+    ) -> np.ndarray:
+        """A guess of the configuration before stroke ``stop``, from ``q`` before stroke 0:
+        the chain of start (and dip) choices alone, each made from the previous choice
+        instead of the configuration the previous stroke ended in.
+
+        A start is the candidate of least joint motion from the previous configuration, so
+        it follows the previous start's branch and spin, and the chain of choices repeats
+        the planned one (145 of 145 strokes of the 2,053-stroke painting). Nothing is
+        tracked: this costs the seeding alone, about a sixth of planning the strokes.
+        """
+        rinse = next((p for p in self.cell.pots if p.color == "rinse"), None)
+        for k in range(stop):
+            s = strokes[k]
+            color, left = loads[k]
+            if self.cell.pots and _needs_refill(color, left, s.color, float(s.arc[-1])):
+                pots = [rinse] if rinse is not None and color not in (None, s.color) else []
+                for i in range(len(pots) + 1):
+                    if i == len(pots):  # the paint pot: nearest to where the rinse left off
+                        tip = fk_all(self.robot, q, [self.robot.tcp_id])[0][:3, 3]
+                        pot = pot_for(self.cell, s.color, tip)
+                        if pot is None:
+                            break
+                    else:
+                        pot = pots[i]
+                    choice = self.seeder.choose(self._dip_poses(pot), q)
+                    if choice is not None:
+                        q = choice[0]
+            seed = self._seed_at(_State(q=q), s.targets, 0, s.depth)
+            if seed is not None:
+                q = seed.q
+        return q
+
+    def _full_load(self) -> float:
+        """Paint load after a dip [m] (unlimited in a cell without pots)."""
+        return self.settings.paint_load if self.cell.pots else float("inf")
 
     def _seed_at(self, st: _State, targets: np.ndarray, start: int, depth: float) -> Start | None:
         """Hover start above ``targets[start]`` (configuration, tool axis in the tilt cone)
@@ -343,6 +520,103 @@ class Planner:
             st.skipped.append(part)
             start = nxt
 
+    def _plan_stroke(self, st: _State, index: int, stroke: _Stroke) -> _Record:
+        """Refill if needed, paint stroke ``index``; what it added and the state after."""
+        n_seg, n_skip, n_notes = len(st.segments), len(st.skipped), len(self.notes)
+        length = float(stroke.arc[-1])
+        self._refill(st, stroke.color, length)
+        self._paint_stroke(st, index, stroke.targets, stroke.arc, stroke.depth)
+        st.paint_left -= length
+        return _Record(
+            st.segments[n_seg:],
+            st.skipped[n_skip:],
+            self.notes[n_notes:],
+            st.q.copy(),
+            st.paint_left,
+            st.color,
+        )
+
+    def _plan_strokes(
+        self,
+        st: _State,
+        strokes: list[_Stroke],
+        progress: Callable[[int, int], None] | None,
+    ) -> None:
+        """Plan every stroke into ``st``: serially, or in runs over :func:`workers_for`
+        processes joined where the states meet (module docstring); the same plan."""
+        global _RUN
+        n = len(strokes)
+        workers = workers_for(self.settings, n)
+        self.joins = []
+        done = 0
+
+        def serial(stop: int) -> None:
+            nonlocal done
+            while done < stop:
+                self._plan_stroke(st, done, strokes[done])
+                done += 1
+                if progress is not None:
+                    progress(done, n)
+
+        if workers == 1:
+            serial(n)
+            return
+        # Equal loads: run i also guesses its start by seeding every stroke before it
+        # (SEED_SHARE of their work), so c_{i+1} = (1 - SEED_SHARE) c_i + L with c_1 = L
+        # (fractions of the waypoints), and c_workers = 1.
+        work = np.cumsum([len(s.targets) for s in strokes])
+        keep = 1.0 - SEED_SHARE
+        step = SEED_SHARE / (1.0 - keep**workers)
+        frac, cuts = 0.0, [0]
+        for _ in range(1, workers):
+            frac = keep * frac + step
+            cuts.append(int(np.searchsorted(work, work[-1] * frac)) + 1)
+        cuts.append(n)
+        # (first stroke planned, first stroke of its own part, end): each forked run
+        # starts JOIN_STROKES before its part, to meet the serial state by then.
+        runs = [
+            (max(cuts[i] - JOIN_STROKES, 0), cuts[i], cuts[i + 1])
+            for i in range(1, workers)
+            if cuts[i + 1] > cuts[i] > cuts[i - 1]
+        ]
+        _RUN = (self, strokes, paint_loads(strokes, self._full_load()), st.q.copy())
+        try:
+            ctx = multiprocessing.get_context("fork")
+            with ProcessPoolExecutor(len(runs), mp_context=ctx) as pool:
+                futures: list[Future[tuple[list[_Record], dict[str, float], int]]] = [
+                    pool.submit(_plan_run, (r[0], r[2])) for r in runs
+                ]
+                for (first, own, stop), fut in zip(runs, futures, strict=True):
+                    serial(own)
+                    records, spent, steps = fut.result()
+                    for key, value in spent.items():
+                        self.timings[key] = self.timings.get(key, 0.0) + value
+                    self.tracker.steps += steps
+                    joined = None
+                    while done < stop:
+                        # The run's state after stroke done - 1, when it planned that stroke.
+                        k = done - 1 - first
+                        if 0 <= k < len(records) - 1 and _same_state(st, records[k]):
+                            joined = done
+                            break
+                        serial(done + 1)
+                    self.joins.append((first, joined))
+                    if joined is None:
+                        continue
+                    log.debug("forked run from stroke %d joined at stroke %d", first, joined)
+                    for rec in records[joined - first :]:
+                        st.segments.extend(rec.segments)
+                        st.skipped.extend(rec.skipped)
+                        self.notes.extend(rec.notes)
+                        st.q, st.paint_left, st.color = rec.q, rec.paint_left, rec.color
+                        done += 1
+                        if progress is not None:
+                            progress(done, n)
+                    serial(stop)  # strokes a run that stopped early did not plan
+        finally:
+            _RUN = None
+        serial(n)
+
     def plan(
         self, drawing: Drawing, progress: Callable[[int, int], None] | None = None
     ) -> JointPlan:
@@ -352,16 +626,13 @@ class Planner:
         st = _State(q=self.home())
         q_home = st.q.copy()
         self.transitions.via = [q_home]
-        for index, stroke in enumerate(drawing.strokes):
+        strokes = []
+        for stroke in drawing.strokes:
             depth = s.brush.depth_for_width(stroke.width)
             xy = densify(stroke.points, s.waypoint_spacing)
             arc = np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(xy, axis=0), axis=1))])
-            targets = self.to_base(xy, -depth)
-            self._refill(st, stroke.color, float(arc[-1]))
-            self._paint_stroke(st, index, targets, arc, depth)
-            if progress is not None:
-                progress(index + 1, len(drawing.strokes))
-            st.paint_left -= float(arc[-1])
+            strokes.append(_Stroke(depth, self.to_base(xy, -depth), arc, stroke.color))
+        self._plan_strokes(st, strokes, progress)
         try:
             self._travel(st, q_home)
         except BlockedMove:
@@ -383,6 +654,12 @@ class Planner:
             travel_length=travel_length(segments),
             warnings=tuple(self.warnings),
         )
+
+
+def _same_state(st: _State, rec: _Record) -> bool:
+    """Whether ``st`` is bit-equal to the state ``rec`` left (from there on the plans are
+    the same computation)."""
+    return np.array_equal(st.q, rec.q) and st.paint_left == rec.paint_left and st.color == rec.color
 
 
 def travel_length(segments: list[PathSegment] | tuple[PathSegment, ...]) -> float:
