@@ -501,13 +501,14 @@ def test_capsule_over_one_face_is_solved_in_closed_form(rng: np.random.Generator
         assert np.all(capsule_shape_distance(p0, through, 0.0, shape) < 0)
 
 
-def test_threaded_inverse_dynamics_is_the_serial_one(rng: np.random.Generator) -> None:
-    """A batch large enough for the threaded map gives the serial map's torques."""
+def test_chunked_inverse_dynamics_is_one_map(rng: np.random.Generator) -> None:
+    """Torques computed chunk by chunk (and a remainder) equal one map over every sample."""
     from planner.check import dynamics
+    from robot.tool import Brush
 
-    n = dynamics.THREADED_FROM + 7
+    n = 2 * dynamics.CHUNK + 7
     q, qd, qdd = (rng.normal(size=(n, 6)) for _ in range(3))
-    threaded = inverse_dynamics_batch(q, qd, qdd)
-    parts = [slice(i, i + 5000) for i in range(0, n, 5000)]  # each below the threshold
-    serial = np.vstack([inverse_dynamics_batch(q[k], qd[k], qdd[k]) for k in parts])
-    np.testing.assert_array_equal(threaded, serial)
+    chunked = inverse_dynamics_batch(q, qd, qdd)
+    fn = dynamics._dynamics_function(Brush(), 0.0, True)
+    whole = np.asarray(fn.map(n)(q.T, qd.T, qdd.T)).T
+    np.testing.assert_array_equal(chunked, whole)
