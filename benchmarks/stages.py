@@ -6,7 +6,9 @@ and CPU time per stage and the collision work behind them (QP steps, exact dista
 of the dampers, rows and pairs the move checks queried). The drawing comes from a case of
 :mod:`benchmarks.motion` (``--case``) or from a pickled joint plan (``--drawing-of PKL``,
 e.g. ``/tmp/shared_cache/paint_2000.pkl``, whose drawing is planned again); ``--first N``
-keeps its first N strokes (a medium case). ``--profile`` prints cProfile's top functions.
+keeps its first N strokes (a medium case). ``--workers N`` sets ``PlanSettings.workers``
+(0: one per core; 1: serial); the CPU time counts the forked processes too, and the stage
+split sums their times. ``--profile`` prints cProfile's top functions (this process only).
 """
 
 from __future__ import annotations
@@ -16,6 +18,7 @@ import cProfile
 import dataclasses
 import pickle
 import pstats
+import resource
 import sys
 import tempfile
 import time
@@ -50,9 +53,15 @@ def _drawing(args: argparse.Namespace) -> Drawing:
     return drawing
 
 
+def _children_cpu() -> float:
+    """CPU time [s] of the finished child processes (the planner's forked runs)."""
+    usage = resource.getrusage(resource.RUSAGE_CHILDREN)
+    return usage.ru_utime + usage.ru_stime
+
+
 def _timed(fn: Callable[[], T], profile: cProfile.Profile | None) -> tuple[T, float, float]:
-    """``fn()`` and its wall and CPU time [s]."""
-    wall, cpu = time.perf_counter(), time.process_time()
+    """``fn()`` and its wall and CPU time [s] (this process and the children it waited for)."""
+    wall, cpu = time.perf_counter(), time.process_time() + _children_cpu()
     if profile is not None:
         profile.enable()
     try:
@@ -60,7 +69,7 @@ def _timed(fn: Callable[[], T], profile: cProfile.Profile | None) -> tuple[T, fl
     finally:
         if profile is not None:
             profile.disable()
-    return out, time.perf_counter() - wall, time.process_time() - cpu
+    return out, time.perf_counter() - wall, time.process_time() + _children_cpu() - cpu
 
 
 def main() -> None:
@@ -69,11 +78,12 @@ def main() -> None:
     parser.add_argument("--drawing-of", help="a pickled JointPlan whose drawing is planned")
     parser.add_argument("--first", type=int, help="keep the first N strokes")
     parser.add_argument("--check", action="store_true", help="also retime and validate")
+    parser.add_argument("--workers", type=int, default=0, help="PlanSettings.workers (1: serial)")
     parser.add_argument("--profile", action="store_true", help="cProfile top functions")
     args = parser.parse_args()
     drawing = _drawing(args)
     profile = cProfile.Profile() if args.profile else None
-    planner = Planner(default_cell(), PlanSettings())
+    planner = Planner(default_cell(), PlanSettings(workers=args.workers))
     plan, wall, cpu = _timed(lambda: planner.plan(drawing), profile)
     t = plan.timings
     n_seg, n_skip = len(plan.segments), len(plan.skipped)
@@ -82,9 +92,11 @@ def main() -> None:
     print(
         "       " + "  ".join(f"{k} {t[k]:.2f}" for k in ("seed", "track", "transition", "blend"))
     )
+    if planner.joins:
+        print(f"       forked runs (first stroke, joined at): {planner.joins}")
     coll = planner.collision
     print(
-        f"       QP steps {planner.tracker.steps}, damper pair queries "
+        f"       QP steps {planner.tracker.steps} (all processes), damper pair queries "
         f"{planner.tracker.damper.exact_queries}, move checks: {coll.sweep_queries} rows / "
         f"{coll.sweep_pairs} pairs queried"
     )

@@ -1,13 +1,21 @@
 """The validation run: every check of :mod:`planner.check.checks` over one trajectory, in
-order, gathered into a :class:`~planner.check.report.ValidationReport`."""
+order, gathered into a :class:`~planner.check.report.ValidationReport`.
+
+On long trajectories (:data:`PARALLEL_FROM` samples) the clearance check, the last one and
+about a third of the time, runs in a forked process (its own forward kinematics and
+:class:`Collector`) while this one runs the others: the same report, since its violations
+are of its own kind and are added last, as in the serial order.
+"""
 
 from __future__ import annotations
 
 import logging
 import math
+import multiprocessing
 import os
 import time
 from collections.abc import Sequence
+from concurrent.futures import Future, ProcessPoolExecutor
 from pathlib import Path
 
 import numpy as np
@@ -27,6 +35,37 @@ from strokes.types import Drawing, Stroke
 __all__ = ["validate", "validate_plan", "validate_files"]
 
 log = logging.getLogger(__name__)
+
+#: Fewest samples for which the clearance check runs in a forked process (a fork and its
+#: start cost ~0.1 s; 308k samples take ~3 s of clearance).
+PARALLEL_FROM = 50_000
+
+#: What the forked clearance check reads: (samples, scene, settings); set only while it runs
+#: (fork start: the child inherits it, nothing of it is pickled).
+_CLEARANCE_JOB: tuple[Samples, ValidationScene, ValidationSettings] | None = None
+
+_ClearanceResult = tuple[tuple[float, tuple[str, str] | None], list[Violation], int]
+
+
+def _clearance_part(x: Samples, scene: ValidationScene, s: ValidationSettings) -> _ClearanceResult:
+    """The clearance check on its own: (least distance, its pair), violations, dropped."""
+    out = Collector(x.t, s.max_violations_per_kind)
+    best = checks.clearance(checks.tcp_pose(x, scene), scene, s, out)
+    return best, out.items, out.dropped
+
+
+def _forked_clearance(_: int) -> _ClearanceResult:
+    assert _CLEARANCE_JOB is not None, "only in a process forked by validate()"
+    return _clearance_part(*_CLEARANCE_JOB)
+
+
+def _can_fork() -> bool:
+    """A second core, fork, and not a child process already (``paintplan batch``'s)."""
+    return (
+        len(os.sched_getaffinity(0)) > 1
+        and "fork" in multiprocessing.get_all_start_methods()
+        and multiprocessing.parent_process() is None
+    )
 
 
 def validate(
@@ -61,25 +100,47 @@ def validate(
         out.add(Violation("time", math.nan, -1, None, 0.0, 1.0))
         return _finish(report, out, started)
 
-    checks.finite(x, out)
-    checks.period(x, s, out)
-    checks.position(x.q, lim, s, out)
-    report.max_velocity_ratio = checks.rate("velocity", x.qd, lim.velocity, s, out)
-    report.max_acceleration_ratio = checks.rate("acceleration", x.qdd, lim.acceleration, s, out)
-    report.max_torque_ratio = checks.rate("torque", x.tau, lim.torque, s, out)
-    checks.continuity(x, lim, s, out)
-    report.max_torque_model_error = checks.torque_model(x, scene, s, out)
+    global _CLEARANCE_JOB
+    pool: ProcessPoolExecutor | None = None
+    pending: Future[_ClearanceResult] | None = None
+    if x.n >= PARALLEL_FROM and _can_fork():
+        _CLEARANCE_JOB = (x, scene, s)
+        try:
+            pool = ProcessPoolExecutor(1, mp_context=multiprocessing.get_context("fork"))
+            pending = pool.submit(_forked_clearance, 0)
+        finally:
+            _CLEARANCE_JOB = None  # the child has its copy (forked at submit)
+    try:
+        checks.finite(x, out)
+        checks.period(x, s, out)
+        checks.position(x.q, lim, s, out)
+        report.max_velocity_ratio = checks.rate("velocity", x.qd, lim.velocity, s, out)
+        report.max_acceleration_ratio = checks.rate("acceleration", x.qdd, lim.acceleration, s, out)
+        report.max_torque_ratio = checks.rate("torque", x.tau, lim.torque, s, out)
+        checks.continuity(x, lim, s, out)
+        report.max_torque_model_error = checks.torque_model(x, scene, s, out)
 
-    pose = checks.tcp_pose(x, scene)
-    labels = checks.stroke_index(x.stroke, len(polylines), out)
-    report.paint_time = float(np.sum(x.dt[labels.painting[:-1]])) if x.n >= 2 else 0.0
-    checks.contact(pose, labels, scene, s, out)
-    checks.lift(pose, labels, s, out)
-    max_tilt = checks.tilt(pose, labels, s, out)
-    if max_tilt is not None:
-        report.max_tilt = max_tilt
-    _check_strokes(report, pose, labels, polylines, skipped, s, out)
-    report.min_clearance, report.min_clearance_pair = checks.clearance(pose, scene, s, out)
+        pose = checks.tcp_pose(x, scene)
+        labels = checks.stroke_index(x.stroke, len(polylines), out)
+        report.paint_time = float(np.sum(x.dt[labels.painting[:-1]])) if x.n >= 2 else 0.0
+        checks.contact(pose, labels, scene, s, out)
+        checks.lift(pose, labels, s, out)
+        max_tilt = checks.tilt(pose, labels, s, out)
+        if max_tilt is not None:
+            report.max_tilt = max_tilt
+        _check_strokes(report, pose, labels, polylines, skipped, s, out)
+        if pending is None:
+            report.min_clearance, report.min_clearance_pair = checks.clearance(pose, scene, s, out)
+        else:
+            best, items, dropped = pending.result()
+            report.min_clearance, report.min_clearance_pair = best
+            # Its own kind, added last: what the serial order gives (the cap is per kind).
+            for v in items:
+                out.add(v)
+            out.dropped += dropped
+    finally:
+        if pool is not None:
+            pool.shutdown(cancel_futures=True)
     return _finish(report, out, started)
 
 

@@ -512,3 +512,35 @@ def test_chunked_inverse_dynamics_is_one_map(rng: np.random.Generator) -> None:
     fn = dynamics._dynamics_function(Brush(), 0.0, True)
     whole = np.asarray(fn.map(n)(q.T, qd.T, qdd.T)).T
     np.testing.assert_array_equal(chunked, whole)
+
+
+def test_forked_clearance_gives_the_serial_report(
+    case: Case, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    """The clearance check in a forked process: the same report, violations in order, as
+    the serial run (a clamp under the travel, a torque fault before it, a small cap)."""
+    import importlib
+
+    from planner.check.report import ValidationSettings
+
+    validate_mod = importlib.import_module("planner.check.validate")
+    monkeypatch.setattr(validate_mod, "_can_fork", lambda: True)  # even on one core
+
+    clamp_canvas = np.array([0.16, 0.115, 0.0, 1.0])
+    centre = (case.cell.base_T_canvas @ clamp_canvas)[:3] + np.array([0.0, 0.0, 0.02])
+    cell = replace(case.cell, obstacles=(Box("clamp", tuple(centre), (0.02, 0.02, 0.04)),))
+    scene = ValidationScene.from_cell(cell)
+    tau = case.trajectory.tau.copy()
+    tau[300, 1] += 200.0
+    traj = _with(case.trajectory, tau=tau)
+    settings = ValidationSettings(max_violations_per_kind=2)
+    reports = []
+    for parallel_from in (10**9, 1):
+        monkeypatch.setattr(validate_mod, "PARALLEL_FROM", parallel_from)
+        report = validate(traj, case.drawing, scene, settings)
+        report.elapsed = 0.0
+        reports.append(report)
+    serial, forked = reports
+    assert {"clearance", "torque"} <= serial.kinds()
+    assert serial.dropped > 0  # the cap holds in the child as in the serial run
+    assert forked == serial and forked.violations == serial.violations
