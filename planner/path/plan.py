@@ -149,27 +149,52 @@ def workers_for(settings: PlanSettings, n_strokes: int) -> int:
 _RUN: tuple[Planner, list[_Stroke], list[tuple[str | None, float]], np.ndarray] | None = None
 
 
-def _plan_run(bounds: tuple[int, int]) -> tuple[list[_Record], dict[str, float], int]:
-    """In a forked process: plan strokes ``bounds[0]:bounds[1]`` from the guessed start.
+#: A stretch ``segments[start:end]`` of the plan already blended: (start, end, blended).
+_Block = tuple[int, int, list[PathSegment]]
+
+
+def _plan_run(
+    bounds: tuple[int, int, int],
+) -> tuple[list[_Record], _Block | None, dict[str, float], int]:
+    """In a forked process: plan strokes ``bounds[0]:bounds[2]`` from the guessed start.
 
     Returns a record per stroke (fewer if planning stopped with an error: the parent plans
-    the rest itself), the stage times spent and the QP steps taken.
+    the rest itself); the blend of the run's own part (strokes ``bounds[1]:``) between its
+    first and its last lift-off, with those cuts relative to the part's first segment
+    (:func:`_lift_off_cuts`; valid if the run joins where its part starts); the stage
+    times spent and the QP steps taken.
     """
     assert _RUN is not None, "only in a process forked by Planner._plan_strokes"
     planner, strokes, loads, q0 = _RUN
-    lo, hi = bounds
+    lo, own, hi = bounds
     before = dict(planner.timings)
     steps = planner.tracker.steps
     color, left = loads[lo]
     st = _State(q=planner.guess_start(strokes, loads, q0, lo), paint_left=left, color=color)
     records: list[_Record] = []
+    tail: _Block | None = None
     try:
         for k in range(lo, hi):
             records.append(planner._plan_stroke(st, k, strokes[k]))
+        segs = [g for rec in records[own - lo :] for g in rec.segments]
+        cuts = _lift_off_cuts(segs, 0)
+        if cuts is not None:
+            tail = (*cuts, planner._blend(segs[cuts[0] : cuts[1]]))
     except Exception as exc:  # the parent plans these strokes again and raises there
         log.debug("forked run %d-%d stopped at stroke %d: %s", lo, hi, lo + len(records), exc)
     spent = {k: planner.timings[k] - before.get(k, 0.0) for k in planner.timings}
-    return records, spent, planner.tracker.steps - steps
+    return records, tail, spent, planner.tracker.steps - steps
+
+
+def _lift_off_cuts(segments: Sequence[PathSegment], start: int) -> tuple[int, int] | None:
+    """The first and the last retreat in ``segments[start:]`` (indices), if two differ.
+
+    An air move that blending joins runs from a lift-off through travel legs to a
+    touch-down (:func:`blend_air_moves`), and a retreat is never inside one, so blending
+    the stretches between cuts before retreats gives the blend of the whole list.
+    """
+    idx = [i for i in range(start, len(segments)) if segments[i].kind == "retreat"]
+    return (idx[0], idx[-1]) if len(idx) >= 2 else None
 
 
 def _hex_rgb(color: str) -> np.ndarray:
@@ -212,7 +237,14 @@ class Planner:
         )
         self.base_T_canvas = cell.base_T_canvas
         self.axis = -self.base_T_canvas[:3, 2]  # tool z along canvas -z
-        self.timings: dict[str, float] = {"seed": 0.0, "track": 0.0, "transition": 0.0}
+        self.timings: dict[str, float] = {
+            "seed": 0.0,
+            "track": 0.0,
+            "transition": 0.0,
+            "blend": 0.0,
+        }
+        #: Stretches of the plan's segments blended while the forked runs plan.
+        self._blocks: list[_Block] = []
         #: (note, once): notes for the plan's warnings; ``once`` ones are reported once.
         self.notes: list[tuple[str, bool]] = []
         #: Forked runs of the last plan: (first stroke, stroke it joined the serial plan at,
@@ -520,6 +552,36 @@ class Planner:
             st.skipped.append(part)
             start = nxt
 
+    def _blend(self, segments: list[PathSegment]) -> list[PathSegment]:
+        """:func:`blend_air_moves` of ``segments`` (timed)."""
+        t0 = time.perf_counter()
+        out = blend_air_moves(
+            segments, self.transitions, self.base_T_canvas, self.settings.dip_depth
+        )
+        self.timings["blend"] += time.perf_counter() - t0
+        return out
+
+    def _blend_ahead(self, segments: list[PathSegment]) -> None:
+        """Blend ``segments`` from the end of the last blended stretch up to their last
+        retreat: a stretch of the final blend (cut before retreats, :func:`_lift_off_cuts`)."""
+        start = self._blocks[-1][1] if self._blocks else 0
+        last = next(
+            (i for i in range(len(segments) - 1, start, -1) if segments[i].kind == "retreat"),
+            None,
+        )
+        if last is not None:
+            self._blocks.append((start, last, self._blend(segments[start:last])))
+
+    def _blend_all(self, segments: list[PathSegment]) -> list[PathSegment]:
+        """The blend of every air move: the stretches blended ahead, the rest here."""
+        out: list[PathSegment] = []
+        pos = 0
+        for start, end, blended in self._blocks:
+            out += self._blend(segments[pos:start])
+            out += blended
+            pos = end
+        return out + self._blend(segments[pos:])
+
     def _plan_stroke(self, st: _State, index: int, stroke: _Stroke) -> _Record:
         """Refill if needed, paint stroke ``index``; what it added and the state after."""
         n_seg, n_skip, n_notes = len(st.segments), len(st.skipped), len(self.notes)
@@ -548,6 +610,7 @@ class Planner:
         n = len(strokes)
         workers = workers_for(self.settings, n)
         self.joins = []
+        self._blocks = []
         done = 0
 
         def serial(stop: int) -> None:
@@ -583,12 +646,13 @@ class Planner:
         try:
             ctx = multiprocessing.get_context("fork")
             with ProcessPoolExecutor(len(runs), mp_context=ctx) as pool:
-                futures: list[Future[tuple[list[_Record], dict[str, float], int]]] = [
-                    pool.submit(_plan_run, (r[0], r[2])) for r in runs
-                ]
+                futures: list[
+                    Future[tuple[list[_Record], _Block | None, dict[str, float], int]]
+                ] = [pool.submit(_plan_run, r) for r in runs]
                 for (first, own, stop), fut in zip(runs, futures, strict=True):
                     serial(own)
-                    records, spent, steps = fut.result()
+                    self._blend_ahead(st.segments)  # while the run finishes
+                    records, tail, spent, steps = fut.result()
                     for key, value in spent.items():
                         self.timings[key] = self.timings.get(key, 0.0) + value
                     self.tracker.steps += steps
@@ -604,6 +668,9 @@ class Planner:
                     if joined is None:
                         continue
                     log.debug("forked run from stroke %d joined at stroke %d", first, joined)
+                    if tail is not None and joined == own:  # the stretch the run blended
+                        base = len(st.segments)
+                        self._blocks.append((base + tail[0], base + tail[1], tail[2]))
                     for rec in records[joined - first :]:
                         st.segments.extend(rec.segments)
                         st.skipped.extend(rec.skipped)
@@ -639,9 +706,7 @@ class Planner:
             raise PlannerError(
                 "no free move back to the rest pose at the end of the plan"
             ) from None
-        t0 = time.perf_counter()
-        segments = blend_air_moves(st.segments, self.transitions, self.base_T_canvas, s.dip_depth)
-        self.timings["blend"] = time.perf_counter() - t0
+        segments = self._blend_all(st.segments)
         self.timings["total"] = time.perf_counter() - t_start
         self.timings["qp_steps"] = float(self.tracker.steps)
         return JointPlan(

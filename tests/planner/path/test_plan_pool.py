@@ -77,6 +77,8 @@ def test_forked_runs_join_and_give_the_serial_plan(
     assert len(planner.joins) == workers - 1
     assert all(j == first + plan_mod.JOIN_STROKES for first, j in planner.joins)
     assert any(s.kind == "dip" for s in serial.segments)  # dips happen inside the runs
+    # Blended ahead: this process's part and each run's part (the junctions here).
+    assert len(planner._blocks) == workers
     _assert_same(serial, pooled)
 
 
