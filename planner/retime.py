@@ -1495,13 +1495,14 @@ def _landing_cap(
     kind: np.ndarray,
     h0: np.ndarray,
     h1: np.ndarray,
-    plan: JointPlan,
+    normal: np.ndarray,
     settings: RetimeSettings,
 ) -> np.ndarray:
     """The grid's speed cap per knot interval (``cap``) with the landing's normal speed
     limit (:func:`_landing`): ``sd <= contact_speed / |n . dp / ds|`` from the TCP chord
-    ``tk`` along the canvas normal ``n``, where either end of the interval lands."""
-    rise = np.diff(tk, axis=0) @ plan.cell.base_T_canvas[:3, 2]
+    ``tk`` along the canvas normal ``n`` (``normal``, base frame), where either end of the
+    interval lands."""
+    rise = np.diff(tk, axis=0) @ normal
     land = _landing(kind, h0, rise, settings) | _landing(kind, h1, rise, settings)
     rate_n = np.abs(rise) / np.maximum(np.diff(knots), 1e-300)
     return np.where(land, np.minimum(cap, settings.contact_speed / np.maximum(rate_n, 1e-12)), cap)
@@ -1605,7 +1606,8 @@ def retime_piece(
     tk = piece.tcp[keep]
     h0, h1 = _heights(plan, tk[:-1], owner), _heights(plan, tk[1:], owner)
     v = np.minimum(_zone_speed(kind, h0, settings), _zone_speed(kind, h1, settings))
-    cap = _landing_cap(_sd_cap(tk, knots, v), tk, knots, kind, h0, h1, plan, settings)
+    normal = plan.cell.base_T_canvas[:3, 2]
+    cap = _landing_cap(_sd_cap(tk, knots, v), tk, knots, kind, h0, h1, normal, settings)
     levels = _level_crossings(knots, h0, h1, (0.0, settings.contact_zone))
     cache = _GridCache(path, robot)
     _, _, tau_lim = settings.limits(robot)
@@ -1830,10 +1832,11 @@ def retime_pieces(
     h1 = _heights(plan, np.concatenate([tk[1:] for *_, tk in prep]), own)
     v_all = np.minimum(_zone_speed(kinds[own], h0, settings), _zone_speed(kinds[own], h1, settings))
     cut = np.cumsum([len(o) for *_, o, _ in prep])[:-1]
+    normal = plan.cell.base_T_canvas[:3, 2]  # (a rotation from Euler angles on every call)
     for (k, seg, path, knots, press, owner, tk), v, a, b in zip(
         prep, np.split(v_all, cut), np.split(h0, cut), np.split(h1, cut), strict=True
     ):
-        cap = _landing_cap(_sd_cap(tk, knots, v), tk, knots, kinds[owner], a, b, plan, settings)
+        cap = _landing_cap(_sd_cap(tk, knots, v), tk, knots, kinds[owner], a, b, normal, settings)
         levels = _level_crossings(knots, a, b, (0.0, settings.contact_zone))
         grid = _initial_grid(settings, path, knots, (v_lim, a_lim), cap, levels)
         items.append(_Item(k, seg, path, knots, press, owner, grid))
