@@ -1310,18 +1310,23 @@ def plan_pieces(
             at = np.unique(np.concatenate((cuts[split] - 1, cuts[split])))
             piece = _subdivide(piece, at, base_T_canvas)
         parts = _split(piece, np.concatenate(([0], cuts, [len(piece.q) - 1])))
-        return [p for part in parts for p in refine(part, depth + 1)]
+        return refine_all(parts, depth + 1)
 
-    parts = _split(whole, _hard_cuts(whole, plan, settings))
-    if not screen:
-        return [p for piece in parts for p in refine(piece, 0)]
-    # Most pieces need no cut: one batched check of all of them, with a margin; only those
-    # it cannot clear go through refine() (so the result is the same as without it).
-    splines = screen_pieces(parts, plan, robot, settings)
-    out: list[Piece] = []
-    for piece, spline in zip(parts, splines, strict=True):
-        out.extend([replace(piece, spline=spline)] if spline is not None else refine(piece, 0))
-    return out
+    def refine_all(parts: list[Piece], depth: int) -> list[Piece]:
+        if not screen:
+            return [p for piece in parts for p in refine(piece, depth)]
+        # Most pieces need no cut: one batched check of all of them, with a margin; only
+        # those it cannot clear go through refine() (so the result is the same as without
+        # it). The parts of a cut piece are screened the same way.
+        splines = screen_pieces(parts, plan, robot, settings)
+        out: list[Piece] = []
+        for piece, spline in zip(parts, splines, strict=True):
+            out.extend(
+                [replace(piece, spline=spline)] if spline is not None else refine(piece, depth)
+            )
+        return out
+
+    return refine_all(_split(whole, _hard_cuts(whole, plan, settings)), 0)
 
 
 class _Precomputed(tcon.LinearConstraint):
