@@ -195,12 +195,14 @@ class GridPolicy:
         knots: np.ndarray,
         limits: tuple[np.ndarray, np.ndarray] | None = None,
         sd_cap: np.ndarray | None = None,
+        derivatives: tuple[np.ndarray, np.ndarray] | None = None,
     ) -> np.ndarray:
         """Gridpoints ``0 = s_0 < ... < s_N = s_end`` for a path with waypoints at ``knots``.
 
         ``limits`` (joint velocity, acceleration) and ``sd_cap`` (per knot interval, the
         caller's bound on ``sd``, e.g. from a TCP speed limit) feed the time-based rule;
-        without ``limits`` the length and chord-error rule is used.
+        without ``limits`` the length and chord-error rule is used. ``derivatives``:
+        ``(path(knots, 1), path(knots, 2))`` when the caller has them already.
         """
         s_end = float(knots[-1])
         if self.fixed is not None:
@@ -208,9 +210,10 @@ class GridPolicy:
         ds = np.diff(knots)
         if self.interval is not None and limits is not None:
             v_lim, a_lim = limits
+            qs, qss = derivatives or (path(knots, 1), path(knots, 2))
             with np.errstate(divide="ignore"):
-                sd_v = np.min(v_lim / np.abs(path(knots, 1)), axis=1)
-                sd_a = np.min(np.sqrt(a_lim / np.abs(path(knots, 2))), axis=1)
+                sd_v = np.min(v_lim / np.abs(qs), axis=1)
+                sd_a = np.min(np.sqrt(a_lim / np.abs(qss)), axis=1)
             sd_knot = np.minimum(sd_v, sd_a)
             sd = np.minimum(sd_knot[:-1], sd_knot[1:])
             if sd_cap is not None:
@@ -726,10 +729,11 @@ def _initial_grid(
     limits: tuple[np.ndarray, np.ndarray],
     sd_cap: np.ndarray | None,
     extra: np.ndarray | None,
+    derivatives: tuple[np.ndarray, np.ndarray] | None = None,
 ) -> np.ndarray:
     """The first TOPP-RA grid of a path: ``settings.grid`` plus the ``extra`` gridpoints
     (zone ends), none closer than 1e-6 of the path to another."""
-    grid = settings.grid.gridpoints(path, knots, limits, sd_cap)
+    grid = settings.grid.gridpoints(path, knots, limits, sd_cap, derivatives)
     if extra is not None and len(extra) and settings.grid.fixed is None:
         extra = extra[(extra > 0.0) & (extra < grid[-1])]
         j = np.clip(np.searchsorted(grid, extra), 1, len(grid) - 1)
@@ -1836,22 +1840,63 @@ def retime_pieces(
     h0 = _heights(plan, np.concatenate([tk[:-1] for *_, tk in prep]), own)
     h1 = _heights(plan, np.concatenate([tk[1:] for *_, tk in prep]), own)
     v_all = np.minimum(_zone_speed(kinds[own], h0, settings), _zone_speed(kinds[own], h1, settings))
-    cut = np.cumsum([len(o) for *_, o, _ in prep])[:-1]
-    normal = plan.cell.base_T_canvas[:3, 2]  # (a rotation from Euler angles on every call)
-    for (k, seg, path, knots, press, owner, tk), v, a, b in zip(
-        prep, np.split(v_all, cut), np.split(h0, cut), np.split(h1, cut), strict=True
-    ):
-        cap = _landing_cap(_sd_cap(tk, knots, v), tk, knots, kinds[owner], a, b, normal, settings)
-        levels = _level_crossings(knots, a, b, (0.0, settings.contact_zone))
-        grid = _initial_grid(settings, path, knots, (v_lim, a_lim), cap, levels)
-        items.append(_Item(k, seg, path, knots, press, owner, grid))
+    n_iv = np.array([len(o) for *_, o, _ in prep])  # knot intervals per piece
+    piv = np.repeat(np.arange(len(prep)), n_iv)
     # All splines as one table: piece p's knots are knots[knot_off[p] : knot_off[p + 1]],
     # its cubic coefficients rows knot_off[p] - p onwards (one interval fewer than knots).
-    knot_off = np.concatenate(([0], np.cumsum([len(it.knots) for it in items]))).astype(np.int64)
-    knots = np.concatenate([it.knots for it in items])
+    knot_off = np.concatenate(([0], np.cumsum(n_iv + 1))).astype(np.int64)
+    knots = np.concatenate([kn for _, _, _, kn, *_ in prep])
     coef = np.ascontiguousarray(
-        np.concatenate([np.transpose(it.path.cspl.c, (1, 0, 2)) for it in items])  # type: ignore[attr-defined]
+        np.concatenate([np.transpose(pa.cspl.c, (1, 0, 2)) for _, _, pa, *_ in prep])
     )
+    # Per knot interval of every piece (the rows of coef), as retime_piece sets them:
+    # the grid's speed cap (zone speeds, landing) and the zone ends crossed.
+    lo = np.arange(len(piv)) + piv  # interval row -> its first knot
+    tk = np.concatenate([t for *_, t in prep])  # (as knots: one row per knot)
+    dk = knots[lo + 1] - knots[lo]
+    normal = plan.cell.base_T_canvas[:3, 2]  # (a rotation from Euler angles on every call)
+    chord = tk[lo + 1] - tk[lo]
+    rate = np.linalg.norm(chord, axis=1) / np.maximum(dk, 1e-300)
+    cap_all = v_all / np.maximum(rate, 1e-12)  # _sd_cap
+    rise = chord @ normal  # _landing_cap
+    k_all = kinds[own]
+    land = _landing(k_all, h0, rise, settings) | _landing(k_all, h1, rise, settings)
+    rate_n = np.abs(rise) / np.maximum(dk, 1e-300)
+    cap_all = np.where(
+        land, np.minimum(cap_all, settings.contact_speed / np.maximum(rate_n, 1e-12)), cap_all
+    )
+    lev_iv, lev_s = [], []  # _level_crossings
+    for level in (0.0, settings.contact_zone):
+        d0, d1 = h0 - level, h1 - level
+        cross = np.flatnonzero(d0 * d1 < 0.0)
+        f = d0[cross] / (d0[cross] - d1[cross])
+        lev_iv.append(cross)
+        lev_s.append(knots[lo[cross]] + f * (knots[lo[cross] + 1] - knots[lo[cross]]))
+    # per piece, level by level, each in path order (as _level_crossings; lexsort is stable)
+    lev_p = piv[np.concatenate(lev_iv)]
+    by_level = np.lexsort((np.repeat(np.arange(len(lev_iv)), [len(c) for c in lev_iv]), lev_p))
+    lev_s_all, lev_p = np.concatenate(lev_s)[by_level], lev_p[by_level]
+    lev_cut = np.searchsorted(lev_p, np.arange(1, len(prep)))
+    # path(knots, 1), path(knots, 2) of every piece from the table, as scipy's PPoly
+    # evaluates its derivative polynomials (bitwise, a test checks): at a knot, the
+    # interval to its right at s = 0; at a piece's end, its last interval at s = its length.
+    pk = np.repeat(np.arange(len(prep)), n_iv + 1)
+    end = np.zeros(len(knots), dtype=bool)
+    end[knot_off[1:] - 1] = True
+    row = np.arange(len(knots)) - pk - end
+    c0, c1, c2 = coef[row, 0], coef[row, 1], coef[row, 2]
+    qs_k, qss_k = c2.copy(), 2.0 * c1
+    e = np.flatnonzero(end)
+    h = (knots[e] - knots[e - 1])[:, None]
+    qs_k[e] = (c2[e] + 2.0 * c1[e] * h) + 3.0 * c0[e] * (h * h)
+    qss_k[e] = 2.0 * c1[e] + 6.0 * c0[e] * h
+    caps = np.split(cap_all, np.cumsum(n_iv)[:-1])
+    levels_p = np.split(lev_s_all, lev_cut)
+    for j, (k, seg, path, kn, press, owner, _) in enumerate(prep):
+        sl = slice(int(knot_off[j]), int(knot_off[j + 1]))
+        derivs = (qs_k[sl], qss_k[sl])
+        grid = _initial_grid(settings, path, kn, (v_lim, a_lim), caps[j], levels_p[j], derivs)
+        items.append(_Item(k, seg, path, kn, press, owner, grid))
     owner_all = np.concatenate([it.owner for it in items])
     row0 = knot_off[:-1] - np.arange(len(items))
     active = np.arange(len(items))
