@@ -209,21 +209,44 @@ class GridPolicy:
             return np.linspace(0.0, s_end, self.fixed)
         ds = np.diff(knots)
         if self.interval is not None and limits is not None:
-            v_lim, a_lim = limits
             qs, qss = derivatives or (path(knots, 1), path(knots, 2))
-            with np.errstate(divide="ignore"):
-                sd_v = np.min(v_lim / np.abs(qs), axis=1)
-                sd_a = np.min(np.sqrt(a_lim / np.abs(qss)), axis=1)
-            sd_knot = np.minimum(sd_v, sd_a)
-            sd = np.minimum(sd_knot[:-1], sd_knot[1:])
-            if sd_cap is not None:
-                sd = np.minimum(sd, sd_cap)
-            rho = 1.0 / (self.interval * np.maximum(sd, 1e-9))
+            sd_knot = self.knot_speed(qs, qss, limits)
+            rho = self.time_density(sd_knot[:-1], sd_knot[1:], sd_cap)
         else:
             # q'' of a cubic spline is linear between knots, so its norm peaks at a knot.
             curv = np.linalg.norm(path(knots, 2), axis=1)
             rho_knot = np.maximum(1.0 / self.max_step, np.sqrt(curv / (2.0 * self.chord_tol)))
             rho = np.maximum(rho_knot[:-1], rho_knot[1:])
+        return self.spread(knots, ds, rho)
+
+    @staticmethod
+    def knot_speed(
+        qs: np.ndarray, qss: np.ndarray, limits: tuple[np.ndarray, np.ndarray]
+    ) -> np.ndarray:
+        """The time-based rule's ``sd_est`` at knots with path derivatives ``qs``, ``qss``
+        (rows: knots, of one path or of many)."""
+        v_lim, a_lim = limits
+        with np.errstate(divide="ignore"):
+            sd_v = np.min(v_lim / np.abs(qs), axis=1)
+            sd_a = np.min(np.sqrt(a_lim / np.abs(qss)), axis=1)
+        return np.minimum(sd_v, sd_a)
+
+    def time_density(
+        self, sd0: np.ndarray, sd1: np.ndarray, sd_cap: np.ndarray | None
+    ) -> np.ndarray:
+        """Gridpoints per unit ``s`` of each knot interval, ``1 / (interval sd)``, from the
+        :meth:`knot_speed` at its two ends and the caller's cap (elementwise: one path or
+        the intervals of many)."""
+        assert self.interval is not None
+        sd = np.minimum(sd0, sd1)
+        if sd_cap is not None:
+            sd = np.minimum(sd, sd_cap)
+        return 1.0 / (self.interval * np.maximum(sd, 1e-9))
+
+    def spread(self, knots: np.ndarray, ds: np.ndarray, rho: np.ndarray) -> np.ndarray:
+        """The grid of a path with waypoints at ``knots`` (``ds = diff(knots)``) and density
+        ``rho`` per knot interval (gridpoints per unit ``s``)."""
+        s_end = float(knots[-1])
         rho = np.maximum(rho, self.per_waypoint / ds)
         cum = np.concatenate(([0.0], np.cumsum(rho * ds)))
         n = int(np.clip(math.ceil(cum[-1] - 1e-9), self.min_intervals, self.max_intervals))
@@ -733,7 +756,13 @@ def _initial_grid(
 ) -> np.ndarray:
     """The first TOPP-RA grid of a path: ``settings.grid`` plus the ``extra`` gridpoints
     (zone ends), none closer than 1e-6 of the path to another."""
-    grid = settings.grid.gridpoints(path, knots, limits, sd_cap, derivatives)
+    return _with_extra(
+        settings, settings.grid.gridpoints(path, knots, limits, sd_cap, derivatives), extra
+    )
+
+
+def _with_extra(settings: RetimeSettings, grid: np.ndarray, extra: np.ndarray | None) -> np.ndarray:
+    """``grid`` with the ``extra`` gridpoints of :func:`_initial_grid`."""
     if extra is not None and len(extra) and settings.grid.fixed is None:
         extra = extra[(extra > 0.0) & (extra < grid[-1])]
         j = np.clip(np.searchsorted(grid, extra), 1, len(grid) - 1)
@@ -1890,12 +1919,22 @@ def retime_pieces(
     h = (knots[e] - knots[e - 1])[:, None]
     qs_k[e] = (c2[e] + 2.0 * c1[e] * h) + 3.0 * c0[e] * (h * h)
     qss_k[e] = 2.0 * c1[e] + 6.0 * c0[e] * h
-    caps = np.split(cap_all, np.cumsum(n_iv)[:-1])
+    cut = np.cumsum(n_iv)[:-1]
+    caps = np.split(cap_all, cut)
     levels_p = np.split(lev_s_all, lev_cut)
+    policy = settings.grid
+    batched = policy.fixed is None and policy.interval is not None
+    if batched:  # GridPolicy.gridpoints' density of all pieces at once (elementwise)
+        sd_knot = policy.knot_speed(qs_k, qss_k, (v_lim, a_lim))
+        rhos = np.split(policy.time_density(sd_knot[lo], sd_knot[lo + 1], cap_all), cut)
+        dks = np.split(dk, cut)
     for j, (k, seg, path, kn, press, owner, _) in enumerate(prep):
-        sl = slice(int(knot_off[j]), int(knot_off[j + 1]))
-        derivs = (qs_k[sl], qss_k[sl])
-        grid = _initial_grid(settings, path, kn, (v_lim, a_lim), caps[j], levels_p[j], derivs)
+        if batched:
+            grid = _with_extra(settings, policy.spread(kn, dks[j], rhos[j]), levels_p[j])
+        else:
+            sl = slice(int(knot_off[j]), int(knot_off[j + 1]))
+            derivs = (qs_k[sl], qss_k[sl])
+            grid = _initial_grid(settings, path, kn, (v_lim, a_lim), caps[j], levels_p[j], derivs)
         items.append(_Item(k, seg, path, kn, press, owner, grid))
     owner_all = np.concatenate([it.owner for it in items])
     row0 = knot_off[:-1] - np.arange(len(items))
