@@ -2043,25 +2043,35 @@ def screen_pieces(
     """
     out: list[tuple[object, np.ndarray, np.ndarray] | None] = [None] * len(pieces)
     tol = 1.0 - _SCREEN_MARGIN
-    big = []  # pieces of 4 or more kept waypoints: (index, q kept, knots, group, keep)
-    for k, piece in enumerate(pieces):
-        steps = np.linalg.norm(np.diff(piece.q, axis=0), axis=1)
-        moving = steps > _DUPLICATE_STEP
-        keep = np.concatenate(([True], moving))
-        group = np.cumsum(keep) - 1
-        knots = np.concatenate(([0.0], np.cumsum(steps[moving])))
-        if len(knots) < 4:
-            continue  # (short pieces: the exact per-piece path, they are cheap)
-        qk = piece.q[keep].copy()
-        qk[-1] = piece.q[-1]
-        big.append((k, qk, knots, group, keep))
-    if not big:
+    # All pieces' waypoints as one array (row r of piece p at first[p] + r), the kept ones
+    # as joint_path keeps them: a piece's first, then each after a step > _DUPLICATE_STEP.
+    sizes = np.array([len(p.q) for p in pieces])
+    first = np.concatenate(([0], np.cumsum(sizes)))
+    Q = np.concatenate([p.q for p in pieces])
+    steps = np.linalg.norm(np.diff(Q, axis=0), axis=1)  # (row norms: as per piece)
+    keep = np.concatenate(([True], steps > _DUPLICATE_STEP))
+    keep[first[:-1]] = True
+    pc = np.repeat(np.arange(len(pieces)), sizes)
+    n_keep = np.bincount(pc[keep], minlength=len(pieces))
+    big = np.flatnonzero(n_keep >= 4)  # (short pieces: the exact per-piece path, cheap)
+    if not len(big):
         return out
+    rows = np.flatnonzero(keep & (n_keep >= 4)[pc])  # kept rows of the big pieces
+    n_k = n_keep[big]
+    start = np.concatenate(([0], np.cumsum(n_k)[:-1]))
+    later = np.ones(len(rows), dtype=bool)  # (not a piece's first)
+    later[start] = False
+    # knots: per piece 0, then the running sum of its kept steps (one cumsum each, as
+    # joint_path: a cumsum over all pieces would round differently)
+    x = np.zeros(len(rows))
+    for a, b in zip(start.tolist(), (start + n_k).tolist(), strict=True):
+        x[a + 1 : b] = np.cumsum(steps[rows[a + 1 : b] - 1])
+    qlin = Q[rows]
+    y = qlin.copy()
+    y[start + n_k - 1] = Q[first[big + 1] - 1]  # (a piece ends exactly on its last row)
+    gcum = np.cumsum(keep)  # group of row r in piece p: gcum[r] - gcum[first[p]]
     from scipy.linalg.lapack import dgtsv
 
-    n_k = np.array([len(b[2]) for b in big])
-    x = np.concatenate([b[2] for b in big])
-    y = np.concatenate([b[1] for b in big])
     start = np.concatenate(([0], np.cumsum(n_k)[:-1]))
     end = start + n_k - 1
     h = np.diff(x)
@@ -2101,12 +2111,13 @@ def screen_pieces(
     # deviation of the spline from the chord at each interval midpoint (Horner)
     dm = 0.5 * h[iv][:, None]
     mid = ((coef[0] * dm + coef[1]) * dm + coef[2]) * dm + coef[3]
-    qlin = np.concatenate([pieces[bb[0]].q[bb[4]] for bb in big])  # (as _blend_cuts: the
-    dev = np.linalg.norm(mid - 0.5 * (qlin[iv] + qlin[iv + 1]), axis=1)  # kept waypoints)
+    # (qlin: as _blend_cuts, the kept waypoints)
+    dev = np.linalg.norm(mid - 0.5 * (qlin[iv] + qlin[iv + 1]), axis=1)
     kinds = _kinds(plan)
-    own = np.concatenate([pieces[bb[0]].owner[bb[4][1:]] for bb in big])
-    press = np.concatenate([pieces[bb[0]].press[bb[4]] for bb in big])
-    tcp = np.concatenate([pieces[bb[0]].tcp[bb[4]] for bb in big])
+    r_in = rows[later]  # (owner is per waypoint interval: piece p's start at first[p] - p)
+    own = np.concatenate([p.owner for p in pieces])[r_in - pc[r_in] - 1]
+    press = np.concatenate([p.press for p in pieces])[rows]
+    tcp = np.concatenate([p.tcp for p in pieces])[rows]
     pv = press[:-1] | press[1:]
     pv = pv[iv]
     painted = np.isin(kinds[own], _STROKE_KINDS) | pv
@@ -2128,11 +2139,13 @@ def screen_pieces(
     # per piece: any bad interval (its intervals are iv rows start_j - j .. end_j - j - 1)
     first_row = start - np.arange(len(big))
     n_bad = np.add.reduceat(bad.astype(np.int64), first_row)
-    for j, (k, qk, knots, group, _) in enumerate(big):
+    for j, k in enumerate(big.tolist()):
         if n_bad[j] == 0:
-            rows = slice(int(first_row[j]), int(first_row[j] + n_k[j] - 1))
-            spline = _Spline(knots, qk, np.ascontiguousarray(coef[:, rows]))
-            out[k] = (spline, knots, group)
+            iv_rows = slice(int(first_row[j]), int(first_row[j] + n_k[j] - 1))
+            kn = slice(int(start[j]), int(start[j] + n_k[j]))
+            group = gcum[first[k] : first[k + 1]] - gcum[first[k]]
+            spline = _Spline(x[kn].copy(), y[kn].copy(), np.ascontiguousarray(coef[:, iv_rows]))
+            out[k] = (spline, spline.ss_waypoints, group)
     return out
 
 
