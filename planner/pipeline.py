@@ -261,23 +261,31 @@ def run(job: PlanJob, progress: Progress | None = None) -> PlanResult:
         "plan", lambda: plan_drawing(drawing, job.cell, job.plan, stages.counter("plan"))
     )
     robot = RobotModel.for_cell(job.cell)
+
+    def validated() -> None:  # after validation, before the export's last files
+        stages.timings["total"] = time.perf_counter() - t0
+        for stage, seconds in stages.timings.items():
+            log.info("stage %-9s %7.3f s", stage, seconds)
+
+    out: Path | None
     if job.plan.refine:
         plan, trajectory, report = _refine(job, plan, robot, stages)
+        validated()
+        out = None
+        if report.ok:
+            out = stages.run(
+                "export",
+                lambda: _export(job, source, drawing, plan, trajectory, report, stages.timings),
+            )
     else:
-        trajectory, report = _retime_and_validate(job, plan, robot, stages)
-    stages.timings["total"] = time.perf_counter() - t0
-    for stage, seconds in stages.timings.items():
-        log.info("stage %-9s %7.3f s", stage, seconds)
+        trajectory = stages.run("retime", lambda: retime(plan, robot, job.retime))
+        out, report = _validate_and_export(
+            job, source, drawing, plan, trajectory, stages, validated
+        )
     status = Status.COMPLETE if plan.complete else Status.INCOMPLETE
-    out: Path | None = None
     if not report.ok:
         log.info("plan failed validation; not exported (%d violations)", len(report.violations))
         status = Status.INVALID
-    else:
-        out = stages.run(
-            "export",
-            lambda: _export(job, source, drawing, plan, trajectory, report, stages.timings),
-        )
     warnings += [w for w in plan.warnings if w not in warnings]
     return PlanResult(
         out, drawing, plan, trajectory, report, stages.timings, status, tuple(warnings)
@@ -317,6 +325,77 @@ def _refine(
     return best.plan, best.trajectory, best.report
 
 
+def _validate_and_export(
+    job: PlanJob,
+    source: Path,
+    drawing: Drawing,
+    plan: JointPlan,
+    trajectory: Trajectory,
+    stages: _Stages,
+    validated: Callable[[], None],
+) -> tuple[Path | None, ValidationReport]:
+    """Validate ``trajectory`` and write its plan folder meanwhile (a forked writer, see
+    :func:`planner.io.export.validate_and_write_plan_folder`); nothing is written when the
+    report is not ok. ``timings["export"]`` is the wall time the export adds after the
+    validation (its files were written while it ran)."""
+    from planner.io.export import validate_and_write_plan_folder
+
+    planning_time = sum(v for k, v in stages.timings.items() if k not in ("validate", "total"))
+    marks: dict[str, float] = {}
+
+    def validate() -> ValidationReport:
+        report = stages.run("validate", lambda: validate_plan(trajectory, plan, job.checks))
+        validated()
+        marks["validated"] = time.perf_counter()
+        if report.ok and stages.progress is not None:
+            stages.progress("export", 0, None)
+        return report
+
+    def before_commit() -> None:
+        check_output(job.out, job.export.force)  # again: the folder may have changed meanwhile
+
+    out, report = validate_and_write_plan_folder(
+        job.out,
+        trajectory,
+        drawing,
+        job.cell,
+        validate=validate,
+        before_commit=before_commit,
+        **_folder_options(job, source, drawing, plan, trajectory, planning_time),
+    )
+    if out is not None:
+        stages.timings["export"] = time.perf_counter() - marks["validated"]
+        log.info("stage %-9s %7.3f s (after validation)", "export", stages.timings["export"])
+    return out, report
+
+
+def _folder_options(
+    job: PlanJob,
+    source: Path,
+    drawing: Drawing,
+    plan: JointPlan,
+    trajectory: Trajectory,
+    planning_time: float,
+) -> dict[str, Any]:
+    """The plan folder's contents but the report (write_plan_folder's keyword arguments)."""
+    from planner.view.plots import plot_joints
+    from planner.view.replay import replay_writer
+
+    return {
+        "skipped": plan.skipped,
+        "validation": job.checks,
+        "metrics": {"planning_time": planning_time, "travel_length": plan.travel_length},
+        "settings": job.record(source),
+        "extra_files": [
+            ("preview.png", _preview_writer(job, drawing, trajectory, source)),
+            ("joints.png", lambda p: plot_joints(trajectory, p)),
+            ("replay.html", replay_writer(trajectory, drawing, job.cell, title=job.out.name)),
+        ],
+        "force": job.export.force,
+        "program": job.export.rapid,
+    }
+
+
 def _export(
     job: PlanJob,
     source: Path,
@@ -328,8 +407,6 @@ def _export(
 ) -> Path:
     """Write the plan folder (trajectory, plan.json, RAPID, previews, replay)."""
     from planner.io.export import write_plan_folder
-    from planner.view.plots import plot_joints
-    from planner.view.replay import replay_writer
 
     check_output(job.out, job.export.force)  # again: the folder may have changed meanwhile
     planning_time = sum(v for k, v in timings.items() if k not in ("validate", "total"))
@@ -338,21 +415,8 @@ def _export(
         trajectory,
         drawing,
         job.cell,
-        skipped=plan.skipped,
         report=report,
-        validation=job.checks,
-        metrics={
-            "planning_time": planning_time,
-            "travel_length": plan.travel_length,
-        },
-        settings=job.record(source),
-        extra_files=[
-            ("preview.png", _preview_writer(job, drawing, trajectory, source)),
-            ("joints.png", lambda p: plot_joints(trajectory, p)),
-            ("replay.html", replay_writer(trajectory, drawing, job.cell, title=job.out.name)),
-        ],
-        force=job.export.force,
-        program=job.export.rapid,
+        **_folder_options(job, source, drawing, plan, trajectory, planning_time),
     )
 
 

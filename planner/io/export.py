@@ -13,6 +13,7 @@ import contextlib
 import errno
 import glob
 import logging
+import multiprocessing
 import os
 import re
 import shutil
@@ -79,6 +80,7 @@ __all__ = [
     "write_program",
     "PROGRAMS",
     "write_plan_folder",
+    "validate_and_write_plan_folder",
     "read_plan_folder",
     "atomic_folder",
 ]
@@ -155,17 +157,217 @@ def write_plan_folder(
         write_trajectory_csv(tmp / "trajectory.csv", trajectory)
         write_trajectory_npz(tmp / "trajectory.npz", trajectory)
         write_plan_json(tmp / "plan.json", doc)
-        write_program(tmp, trajectory, cell, program, plan_settings, rapid)
-        write_egm_module(tmp / EGM_MODULE, trajectory)
-        for name, writer in extra_files:
-            if Path(name).name != name:
-                raise ValueError(f"extra file name must be a plain file name, got {name!r}")
-            writer(tmp / name)
+        _write_report_free_files(tmp, trajectory, cell, program, plan_settings, rapid, extra_files)
     log.info("wrote plan folder %s (%d samples)", out, len(trajectory.t))
     return out
 
 
+def _write_report_free_files(
+    tmp: Path,
+    trajectory: Trajectory,
+    cell: Cell,
+    program: str,
+    plan_settings: Mapping[str, Any],
+    rapid: RapidOptions | None,
+    extra_files: Sequence[tuple[str, Writer]],
+    with_trajectory: bool = False,
+) -> None:
+    """Every file of the folder that does not depend on the validation report (all but
+    plan.json); ``with_trajectory`` adds trajectory.csv/npz."""
+    if with_trajectory:
+        write_trajectory_csv(tmp / "trajectory.csv", trajectory)
+        write_trajectory_npz(tmp / "trajectory.npz", trajectory)
+    write_program(tmp, trajectory, cell, program, plan_settings, rapid)
+    write_egm_module(tmp / EGM_MODULE, trajectory)
+    for name, writer in extra_files:
+        if Path(name).name != name:
+            raise ValueError(f"extra file name must be a plain file name, got {name!r}")
+        writer(tmp / name)
+
+
+#: Fewest samples for which :func:`validate_and_write_plan_folder` writes in a forked
+#: process (below, the fork and the child's own imports cost about what they save).
+PARALLEL_EXPORT_SAMPLES = 20_000
+
+
+def can_fork_writer() -> bool:
+    """A second core, fork, and not a child process already (``paintplan batch``'s jobs
+    run in parallel anyway)."""
+    return (
+        len(os.sched_getaffinity(0)) > 1
+        and "fork" in multiprocessing.get_all_start_methods()
+        and multiprocessing.parent_process() is None
+    )
+
+
+def validate_and_write_plan_folder(
+    out_dir: str | os.PathLike[str],
+    trajectory: Trajectory,
+    drawing: Drawing,
+    cell: Cell,
+    *,
+    validate: Callable[[], ValidationReport],
+    before_commit: Callable[[], object] = lambda: None,
+    parallel: bool | None = None,
+    limits: JointLimits | None = None,
+    skipped: Sequence[SkippedPart] = (),
+    validation: ValidationSettings | None = None,
+    metrics: Mapping[str, Any] | None = None,
+    settings: Mapping[str, Any] | None = None,
+    program: str = "cartesian",
+    rapid: RapidOptions | None = None,
+    extra_files: Sequence[tuple[str, Writer]] = (),
+    force: bool = False,
+) -> tuple[Path | None, ValidationReport]:
+    """``validate()``, then :func:`write_plan_folder` with its report when it is ok; the
+    files that do not need the report are written meanwhile by a forked process.
+
+    The same files as validating first and then writing: the child writes everything but
+    plan.json into the temporary folder while this process validates; plan.json is written
+    here and the folder renamed into place only when the report is ok. A failed child is
+    not believed: its files are deleted and written again here, so a writer's error is
+    raised here as the serial export raises it. An invalid plan writes nothing (the
+    temporary folder is removed; no parent folder is created: the parallel path runs only
+    when the parent exists). ``before_commit()`` runs after validation, before plan.json
+    (e.g. the pipeline's second output check). ``parallel`` None: from
+    :data:`PARALLEL_EXPORT_SAMPLES` samples when :func:`can_fork_writer`.
+
+    Returns:
+        (the folder, or None when the report is not ok; the report).
+    """
+    from planner.check import ValidationSettings
+
+    if program not in PROGRAMS:
+        raise ValueError(f"program must be one of {', '.join(PROGRAMS)}, got {program!r}")
+    out = Path(out_dir)
+    if parallel is None:
+        parallel = len(trajectory.t) >= PARALLEL_EXPORT_SAMPLES and can_fork_writer()
+    parallel = parallel and out.parent.is_dir()
+    folder: dict[str, Any] = dict(
+        limits=limits,
+        skipped=skipped,
+        validation=validation,
+        metrics=metrics,
+        settings=settings,
+        program=program,
+        rapid=rapid,
+        extra_files=extra_files,
+        force=force,
+    )
+    if not parallel:
+        report = validate()
+        if not report.ok:
+            return None, report
+        before_commit()
+        return write_plan_folder(out, trajectory, drawing, cell, report=report, **folder), report
+    plan_settings = dict(settings or {})
+    plan_settings.setdefault("validation", (validation or ValidationSettings()).to_dict())
+    try:
+        report = _write_while_validating(
+            out, trajectory, drawing, cell, validate, before_commit, plan_settings, **folder
+        )
+    except _Invalid as invalid:
+        return None, invalid.report
+    log.info("wrote plan folder %s (%d samples)", out, len(trajectory.t))
+    return out, report
+
+
+def _write_while_validating(
+    out: Path,
+    trajectory: Trajectory,
+    drawing: Drawing,
+    cell: Cell,
+    validate: Callable[[], ValidationReport],
+    before_commit: Callable[[], object],
+    plan_settings: Mapping[str, Any],
+    *,
+    limits: JointLimits | None,
+    skipped: Sequence[SkippedPart],
+    validation: ValidationSettings | None,
+    metrics: Mapping[str, Any] | None,
+    settings: Mapping[str, Any] | None,
+    program: str,
+    rapid: RapidOptions | None,
+    extra_files: Sequence[tuple[str, Writer]],
+    force: bool,
+) -> ValidationReport:
+    """The parallel path of :func:`validate_and_write_plan_folder` (raises :class:`_Invalid`)."""
+    from planner.check import JointLimits
+
+    with atomic_folder(out, force) as tmp:
+
+        def write() -> None:
+            _write_report_free_files(
+                tmp, trajectory, cell, program, plan_settings, rapid, extra_files, True
+            )
+
+        child = multiprocessing.get_context("fork").Process(
+            target=_child, args=(write,), name="paintplan-export", daemon=True
+        )
+        child.start()
+        try:
+            report = validate()
+            if report.ok:
+                before_commit()
+        except BaseException:
+            _stop(child)
+            raise
+        if not report.ok:
+            _stop(child)
+            raise _Invalid(report)  # leaves atomic_folder: the temporary folder goes
+        child.join()
+        if child.exitcode != 0:
+            log.debug("forked export failed (exit %s); writing here", child.exitcode)
+            _clear(tmp)
+            write()
+        doc = plan_document(
+            trajectory,
+            drawing,
+            cell,
+            limits=limits or JointLimits.irb120(),
+            skipped=skipped,
+            report=report,
+            metrics=metrics,
+            settings=plan_settings,
+        )
+        write_plan_json(tmp / "plan.json", doc)
+    return report
+
+
 PROGRAMS = ("cartesian", "joint")
+
+
+class _Invalid(Exception):
+    """Raised through :func:`atomic_folder` so that an invalid plan's folder is removed."""
+
+    def __init__(self, report: ValidationReport) -> None:
+        super().__init__("plan failed validation")
+        self.report = report
+
+
+def _child(write: Callable[[], None]) -> None:
+    """The forked writer: exit 0 when every file is written, 1 on any error (the parent
+    writes again and raises the error itself, so nothing is reported from here)."""
+    try:
+        write()
+    except BaseException as exc:  # noqa: BLE001 - the parent repeats the work and raises
+        log.debug("forked export: %r", exc)
+        raise SystemExit(1) from None
+
+
+def _stop(child: multiprocessing.process.BaseProcess) -> None:
+    """End the forked writer and wait for it (before its folder is removed)."""
+    if child.is_alive():
+        child.terminate()
+    child.join()
+
+
+def _clear(folder: Path) -> None:
+    for path in folder.iterdir():
+        if path.is_dir() and not path.is_symlink():
+            shutil.rmtree(path)
+        else:
+            path.unlink()
 
 
 def write_program(
