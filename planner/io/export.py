@@ -174,15 +174,75 @@ def _write_report_free_files(
 ) -> None:
     """Every file of the folder that does not depend on the validation report (all but
     plan.json); ``with_trajectory`` adds trajectory.csv/npz."""
+    writers = _report_free_writers(
+        trajectory, cell, program, plan_settings, rapid, extra_files, with_trajectory
+    )
+    for _, write in writers:
+        write(tmp)
+
+
+FolderWriter = Callable[[Path], object]  #: writes its file(s) into the given folder
+
+
+def _report_free_writers(
+    trajectory: Trajectory,
+    cell: Cell,
+    program: str,
+    plan_settings: Mapping[str, Any],
+    rapid: RapidOptions | None,
+    extra_files: Sequence[tuple[str, Writer]],
+    with_trajectory: bool,
+) -> list[tuple[str, FolderWriter]]:
+    """``(name, writer(folder))`` of every file but plan.json, in the serial export's order."""
+    writers: list[tuple[str, FolderWriter]] = []
     if with_trajectory:
-        write_trajectory_csv(tmp / "trajectory.csv", trajectory)
-        write_trajectory_npz(tmp / "trajectory.npz", trajectory)
-    write_program(tmp, trajectory, cell, program, plan_settings, rapid)
-    write_egm_module(tmp / EGM_MODULE, trajectory)
+        writers += [
+            ("trajectory.csv", lambda d: write_trajectory_csv(d / "trajectory.csv", trajectory)),
+            ("trajectory.npz", lambda d: write_trajectory_npz(d / "trajectory.npz", trajectory)),
+        ]
+    writers += [
+        ("program", lambda d: write_program(d, trajectory, cell, program, plan_settings, rapid)),
+        (EGM_MODULE, lambda d: write_egm_module(d / EGM_MODULE, trajectory)),
+    ]
     for name, writer in extra_files:
-        if Path(name).name != name:
-            raise ValueError(f"extra file name must be a plain file name, got {name!r}")
-        writer(tmp / name)
+
+        def extra(d: Path, name: str = name, writer: Writer = writer) -> None:
+            if Path(name).name != name:
+                raise ValueError(f"extra file name must be a plain file name, got {name!r}")
+            writer(d / name)
+
+        writers.append((name, extra))
+    return writers
+
+
+#: Relative cost of each writer (s per 300k samples, ``python -m benchmarks.bench_export``):
+#: how the forked writers share the files. Unknown names count 1.
+WRITER_COST = {
+    "trajectory.csv": 0.9,
+    "trajectory.npz": 0.2,
+    "program": 1.0,
+    EGM_MODULE: 0.01,
+    "preview.png": 2.8,
+    "joints.png": 1.2,
+    "replay.html": 1.3,
+}
+
+#: Forked writer processes (2: the validator's two processes share the cores with them;
+#: when validation ends first, the writers' rest still runs on both cores).
+EXPORT_WRITERS = 2
+
+
+def share_writers(names: Sequence[str], n: int) -> list[list[int]]:
+    """Indices of ``names`` in ``n`` groups of about equal :data:`WRITER_COST` (longest
+    first, each to the lightest group; each group in the given order); empty groups dropped."""
+    groups: list[list[int]] = [[] for _ in range(max(n, 1))]
+    load = [0.0] * len(groups)
+    cost = [WRITER_COST.get(name, 1.0) for name in names]
+    for i in sorted(range(len(names)), key=lambda i: -cost[i]):
+        g = min(range(len(groups)), key=lambda g: load[g])
+        groups[g].append(i)
+        load[g] += cost[i]
+    return [sorted(g) for g in groups if g]
 
 
 #: Fewest samples for which :func:`validate_and_write_plan_folder` writes in a forked
@@ -295,31 +355,35 @@ def _write_while_validating(
     from planner.check import JointLimits
 
     with atomic_folder(out, force) as tmp:
-
-        def write() -> None:
-            _write_report_free_files(
-                tmp, trajectory, cell, program, plan_settings, rapid, extra_files, True
-            )
-
-        child = multiprocessing.get_context("fork").Process(
-            target=_child, args=(write,), name="paintplan-export", daemon=True
+        writers = _report_free_writers(
+            trajectory, cell, program, plan_settings, rapid, extra_files, True
         )
-        child.start()
+        context = multiprocessing.get_context("fork")
+        children = []
         try:
+            for group in share_writers([name for name, _ in writers], EXPORT_WRITERS):
+                work = [writers[i][1] for i in group]
+                child = context.Process(
+                    target=_child, args=(work, tmp), name="paintplan-export", daemon=True
+                )
+                child.start()
+                children.append(child)
             report = validate()
             if report.ok:
                 before_commit()
         except BaseException:
-            _stop(child)
+            _stop(children)
             raise
         if not report.ok:
-            _stop(child)
+            _stop(children)
             raise _Invalid(report)  # leaves atomic_folder: the temporary folder goes
-        child.join()
-        if child.exitcode != 0:
-            log.debug("forked export failed (exit %s); writing here", child.exitcode)
+        for child in children:
+            child.join()
+        if any(child.exitcode != 0 for child in children):
+            log.debug("forked export failed; writing here")
             _clear(tmp)
-            write()
+            for _, write in writers:
+                write(tmp)
         doc = plan_document(
             trajectory,
             drawing,
@@ -345,21 +409,24 @@ class _Invalid(Exception):
         self.report = report
 
 
-def _child(write: Callable[[], None]) -> None:
-    """The forked writer: exit 0 when every file is written, 1 on any error (the parent
-    writes again and raises the error itself, so nothing is reported from here)."""
+def _child(work: Sequence[FolderWriter], folder: Path) -> None:
+    """A forked writer: exit 0 when its files are written, 1 on any error (the parent
+    writes every file again and raises the error itself, so nothing is reported from here)."""
     try:
-        write()
+        for write in work:
+            write(folder)
     except BaseException as exc:  # noqa: BLE001 - the parent repeats the work and raises
         log.debug("forked export: %r", exc)
         raise SystemExit(1) from None
 
 
-def _stop(child: multiprocessing.process.BaseProcess) -> None:
-    """End the forked writer and wait for it (before its folder is removed)."""
-    if child.is_alive():
-        child.terminate()
-    child.join()
+def _stop(children: Sequence[multiprocessing.process.BaseProcess]) -> None:
+    """End the forked writers and wait for them (before their folder is removed)."""
+    for child in children:
+        if child.is_alive():
+            child.terminate()
+    for child in children:
+        child.join()
 
 
 def _clear(folder: Path) -> None:

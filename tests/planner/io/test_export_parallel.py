@@ -180,3 +180,15 @@ def test_pipeline_parallel_equals_serial(
     invalid = run(replace(job, out=tmp_path / "invalid"))
     assert invalid.status is Status.INVALID and invalid.out is None
     assert sorted(p.name for p in tmp_path.iterdir()) == ["parallel", "s.json", "serial"]
+
+
+def test_writers_are_shared_by_cost() -> None:
+    names = ["trajectory.csv", "trajectory.npz", "program", "egm.mod", "preview.png",
+             "joints.png", "replay.html", "unknown.txt"]  # fmt: skip
+    groups = export.share_writers(names, 2)
+    assert sorted(i for g in groups for i in g) == list(range(len(names)))
+    assert all(g == sorted(g) for g in groups)
+    loads = [sum(export.WRITER_COST.get(names[i], 1.0) for i in g) for g in groups]
+    assert max(loads) - min(loads) <= max(export.WRITER_COST.values())
+    assert export.share_writers(names[:1], 2) == [[0]]
+    assert export.share_writers(names, 1) == [list(range(len(names)))]
