@@ -394,7 +394,7 @@ def _write_while_validating(
             metrics=metrics,
             settings=plan_settings,
         )
-        write_plan_json(tmp / "plan.json", doc)
+        write_plan_json(tmp / "plan.json", doc, clean=False)  # plan_document's is plain
     return report
 
 

@@ -193,9 +193,16 @@ def plan_document(
     return out
 
 
-def write_plan_json(path: str | os.PathLike[str], document: Mapping[str, Any]) -> None:
-    """Write ``plan.json`` deterministically (sorted keys, exact floats, LF, final newline)."""
-    Path(path).write_text(dumps_plan(plain(document)) + "\n", encoding="utf-8", newline="\n")
+def write_plan_json(
+    path: str | os.PathLike[str], document: Mapping[str, Any], *, clean: bool = True
+) -> None:
+    """Write ``plan.json`` deterministically (sorted keys, exact floats, LF, final newline).
+
+    ``clean=False``: ``document`` is plain data already (:func:`plan_document`'s), so
+    :func:`plain` is not run again (the same bytes, ~0.2 s less on a 300k-sample plan).
+    """
+    doc = plain(document) if clean else document
+    Path(path).write_text(dumps_plan(doc) + "\n", encoding="utf-8", newline="\n")
 
 
 _REQUIRED = ("format", "robot", "tool", "canvas", "strokes", "segments", "metrics", "settings")
