@@ -13,6 +13,7 @@ import contextlib
 import errno
 import glob
 import logging
+import multiprocessing
 import os
 import re
 import shutil
@@ -79,6 +80,7 @@ __all__ = [
     "write_program",
     "PROGRAMS",
     "write_plan_folder",
+    "validate_and_write_plan_folder",
     "read_plan_folder",
     "atomic_folder",
 ]
@@ -155,17 +157,284 @@ def write_plan_folder(
         write_trajectory_csv(tmp / "trajectory.csv", trajectory)
         write_trajectory_npz(tmp / "trajectory.npz", trajectory)
         write_plan_json(tmp / "plan.json", doc)
-        write_program(tmp, trajectory, cell, program, plan_settings, rapid)
-        write_egm_module(tmp / EGM_MODULE, trajectory)
-        for name, writer in extra_files:
-            if Path(name).name != name:
-                raise ValueError(f"extra file name must be a plain file name, got {name!r}")
-            writer(tmp / name)
+        _write_report_free_files(tmp, trajectory, cell, program, plan_settings, rapid, extra_files)
     log.info("wrote plan folder %s (%d samples)", out, len(trajectory.t))
     return out
 
 
+def _write_report_free_files(
+    tmp: Path,
+    trajectory: Trajectory,
+    cell: Cell,
+    program: str,
+    plan_settings: Mapping[str, Any],
+    rapid: RapidOptions | None,
+    extra_files: Sequence[tuple[str, Writer]],
+    with_trajectory: bool = False,
+) -> None:
+    """Every file of the folder that does not depend on the validation report (all but
+    plan.json); ``with_trajectory`` adds trajectory.csv/npz."""
+    writers = _report_free_writers(
+        trajectory, cell, program, plan_settings, rapid, extra_files, with_trajectory
+    )
+    for _, write in writers:
+        write(tmp)
+
+
+FolderWriter = Callable[[Path], object]  #: writes its file(s) into the given folder
+
+
+def _report_free_writers(
+    trajectory: Trajectory,
+    cell: Cell,
+    program: str,
+    plan_settings: Mapping[str, Any],
+    rapid: RapidOptions | None,
+    extra_files: Sequence[tuple[str, Writer]],
+    with_trajectory: bool,
+) -> list[tuple[str, FolderWriter]]:
+    """``(name, writer(folder))`` of every file but plan.json, in the serial export's order."""
+    writers: list[tuple[str, FolderWriter]] = []
+    if with_trajectory:
+        writers += [
+            ("trajectory.csv", lambda d: write_trajectory_csv(d / "trajectory.csv", trajectory)),
+            ("trajectory.npz", lambda d: write_trajectory_npz(d / "trajectory.npz", trajectory)),
+        ]
+    writers += [
+        ("program", lambda d: write_program(d, trajectory, cell, program, plan_settings, rapid)),
+        (EGM_MODULE, lambda d: write_egm_module(d / EGM_MODULE, trajectory)),
+    ]
+    for name, writer in extra_files:
+
+        def extra(d: Path, name: str = name, writer: Writer = writer) -> None:
+            if Path(name).name != name:
+                raise ValueError(f"extra file name must be a plain file name, got {name!r}")
+            writer(d / name)
+
+        writers.append((name, extra))
+    return writers
+
+
+#: Relative cost of each writer (s per 300k samples, ``python -m benchmarks.bench_export``):
+#: how the forked writers share the files. Unknown names count 1.
+WRITER_COST = {
+    "trajectory.csv": 0.9,
+    "trajectory.npz": 0.2,
+    "program": 1.0,
+    EGM_MODULE: 0.01,
+    "preview.png": 2.8,
+    "joints.png": 1.2,
+    "replay.html": 1.3,
+}
+
+#: Forked writer processes (2: the validator's two processes share the cores with them;
+#: when validation ends first, the writers' rest still runs on both cores).
+EXPORT_WRITERS = 2
+
+
+def share_writers(names: Sequence[str], n: int) -> list[list[int]]:
+    """Indices of ``names`` in ``n`` groups of about equal :data:`WRITER_COST` (longest
+    first, each to the lightest group; each group in the given order); empty groups dropped."""
+    groups: list[list[int]] = [[] for _ in range(max(n, 1))]
+    load = [0.0] * len(groups)
+    cost = [WRITER_COST.get(name, 1.0) for name in names]
+    for i in sorted(range(len(names)), key=lambda i: -cost[i]):
+        g = min(range(len(groups)), key=lambda g: load[g])
+        groups[g].append(i)
+        load[g] += cost[i]
+    return [sorted(g) for g in groups if g]
+
+
+#: Fewest samples for which :func:`validate_and_write_plan_folder` writes in a forked
+#: process (below, the fork and the child's own imports cost about what they save).
+PARALLEL_EXPORT_SAMPLES = 20_000
+
+
+def can_fork_writer() -> bool:
+    """A second core, fork, and not a child process already (``paintplan batch``'s jobs
+    run in parallel anyway)."""
+    return (
+        len(os.sched_getaffinity(0)) > 1
+        and "fork" in multiprocessing.get_all_start_methods()
+        and multiprocessing.parent_process() is None
+    )
+
+
+def validate_and_write_plan_folder(
+    out_dir: str | os.PathLike[str],
+    trajectory: Trajectory,
+    drawing: Drawing,
+    cell: Cell,
+    *,
+    validate: Callable[[], ValidationReport],
+    before_commit: Callable[[], object] = lambda: None,
+    parallel: bool | None = None,
+    limits: JointLimits | None = None,
+    skipped: Sequence[SkippedPart] = (),
+    validation: ValidationSettings | None = None,
+    metrics: Mapping[str, Any] | None = None,
+    settings: Mapping[str, Any] | None = None,
+    program: str = "cartesian",
+    rapid: RapidOptions | None = None,
+    extra_files: Sequence[tuple[str, Writer]] = (),
+    force: bool = False,
+) -> tuple[Path | None, ValidationReport]:
+    """``validate()``, then :func:`write_plan_folder` with its report when it is ok; the
+    files that do not need the report are written meanwhile by a forked process.
+
+    The same files as validating first and then writing: the child writes everything but
+    plan.json into the temporary folder while this process validates; plan.json is written
+    here and the folder renamed into place only when the report is ok. A failed child is
+    not believed: its files are deleted and written again here, so a writer's error is
+    raised here as the serial export raises it. An invalid plan writes nothing (the
+    temporary folder is removed; no parent folder is created: the parallel path runs only
+    when the parent exists). ``before_commit()`` runs after validation, before plan.json
+    (e.g. the pipeline's second output check). ``parallel`` None: from
+    :data:`PARALLEL_EXPORT_SAMPLES` samples when :func:`can_fork_writer`.
+
+    Returns:
+        (the folder, or None when the report is not ok; the report).
+    """
+    from planner.check import ValidationSettings
+
+    if program not in PROGRAMS:
+        raise ValueError(f"program must be one of {', '.join(PROGRAMS)}, got {program!r}")
+    out = Path(out_dir)
+    if parallel is None:
+        parallel = len(trajectory.t) >= PARALLEL_EXPORT_SAMPLES and can_fork_writer()
+    parallel = parallel and out.parent.is_dir()
+    folder: dict[str, Any] = dict(
+        limits=limits,
+        skipped=skipped,
+        validation=validation,
+        metrics=metrics,
+        settings=settings,
+        program=program,
+        rapid=rapid,
+        extra_files=extra_files,
+        force=force,
+    )
+    if not parallel:
+        report = validate()
+        if not report.ok:
+            return None, report
+        before_commit()
+        return write_plan_folder(out, trajectory, drawing, cell, report=report, **folder), report
+    plan_settings = dict(settings or {})
+    plan_settings.setdefault("validation", (validation or ValidationSettings()).to_dict())
+    try:
+        report = _write_while_validating(
+            out, trajectory, drawing, cell, validate, before_commit, plan_settings, **folder
+        )
+    except _Invalid as invalid:
+        return None, invalid.report
+    log.info("wrote plan folder %s (%d samples)", out, len(trajectory.t))
+    return out, report
+
+
+def _write_while_validating(
+    out: Path,
+    trajectory: Trajectory,
+    drawing: Drawing,
+    cell: Cell,
+    validate: Callable[[], ValidationReport],
+    before_commit: Callable[[], object],
+    plan_settings: Mapping[str, Any],
+    *,
+    limits: JointLimits | None,
+    skipped: Sequence[SkippedPart],
+    validation: ValidationSettings | None,
+    metrics: Mapping[str, Any] | None,
+    settings: Mapping[str, Any] | None,
+    program: str,
+    rapid: RapidOptions | None,
+    extra_files: Sequence[tuple[str, Writer]],
+    force: bool,
+) -> ValidationReport:
+    """The parallel path of :func:`validate_and_write_plan_folder` (raises :class:`_Invalid`)."""
+    from planner.check import JointLimits
+
+    with atomic_folder(out, force) as tmp:
+        writers = _report_free_writers(
+            trajectory, cell, program, plan_settings, rapid, extra_files, True
+        )
+        context = multiprocessing.get_context("fork")
+        children = []
+        try:
+            for group in share_writers([name for name, _ in writers], EXPORT_WRITERS):
+                work = [writers[i][1] for i in group]
+                child = context.Process(
+                    target=_child, args=(work, tmp), name="paintplan-export", daemon=True
+                )
+                child.start()
+                children.append(child)
+            report = validate()
+            if report.ok:
+                before_commit()
+        except BaseException:
+            _stop(children)
+            raise
+        if not report.ok:
+            _stop(children)
+            raise _Invalid(report)  # leaves atomic_folder: the temporary folder goes
+        for child in children:
+            child.join()
+        if any(child.exitcode != 0 for child in children):
+            log.debug("forked export failed; writing here")
+            _clear(tmp)
+            for _, write in writers:
+                write(tmp)
+        doc = plan_document(
+            trajectory,
+            drawing,
+            cell,
+            limits=limits or JointLimits.irb120(),
+            skipped=skipped,
+            report=report,
+            metrics=metrics,
+            settings=plan_settings,
+        )
+        write_plan_json(tmp / "plan.json", doc, clean=False)  # plan_document's is plain
+    return report
+
+
 PROGRAMS = ("cartesian", "joint")
+
+
+class _Invalid(Exception):
+    """Raised through :func:`atomic_folder` so that an invalid plan's folder is removed."""
+
+    def __init__(self, report: ValidationReport) -> None:
+        super().__init__("plan failed validation")
+        self.report = report
+
+
+def _child(work: Sequence[FolderWriter], folder: Path) -> None:
+    """A forked writer: exit 0 when its files are written, 1 on any error (the parent
+    writes every file again and raises the error itself, so nothing is reported from here)."""
+    try:
+        for write in work:
+            write(folder)
+    except BaseException as exc:  # noqa: BLE001 - the parent repeats the work and raises
+        log.debug("forked export: %r", exc)
+        raise SystemExit(1) from None
+
+
+def _stop(children: Sequence[multiprocessing.process.BaseProcess]) -> None:
+    """End the forked writers and wait for them (before their folder is removed)."""
+    for child in children:
+        if child.is_alive():
+            child.terminate()
+    for child in children:
+        child.join()
+
+
+def _clear(folder: Path) -> None:
+    for path in folder.iterdir():
+        if path.is_dir() and not path.is_symlink():
+            shutil.rmtree(path)
+        else:
+            path.unlink()
 
 
 def write_program(
