@@ -197,6 +197,23 @@ def _chain(q, jR, R):
 
 
 @nb.njit(cache=True)
+def _flange(R, jp, W, W2, o):
+    """World pose of joint 6 from the chain ``R`` (:func:`_chain`): ``W = R_0 ... R_5``
+    (written into ``W``; ``W2`` is scratch) and ``o = sum_i W_{i-1} p_i`` (into ``o``)."""
+    o[0] = o[1] = o[2] = 0.0
+    for r in range(3):
+        for c in range(3):
+            W[r, c] = 1.0 if r == c else 0.0
+    for i in range(6):
+        for r in range(3):
+            o[r] += W[r, 0] * jp[i, 0] + W[r, 1] * jp[i, 1] + W[r, 2] * jp[i, 2]
+        for r in range(3):
+            for c in range(3):
+                W2[r, c] = W[r, 0] * R[i, 0, c] + W[r, 1] * R[i, 1, c] + W[r, 2] * R[i, 2, c]
+        W[:, :] = W2
+
+
+@nb.njit(cache=True)
 def _rnea(R, jp, qd, qdd, a0, mass, lever, inertia, tau, V, A, F):
     """Recursive Newton-Euler in joint frames (pinocchio's spatial conventions).
 
@@ -303,33 +320,20 @@ def _path_dynamics(q, qs, qss, jR, jp, mass, lever, inertia, gravity, tcp):
         ag = -gravity
         W = np.empty((3, 3))
         W2 = np.empty((3, 3))
+        o = np.empty(3)
         for k in range(ch * _CHUNK, min(n, (ch + 1) * _CHUNK)):
             _chain(q[k], jR, R)
             _rnea(R, jp, zero, zero, ag, mass, lever, inertia, c[k], V, A, F)
             _rnea(R, jp, zero, qs[k], z3, mass, lever, inertia, a[k], V, A, F)
             _rnea(R, jp, qs[k], qss[k], z3, mass, lever, inertia, b[k], V, A, F)
-            # world pose of joint 6: W = R_0 ... R_5, o = sum W_{i-1} p_i
-            o0 = o1 = o2 = 0.0
-            for r in range(3):
-                for s in range(3):
-                    W[r, s] = 1.0 if r == s else 0.0
-            for i in range(6):
-                o0 += W[0, 0] * jp[i, 0] + W[0, 1] * jp[i, 1] + W[0, 2] * jp[i, 2]
-                o1 += W[1, 0] * jp[i, 0] + W[1, 1] * jp[i, 1] + W[1, 2] * jp[i, 2]
-                o2 += W[2, 0] * jp[i, 0] + W[2, 1] * jp[i, 1] + W[2, 2] * jp[i, 2]
-                for r in range(3):
-                    for s in range(3):
-                        W2[r, s] = (
-                            W[r, 0] * R[i, 0, s] + W[r, 1] * R[i, 1, s] + W[r, 2] * R[i, 2, s]
-                        )
-                W[:, :] = W2
+            _flange(R, jp, W, W2, o)
             t0, t1, t2 = tcp[0], tcp[1], tcp[2]
             c0, c1, c2 = _cross(V[5, 3], V[5, 4], V[5, 5], t0, t1, t2)
             v0, v1, v2 = V[5, 0] + c0, V[5, 1] + c1, V[5, 2] + c2
             d0, d1, d2 = _cross(A[5, 3], A[5, 4], A[5, 5], t0, t1, t2)
             e0, e1, e2 = _cross(V[5, 3], V[5, 4], V[5, 5], v0, v1, v2)
             x0, x1, x2 = A[5, 0] + d0 + e0, A[5, 1] + d1 + e1, A[5, 2] + d2 + e2
-            p[k, 0], p[k, 1], p[k, 2] = o0, o1, o2
+            p[k, 0], p[k, 1], p[k, 2] = o[0], o[1], o[2]
             for r in range(3):
                 p[k, r] += W[r, 0] * t0 + W[r, 1] * t1 + W[r, 2] * t2
                 ps[k, r] = W[r, 0] * v0 + W[r, 1] * v1 + W[r, 2] * v2
@@ -358,23 +362,12 @@ def _tcp_positions(q, jR, jp, tcp):
     R = np.empty((6, 3, 3))
     W = np.empty((3, 3))
     W2 = np.empty((3, 3))
+    o = np.empty(3)
     for k in range(n):
         _chain(q[k], jR, R)
-        o0 = o1 = o2 = 0.0
+        _flange(R, jp, W, W2, o)
         for r in range(3):
-            for c in range(3):
-                W[r, c] = 1.0 if r == c else 0.0
-        for i in range(6):
-            o0 += W[0, 0] * jp[i, 0] + W[0, 1] * jp[i, 1] + W[0, 2] * jp[i, 2]
-            o1 += W[1, 0] * jp[i, 0] + W[1, 1] * jp[i, 1] + W[1, 2] * jp[i, 2]
-            o2 += W[2, 0] * jp[i, 0] + W[2, 1] * jp[i, 1] + W[2, 2] * jp[i, 2]
-            for r in range(3):
-                for c in range(3):
-                    W2[r, c] = W[r, 0] * R[i, 0, c] + W[r, 1] * R[i, 1, c] + W[r, 2] * R[i, 2, c]
-            W[:, :] = W2
-        out[k, 0] = o0 + W[0, 0] * tcp[0] + W[0, 1] * tcp[1] + W[0, 2] * tcp[2]
-        out[k, 1] = o1 + W[1, 0] * tcp[0] + W[1, 1] * tcp[1] + W[1, 2] * tcp[2]
-        out[k, 2] = o2 + W[2, 0] * tcp[0] + W[2, 1] * tcp[1] + W[2, 2] * tcp[2]
+            out[k, r] = o[r] + W[r, 0] * tcp[0] + W[r, 1] * tcp[1] + W[r, 2] * tcp[2]
     return out
 
 
