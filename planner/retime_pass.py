@@ -184,6 +184,20 @@ def _cross(a0: float, a1: float, a2: float, b0: float, b1: float, b2: float):
     return a1 * b2 - a2 * b1, a2 * b0 - a0 * b2, a0 * b1 - a1 * b0
 
 
+@nb.njit(cache=True, inline="always")
+def _interval(v, lo, m, x, strict):
+    """The interval of ``x`` among the ``m`` sorted values ``v[lo : lo + m]``: the last
+    ``j`` with ``v[lo + j] <= x`` (``< x`` if ``strict``), clamped to ``[0, m - 2]``."""
+    a, b = 0, m
+    while a < b:
+        h = (a + b) // 2
+        if v[lo + h] < x or (not strict and v[lo + h] == x):
+            a = h + 1
+        else:
+            b = h
+    return min(max(a - 1, 0), m - 2)
+
+
 @nb.njit(cache=True)
 def _chain(q, jR, R):
     """``R[i] = jR[i] Rz(q_i)``: joint frame i in its parent's axes."""
@@ -425,23 +439,9 @@ def spline_eval(pid, s, knot_off, knots, coef):
         m = knot_off[pid[k] + 1] - lo  # knots of the piece
         x = s[k]
         # right: last knot index j with knots[j] <= x; left: last with knots[j] < x
-        a, b = 0, m
-        while a < b:
-            h = (a + b) // 2
-            if knots[lo + h] <= x:
-                a = h + 1
-            else:
-                b = h
-        r = min(max(a - 1, 0), m - 2)
-        a, b = 0, m
-        while a < b:
-            h = (a + b) // 2
-            if knots[lo + h] < x:
-                a = h + 1
-            else:
-                b = h
+        r = _interval(knots, lo, m, x, False)
         right[k] = r
-        left[k] = min(max(a - 1, 0), m - 2)
+        left[k] = _interval(knots, lo, m, x, True)
         iv = lo - pid[k] + r  # coefficient rows: one fewer than knots per piece
         d = x - knots[lo + r]
         for j in range(6):
@@ -642,14 +642,7 @@ _CHECKS = 4
 def _derivs_at(lo, m, cbase, knots, coef, x, qs, qss):
     """``q'``, ``q''`` at ``x`` of the piece whose knots are ``knots[lo : lo + m]`` and
     whose coefficient rows start at ``cbase`` (into ``qs``, ``qss``, (6,) each)."""
-    a, b = 0, m
-    while a < b:
-        h = (a + b) // 2
-        if knots[lo + h] <= x:
-            a = h + 1
-        else:
-            b = h
-    r = min(max(a - 1, 0), m - 2)
+    r = _interval(knots, lo, m, x, False)
     d = x - knots[lo + r]
     iv = cbase + r
     for j in range(6):
@@ -734,14 +727,7 @@ def _sample_eval(pid, t, goff, ts, grid, sd, sdd, knot_off, knots, coef):
         g0 = goff[p]
         m = goff[p + 1] - g0  # gridpoints of the profile
         tk = min(max(t[k], 0.0), ts[g0 + m - 1])
-        a, b = 0, m  # last gridpoint with ts <= t, within the intervals
-        while a < b:
-            h = (a + b) // 2
-            if ts[g0 + h] <= tk:
-                a = h + 1
-            else:
-                b = h
-        i = g0 + min(max(a - 1, 0), m - 2)
+        i = g0 + _interval(ts, g0, m, tk, False)  # last gridpoint with ts <= t
         tau = tk - ts[i]
         iv = i - p  # interval rows: one fewer than gridpoints per profile
         x = grid[i] + sd[i] * tau + 0.5 * sdd[iv] * tau * tau
@@ -750,14 +736,7 @@ def _sample_eval(pid, t, goff, ts, grid, sd, sdd, knot_off, knots, coef):
         s_out[k] = x
         lo = knot_off[p]
         mk = knot_off[p + 1] - lo
-        a, b = 0, mk
-        while a < b:
-            h = (a + b) // 2
-            if knots[lo + h] <= x:
-                a = h + 1
-            else:
-                b = h
-        r = min(max(a - 1, 0), mk - 2)
+        r = _interval(knots, lo, mk, x, False)
         d = x - knots[lo + r]
         row = lo - p + r
         for j in range(6):
