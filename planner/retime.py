@@ -1614,6 +1614,35 @@ def _overshoot(prof: SegmentProfile, v_lim: np.ndarray, a_lim: np.ndarray) -> np
     return np.maximum(sampled, peak.max(axis=1))
 
 
+def _piece_parts(
+    piece: Piece, plan: JointPlan
+) -> tuple[
+    PathSegment,
+    toppra.SplineInterpolator | None,
+    np.ndarray,
+    np.ndarray,
+    np.ndarray,
+    np.ndarray,
+    SegmentProfile | None,
+]:
+    """What both solvers set a piece up from: ``(seg, path, knots, press, owner, tcp,
+    static)``: the piece as one segment, its spline and knots (duplicate waypoints
+    dropped), the press depth at the knots, the owning segment of each knot interval, the
+    TCP at the knots, and for a piece that does not move (``path`` None) its static
+    profile."""
+    path, knots, _ = piece.spline or joint_path(piece.q)
+    moving = np.linalg.norm(np.diff(piece.q, axis=0), axis=1) > _DUPLICATE_STEP
+    first = int(piece.owner[0])
+    seg0 = plan.segments[first]
+    seg = PathSegment(seg0.kind, seg0.stroke, piece.q, piece.tcp, piece.press)
+    keep = np.concatenate(([True], moving))
+    press = _press_at_knots(seg, np.cumsum(keep) - 1, len(knots))
+    static = None
+    if path is None:
+        static = replace(_static_profile(seg, knots, press), owner=np.full(0, first))
+    return seg, path, knots, press, piece.owner[moving], piece.tcp[keep], static
+
+
 def retime_piece(
     piece: Piece,
     plan: JointPlan,
@@ -1630,18 +1659,11 @@ def retime_piece(
     are quartered and the problem solved again (the discretisation error falls with the
     square of the step, 16 times a round).
     """
-    path, knots, _ = piece.spline or joint_path(piece.q)
-    moving = np.linalg.norm(np.diff(piece.q, axis=0), axis=1) > _DUPLICATE_STEP
-    owner = piece.owner[moving]
-    first = int(piece.owner[0])
-    seg0 = plan.segments[first]
-    seg = PathSegment(seg0.kind, seg0.stroke, piece.q, piece.tcp, piece.press)
-    keep = np.concatenate(([True], moving))
-    press = _press_at_knots(seg, np.cumsum(keep) - 1, len(knots))
+    seg, path, knots, press, owner, tk, static = _piece_parts(piece, plan)
     if path is None:
-        return replace(_static_profile(seg, knots, press), owner=np.full(0, first))
+        assert static is not None  # set exactly when the piece does not move
+        return static
     kind = np.array([plan.segments[k].kind for k in owner])
-    tk = piece.tcp[keep]
     h0, h1 = _heights(plan, tk[:-1], owner), _heights(plan, tk[1:], owner)
     v = np.minimum(_zone_speed(kind, h0, settings), _zone_speed(kind, h1, settings))
     normal = plan.cell.base_T_canvas[:3, 2]
@@ -1850,18 +1872,11 @@ def retime_pieces(
     items: list[_Item] = []
     prep = []
     for k, piece in enumerate(pieces):
-        path, knots, _ = piece.spline or joint_path(piece.q)
-        moving = np.linalg.norm(np.diff(piece.q, axis=0), axis=1) > _DUPLICATE_STEP
-        owner = piece.owner[moving]
-        first = int(piece.owner[0])
-        seg0 = plan.segments[first]
-        seg = PathSegment(seg0.kind, seg0.stroke, piece.q, piece.tcp, piece.press)
-        keep = np.concatenate(([True], moving))
-        press = _press_at_knots(seg, np.cumsum(keep) - 1, len(knots))
+        seg, path, knots, press, owner, tk, static = _piece_parts(piece, plan)
         if path is None:
-            profiles[k] = replace(_static_profile(seg, knots, press), owner=np.full(0, first))
+            profiles[k] = static
             continue
-        prep.append((k, seg, path, knots, press, owner, piece.tcp[keep]))
+        prep.append((k, seg, path, knots, press, owner, tk))
     if not prep:
         return profiles  # type: ignore[return-value]
     # Zone speeds as retime_piece sets them, the tip heights of all pieces in one call.
