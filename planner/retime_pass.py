@@ -198,6 +198,19 @@ def _interval(v, lo, m, x, strict):
     return min(max(a - 1, 0), m - 2)
 
 
+@nb.njit(cache=True, inline="always")
+def _inertia_times(m, cx, cy, cz, Ic, l0, l1, l2, w0, w1, w2):
+    """Spatial inertia (mass ``m``, centre of mass ``c``, rotational inertia ``Ic`` about
+    it) times the motion ``(l, w)``: ``(m (l - c x w), Ic w + c x (m (l - c x w)))``."""
+    e0, e1, e2 = _cross(cx, cy, cz, w0, w1, w2)
+    h0, h1, h2 = m * (l0 - e0), m * (l1 - e1), m * (l2 - e2)
+    g0, g1, g2 = _cross(cx, cy, cz, h0, h1, h2)
+    a0 = Ic[0, 0] * w0 + Ic[0, 1] * w1 + Ic[0, 2] * w2 + g0
+    a1 = Ic[1, 0] * w0 + Ic[1, 1] * w1 + Ic[1, 2] * w2 + g1
+    a2 = Ic[2, 0] * w0 + Ic[2, 1] * w1 + Ic[2, 2] * w2 + g2
+    return h0, h1, h2, a0, a1, a2
+
+
 @nb.njit(cache=True)
 def _chain(q, jR, R):
     """``R[i] = jR[i] Rz(q_i)``: joint frame i in its parent's axes."""
@@ -272,18 +285,10 @@ def _rnea(R, jp, qd, qdd, a0, mass, lever, inertia, tau, V, A, F):
         m = mass[i]
         cx, cy, cz = lever[i, 0], lever[i, 1], lever[i, 2]
         Ic = inertia[i]
-        e0, e1, e2 = _cross(cx, cy, cz, w0, w1, w2)
-        hl0, hl1, hl2 = m * (vl0 - e0), m * (vl1 - e1), m * (vl2 - e2)
-        g0, g1, g2 = _cross(cx, cy, cz, hl0, hl1, hl2)
-        ha0 = Ic[0, 0] * w0 + Ic[0, 1] * w1 + Ic[0, 2] * w2 + g0
-        ha1 = Ic[1, 0] * w0 + Ic[1, 1] * w1 + Ic[1, 2] * w2 + g1
-        ha2 = Ic[2, 0] * w0 + Ic[2, 1] * w1 + Ic[2, 2] * w2 + g2
-        e0, e1, e2 = _cross(cx, cy, cz, dw0, dw1, dw2)
-        fl0, fl1, fl2 = m * (al0 - e0), m * (al1 - e1), m * (al2 - e2)
-        g0, g1, g2 = _cross(cx, cy, cz, fl0, fl1, fl2)
-        fa0 = Ic[0, 0] * dw0 + Ic[0, 1] * dw1 + Ic[0, 2] * dw2 + g0
-        fa1 = Ic[1, 0] * dw0 + Ic[1, 1] * dw1 + Ic[1, 2] * dw2 + g1
-        fa2 = Ic[2, 0] * dw0 + Ic[2, 1] * dw1 + Ic[2, 2] * dw2 + g2
+        hl0, hl1, hl2, ha0, ha1, ha2 = _inertia_times(m, cx, cy, cz, Ic, vl0, vl1, vl2, w0, w1, w2)
+        fl0, fl1, fl2, fa0, fa1, fa2 = _inertia_times(
+            m, cx, cy, cz, Ic, al0, al1, al2, dw0, dw1, dw2
+        )
         # v x* h = (w x h_lin, w x h_ang + v x h_lin)
         k0, k1, k2 = _cross(w0, w1, w2, hl0, hl1, hl2)
         fl0, fl1, fl2 = fl0 + k0, fl1 + k1, fl2 + k2
