@@ -60,6 +60,21 @@ def tool_pose(position: np.ndarray, axis: np.ndarray, reference: np.ndarray) -> 
     return T
 
 
+def radial(position: np.ndarray, fallback: np.ndarray) -> np.ndarray:
+    """The horizontal direction from the base's z axis (axis 1) to ``position`` (base
+    frame), or ``fallback`` on that axis: the reference the ring of spins is measured from.
+
+    Axis 1 turns the arm about the base z axis, so with the spin measured from this
+    direction a spin of the ring keeps axis 6 where it is from one stroke's start to the
+    next (an upright brush over a level canvas: exactly, ``q6 = const + spin``) instead
+    of turning it back by the stroke's axis-1 travel; measured from a fixed direction,
+    axis 6 was the slowest joint of half the hops between strokes of a colour painting.
+    """
+    r = np.array([position[0], position[1], 0.0])
+    n = float(np.linalg.norm(r))
+    return r / n if n > 1e-6 else fallback
+
+
 def _poses_along(positions: Sequence[np.ndarray], orientation: np.ndarray) -> list[np.ndarray]:
     """Poses with the rotation of ``orientation`` (4x4) at each of ``positions``."""
     out = []
@@ -273,7 +288,8 @@ class Seeder:
         partial: int = 0,
     ) -> Start | None:
         """The best start for TCP ``positions`` with the tool axis anywhere in the tilt cone
-        about ``axis`` (upright first, then each tilt level; see the module docstring).
+        about ``axis`` (upright first, then each tilt level; see the module docstring),
+        spins measured from :func:`radial` (the lean from ``reference``).
 
         Where no start follows every position at any tilt, the one following the longest
         prefix of at least ``partial`` positions beyond the first (if ``partial`` > 0): near
@@ -283,8 +299,9 @@ class Seeder:
         axes: list[tuple[float, float, np.ndarray]] = []
         scored: list[tuple[float, int, np.ndarray, float]] = []
         memo: dict[int, tuple[np.ndarray, int | None]] = {}
+        spin_ref = radial(positions[0], reference)
         for level in iter_cone_levels(axis, reference, self.tilt_tolerance):
-            frames = [tool_pose(np.zeros(3), a, reference) for *_, a in level]
+            frames = [tool_pose(np.zeros(3), a, spin_ref) for *_, a in level]
             paths = [_poses_along(positions, R) for R in frames]
             level_scored = self._scored(paths, q_prev, len(flat))
             flat += paths

@@ -146,3 +146,25 @@ def test_a_canvas_the_loader_accepts_has_a_start_everywhere(make) -> None:  # ty
 def test_the_boundary_canvas_is_refused_by_the_loader() -> None:
     with pytest.raises(ConfigError, match="out of reach"):
         check_cell_reachable(boundary_cell())
+
+
+def test_ring_spins_keep_axis_6_between_starts_across_the_canvas() -> None:
+    """Spins are measured from the direction to axis 1, so over a level canvas an upright
+    start keeps axis 6 where the previous start left it, however far axis 1 turns (with a
+    fixed reference, axis 6 turned back by axis 1's travel at every start)."""
+    cell = default_cell()
+    planner = Planner(cell)
+    ref = cell.base_T_canvas[:3, 0]
+    corners = [(0.03, 0.03), (0.26, 0.03), (0.26, 0.18), (0.03, 0.18), (0.15, 0.10)]
+    q_prev = None
+    for x, y in corners:
+        points = _start_points(planner, np.array([[x, y], [x + 0.01, y]]))
+        start = planner.seeder.choose_in_cone(
+            points, planner.axis, ref, planner.home() if q_prev is None else q_prev
+        )
+        assert start is not None and start.tilt == 0.0
+        if q_prev is not None:
+            assert abs(start.q[5] - q_prev[5]) < 1e-6, (start.q[5], q_prev[5])
+            turned = abs(start.q[0] - q_prev[0])
+        q_prev = start.q
+    assert turned > 0.05  # axis 1 did turn between the last two starts
