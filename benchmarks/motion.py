@@ -14,7 +14,9 @@ continuous (the default). For each it prints
 * ``slow/stroke``: slow-downs per paint segment, runs of painting samples with TCP speed
   below 20 % of the paint speed that touch neither end of the segment (the ramps), and
   ``corners/stroke``: TCP turns above the stop angle (where a stop is expected);
-* ``within10``: share of painting samples within 10 % of the paint speed;
+* ``within10``: share of painting samples within 10 % of the paint speed, and
+  ``smooth``: the same on the paint segments without a true corner (the issue's goal is
+  stated on smooth strokes; ramps at both ends still count);
 * time in each segment kind [s], and the retiming wall time [s].
 
 ``--cost`` adds, per case, the ``retime()`` wall of the default (compiled TOPP-RA pass,
@@ -160,21 +162,29 @@ def motion_figures(
     slow = 0
     strokes = 0
     painting: list[np.ndarray] = []
+    smooth: list[np.ndarray] = []  # painting samples of segments without a true corner
+    paints = iter([tcp_turns(s.tcp, stop_angle) == 0 for s in plan.segments if s.kind == "paint"])
     for timing in traj.segments:
         kinds[timing.kind] += timing.t_end - timing.t_start
         if timing.kind != "paint":
             continue
         strokes += 1
+        is_smooth = next(paints)
         inside = (traj.t >= timing.t_start) & (traj.t <= timing.t_end) & (traj.stroke >= 0)
         sp = speed[inside][1:-1]
         if len(sp) == 0:
             continue
         painting.append(sp)
+        if is_smooth:
+            smooth.append(sp)
         low = sp < SLOW * v
         runs = np.flatnonzero(np.diff(np.concatenate(([0], low.astype(int), [0]))) == 1)
         ends = np.flatnonzero(np.diff(np.concatenate(([0], low.astype(int), [0]))) == -1)
         slow += int(sum(1 for a, b in zip(runs, ends, strict=True) if a > 0 and b < len(sp)))
+    if next(paints, None) is not None:
+        raise ValueError("the trajectory has fewer paint segments than the plan")
     all_sp = np.concatenate(painting) if painting else np.zeros(0)
+    smooth_sp = np.concatenate(smooth) if smooth else np.zeros(0)
     corners = sum(tcp_turns(s.tcp, stop_angle) for s in plan.segments if s.kind == "paint")
     bound_paint, bound_air = lower_bound_parts(plan, settings)
     bound = bound_paint + bound_air
@@ -188,6 +198,10 @@ def motion_figures(
         "slow_per_stroke": slow / max(strokes, 1),
         "corners_per_stroke": corners / max(strokes, 1),
         "within10": float(np.mean(np.abs(all_sp - v) <= BAND * v)) if len(all_sp) else 0.0,
+        "within10_smooth": (
+            float(np.mean(np.abs(smooth_sp - v) <= BAND * v)) if len(smooth_sp) else 0.0
+        ),
+        "smooth_strokes": len(smooth),
         "time_per_kind": kinds,
     }
 
@@ -298,7 +312,7 @@ def run(
     failures = 0
     print(
         f"{'case':11} {'timing':11} {'cycle':>8} {'bound':>8} {'ratio':>6} {'slow/st':>7} "
-        f"{'corn/st':>7} {'within10':>8} {'retime s':>8}  time per kind [s]"
+        f"{'corn/st':>7} {'within10':>8} {'smooth':>6} {'retime s':>8}  time per kind [s]"
     )
     for case in CASES:
         if names and case.name not in names:
@@ -318,7 +332,8 @@ def run(
             print(
                 f"{case.name:11} {label:11} {f['cycle']:8.1f} {f['bound']:8.1f} "
                 f"{f['ratio']:6.2f} {f['slow_per_stroke']:7.2f} {f['corners_per_stroke']:7.2f} "
-                f"{f['within10']:8.1%} {wall:8.2f}  {kinds}  ({f['strokes']} strokes; "
+                f"{f['within10']:8.1%} {f['within10_smooth']:6.1%} {wall:8.2f}  {kinds}  "
+                f"({f['strokes']} strokes, {f['smooth_strokes']} smooth; "
                 f"bound: paint {f['bound_paint']:.1f} + air {f['bound_air']:.1f})"
             )
             sys.stdout.flush()
