@@ -73,6 +73,34 @@ def add_job_options(p: argparse.ArgumentParser) -> None:
     p.add_argument(
         "--paint-speed", default="50mm/s", help="TCP speed while painting (default 50mm/s)"
     )
+    m = p.add_argument_group("motion (the continuous timing)")
+    m.add_argument(
+        "--contact-zone",
+        default="3mm",
+        help="height above the paper where the brush sinks at the contact speed (default 3mm)",
+    )
+    m.add_argument(
+        "--contact-speed",
+        default="100mm/s",
+        help="speed along the canvas normal sinking through the contact zone, and in a dip "
+        "(default 100mm/s)",
+    )
+    m.add_argument(
+        "--tcp-accel",
+        default="2m/s^2",
+        help="TCP acceleration limit per axis while painting (default 2m/s^2)",
+    )
+    m.add_argument(
+        "--stop-angle",
+        default="60deg",
+        help="a stroke turn above this is a corner the brush stops on (default 60deg)",
+    )
+    m.add_argument(
+        "--touchdown",
+        choices=["rest", "moving"],
+        default="rest",
+        help="the brush lands and lifts off at rest (default) or moving",
+    )
     p.add_argument(
         "--rapid",
         choices=["cartesian", "joint"],
@@ -105,14 +133,32 @@ def job_from_args(args: argparse.Namespace, input_path: Path | None, out: Path) 
         qp_backend=args.backend,
         refine=bool(getattr(args, "refine", False)),
     )
-    speed = str(args.paint_speed).strip()
-    if not speed.endswith("/s"):
-        raise SettingsError(f"--paint-speed: expected a speed like 50mm/s, got {speed!r}")
-    retime = RetimeSettings(tcp_speed=parse_length(speed[:-2]))
+    retime = RetimeSettings(
+        tcp_speed=_rate("--paint-speed", args.paint_speed, "/s", "50mm/s"),
+        contact_speed=_rate("--contact-speed", args.contact_speed, "/s", "100mm/s"),
+        tcp_acceleration=_rate("--tcp-accel", args.tcp_accel, "/s^2", "2m/s^2"),
+        contact_zone=_positive("--contact-zone", parse_length(args.contact_zone)),
+        stop_angle=parse_angle(args.stop_angle),
+        touchdown=args.touchdown,
+    )
     export = ExportOptions(
         force=bool(getattr(args, "force", False)), rapid=getattr(args, "rapid", "cartesian")
     )
     return PlanJob(input_path, out, cell, opts, settings, retime, export=export)
+
+
+def _positive(option: str, value: float) -> float:
+    if not value > 0:
+        raise SettingsError(f"{option}: must be positive, got {value!r}")
+    return value
+
+
+def _rate(option: str, text: str, per: str, example: str) -> float:
+    """A speed (``per="/s"``) or acceleration (``"/s^2"``) like ``example`` in SI."""
+    text = str(text).strip()
+    if not text.endswith(per) or (per == "/s" and text.endswith("/s^2")):
+        raise SettingsError(f"{option}: expected a value like {example}, got {text!r}")
+    return _positive(option, parse_length(text[: -len(per)]))
 
 
 def _plan(args: argparse.Namespace) -> int:

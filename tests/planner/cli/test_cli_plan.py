@@ -260,3 +260,38 @@ def test_refine_option_plans_and_records_it(tmp_path: Path) -> None:
     doc = json.loads((tmp_path / "out" / "plan.json").read_text())
     assert doc["settings"]["plan"]["refine"] is True
     assert doc["metrics"]["max_tracking_error"] <= 1e-4
+
+
+def test_motion_options_reach_the_timing_in_si(tmp_path: Path) -> None:
+    src = small_strokes(tmp_path / "s.json")
+    out = tmp_path / "out"
+    argv = ["plan", str(src), "-o", str(out), "--contact-zone", "2mm", "--contact-speed"]
+    argv += ["80mm/s", "--tcp-accel", "3m/s^2", "--stop-angle", "45deg", "--touchdown", "moving"]
+    assert main(argv) == 0
+    retime = json.loads((out / "plan.json").read_text())["settings"]["retime"]
+    assert retime["contact_zone"] == pytest.approx(0.002)
+    assert retime["contact_speed"] == pytest.approx(0.08)
+    assert retime["tcp_acceleration"] == pytest.approx(3.0)
+    assert retime["stop_angle"] == pytest.approx(np.radians(45.0))
+    assert retime["touchdown"] == "moving"
+
+
+@pytest.mark.parametrize(
+    ("option", "value", "says"),
+    [
+        ("--contact-zone", "-1mm", "--contact-zone: must be positive"),
+        ("--contact-speed", "0mm/s", "--contact-speed: must be positive"),
+        ("--tcp-accel", "2m/s", "--tcp-accel: expected a value like 2m/s^2"),
+        ("--paint-speed", "2m/s^2", "--paint-speed: expected a value like 50mm/s"),
+        ("--stop-angle", "0deg", "stop_angle"),
+    ],
+)
+def test_bad_motion_option_is_one_line_exit_2(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str], option: str, value: str, says: str
+) -> None:
+    out = tmp_path / "out"
+    src = small_strokes(tmp_path / "s.json")
+    code = main(["plan", str(src), "-o", str(out), f"{option}={value}"])
+    _, err = capsys.readouterr()
+    assert code == 2 and err.count("\n") == 1 and says in err, err
+    assert not out.exists()
