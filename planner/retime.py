@@ -1337,10 +1337,12 @@ def plan_pieces(
             q_chord = np.linalg.norm(np.diff(piece.q, axis=0), axis=1)
             long = np.where(piece.press[1:] | piece.press[:-1], tcp_chord > MIN_CHORD,
                             q_chord > MIN_AIR_CHORD)  # fmt: skip
-            split = long[cuts - 1] & long[cuts]
-            if not split.any():
+            # Halve the long intervals beside each turn (one side may already be short: a
+            # touch-down's steps below the paper are, the stroke's beside them are not).
+            before, after = long[cuts - 1], long[cuts]
+            if not (before | after).any():
                 break
-            at = np.unique(np.concatenate((cuts[split] - 1, cuts[split])))
+            at = np.unique(np.concatenate((cuts[before] - 1, cuts[after])))
             piece = _subdivide(piece, at, base_T_canvas)
         parts = _split(piece, np.concatenate(([0], cuts, [len(piece.q) - 1])))
         return refine_all(parts, depth + 1)

@@ -282,10 +282,11 @@ def _with_level(
     an amount growing with their length squared: 0.24 mm sideways with the tip below the
     paper on a 1.5 mm interval from the level down, against the 0.1 mm tracking
     tolerance (short steps above the paper only, the original ones below it: up to
-    0.15 mm on the traced photo outline), so the steps are short below the paper too.
-    On a touch-down the long interval below the paper also bent the path enough for the
-    joint accelerations to brake the brush to 16 mm/s at the paper and speed it up
-    again below (the photo outline's touch-downs: 3.9 -> 3.3 s). New waypoints are
+    0.15 mm on the traced photo outline), so the steps are short below the paper too
+    (a touch-down's twice as long there). On a touch-down the one long interval below the
+    paper also bent the path enough for the joint accelerations to brake the brush to
+    16 mm/s at the paper and speed it up again below (the photo outline's touch-downs:
+    3.9 -> 3.3 s). New waypoints are
     joint-linear between their neighbours, as the retimer's own subdivision (micrometres
     from the line on these short straight steps); pressed where at or below the paper."""
     h = _height(seg.tcp, seg.kind, base_T_canvas, seg.tcp[0], 0.0)
@@ -300,8 +301,10 @@ def _with_level(
         for a, b in zip(cuts[:-1], cuts[1:], strict=True):
             mid = h[i] + 0.5 * (a + b) * (h[i + 1] - h[i])
             span = abs(h[i + 1] - h[i]) * (b - a)
-            near = mid < level  # below the paper too, lift-off and touch-down alike
-            n = max(int(np.ceil(span / NEAR_STEP - 1e-9)), 1) if near else 1
+            # Below the paper a touch-down's steps are twice as long: the retimer may
+            # still halve them (planner.retime.MIN_CHORD) to round a moving landing.
+            step = 2.0 * NEAR_STEP if seg.kind == "approach" and mid < 0.0 else NEAR_STEP
+            n = max(int(np.ceil(span / step - 1e-9)), 1) if mid < level else 1
             for f in np.linspace(a, b, n + 1)[1:]:
                 if f >= 1.0:
                     q_out.append(seg.q[i + 1])

@@ -210,8 +210,8 @@ def test_dips_go_to_the_nearest_pot_of_the_stroke_colour() -> None:
 
 def test_air_moves_are_blended_and_lift_only_as_needed(table_plan: JointPlan) -> None:
     # After blending, retreat and approach are only the vertical moves below HOP_LOW, in
-    # steps of at most NEAR_STEP above and below the paper, but the last lift-off: the
-    # move home is not blended.
+    # steps of at most NEAR_STEP (a touch-down's below the paper: twice that), but the
+    # last lift-off: the move home is not blended.
     from planner.path.transitions import HOP_LOW, NEAR_STEP
 
     T = table_plan.cell.base_T_canvas
@@ -221,4 +221,6 @@ def test_air_moves_are_blended_and_lift_only_as_needed(table_plan: JointPlan) ->
             h = (seg.tcp - T[:3, 3]) @ T[:3, 2]
             assert abs(h.max() - HOP_LOW) < 1e-5
             steps = np.abs(np.diff(h))
-            assert steps.max() <= NEAR_STEP + 1e-5  # joint-linear: um off
+            below = (h[:-1] + h[1:] < 0) & (seg.kind == "approach")
+            assert steps[~below].max() <= NEAR_STEP + 1e-5  # joint-linear: um off
+            assert steps.max() <= 2 * NEAR_STEP + 1e-5
