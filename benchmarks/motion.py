@@ -11,6 +11,10 @@ continuous (the default). For each it prints
   bang-bang time of the slowest joint from the end of one to the start of the next,
   ``T_j = d/v + v/a`` if ``d >= v^2/a`` else ``2 sqrt(d/a)`` (lifting and dipping free);
 * ``ratio`` = cycle / bound;
+* ``floor``: the bound plus what the timing's rules make necessary on these paths
+  (:func:`rules_floor`: ramps at rests and true corners at the TCP acceleration, presses
+  and releases through the paper, the ways through the paint of dips), and cycle / floor:
+  how far the timing is from what its own rules allow;
 * ``slow/stroke``: slow-downs per paint segment, runs of painting samples with TCP speed
   below 20 % of the paint speed that touch neither end of the segment (the ramps), and
   ``corners/stroke``: TCP turns above the stop angle (where a stop is expected);
@@ -138,6 +142,128 @@ def lower_bound_parts(plan: JointPlan, settings: RetimeSettings) -> tuple[float,
     return length / settings.tcp_speed, air
 
 
+def ramp_time(length: float, v: float, a0: float, a1: float) -> float:
+    """Least time [s] over ``length`` [m] from rest to rest at speed <= ``v`` [m/s],
+    accelerating at <= ``a0`` and braking at <= ``a1`` [m/s^2]: ``l/v + v/2a0 + v/2a1``
+    when ``v`` is reached, else the triangle ``v_p (1/a0 + 1/a1)``, ``v_p^2 = 2 l a0 a1 /
+    (a0 + a1)``."""
+    if length >= v * v / (2 * a0) + v * v / (2 * a1):
+        return length / v + v / (2 * a0) + v / (2 * a1)
+    vp = math.sqrt(2 * length * a0 * a1 / (a0 + a1))
+    return vp / a0 + vp / a1
+
+
+def press_times(d: float, a: float, v_press: float, v_land: float) -> tuple[float, float]:
+    """Least times [s] of a release (from rest ``d`` [m] below the paper up to it) and of a
+    press (from the paper, met at <= ``v_land`` along the normal, down to rest ``d``
+    below it), at normal acceleration <= ``a`` and speed <= ``v_press``."""
+
+    def run(v0: float) -> float:  # from v0 to rest over d, at most v_press
+        vp = min(v_press, math.sqrt(max(a * d + v0 * v0 / 2, v0 * v0)))
+        cruise = d - (vp * vp - v0 * v0) / (2 * a) - vp * vp / (2 * a)
+        return (vp - v0) / a + vp / a + max(cruise, 0.0) / vp
+
+    release = (
+        math.sqrt(2 * d / a)
+        if d <= v_press**2 / (2 * a)
+        else v_press / a + (d - v_press**2 / (2 * a)) / v_press
+    )
+    return release, run(min(v_land, v_press))
+
+
+def normal_acceleration(q: np.ndarray, n: np.ndarray, flange_T_tcp: np.ndarray) -> float:
+    """Largest TCP acceleration [m/s^2] along ``n`` from rest at ``q`` on the straight
+    move along ``n`` with the tool's orientation held: ``min_i a_i / |dq_i/ds|``,
+    ``dq/ds = J^-1 [n; 0]`` (the 6x6 Jacobian of TCP position and orientation, central
+    differences of the DH chain, independent of the planner's model). At rest the joint
+    accelerations are ``dq/ds s_ddot``: one axis binds first."""
+    h = 1e-6
+    qs = np.vstack([q + h * e for e in np.eye(6)] + [q - h * e for e in np.eye(6)])
+    T = fk_batch(qs)[5] @ flange_T_tcp
+    J = np.empty((6, 6))
+    J[:3] = ((T[:6, :3, 3] - T[6:, :3, 3]) / (2 * h)).T
+    for k in range(6):  # angular velocity from dR R^T (skew), base frame
+        W = (T[k, :3, :3] - T[6 + k, :3, :3]) / (2 * h) @ T[k, :3, :3].T
+        J[3:, k] = 0.5 * np.array([W[2, 1] - W[1, 2], W[0, 2] - W[2, 0], W[1, 0] - W[0, 1]])
+    dq = np.linalg.solve(J, np.concatenate([n, np.zeros(3)]))
+    return float(np.min(irb120.ACCELERATION_LIMITS / np.maximum(np.abs(dq), 1e-12)))
+
+
+def rules_floor(plan: JointPlan, settings: RetimeSettings) -> dict[str, float]:
+    """A lower bound on the cycle that also charges what the timing's own rules make
+    necessary and :func:`lower_bound` leaves free (an upright brush over a level canvas,
+    ``touchdown="rest"``; joint and torque limits ignored except where named):
+
+    * paint: each run between rests (stroke ends, turns above ``stop_angle``) at
+      :func:`ramp_time`, the along-path acceleration at a rest being ``tcp_acceleration /
+      ||u||_inf`` (the limit is per axis, ``u`` the run's first or last chord direction);
+    * between strokes: the release and the press (:func:`press_times`: straight along the
+      normal below the paper, at the largest acceleration the joints allow along it at the
+      stroke's end or start (:func:`normal_acceleration`), ``press_speed``, met at
+      ``contact_speed``) plus the rest-to-rest
+      bang-bang of axes 1, 4 and 6 (which that normal motion leaves at rest), or the
+      bang-bang of all axes if longer;
+    * a dip: each way at least the bang-bang to or from its bottom (a rest) and the way
+      through ``dip_depth`` of paint and the ``contact_zone`` above it at ``contact_speed``.
+
+    The path's curvature term (``q'' s_dot^2``) is neglected in the normal acceleration: a
+    few per cent at press speeds.
+    """
+    v = irb120.VELOCITY_LIMITS * settings.velocity_scale
+    a = irb120.ACCELERATION_LIMITS * settings.acceleration_scale
+    T = plan.cell.base_T_canvas
+    n, o = T[:3, 2], T[:3, 3]
+    flange_T_tcp = plan.cell.brush.flange_T_tcp
+    dip_depth = plan.settings.dip_depth
+    segs = plan.segments
+    paint_t = press_t = air_t = 0.0
+    paints = [i for i, g in enumerate(segs) if g.kind == "paint"]
+    for i in paints:
+        tcp = segs[i].tcp
+        d = np.diff(tcp, axis=0)
+        ln = np.linalg.norm(d, axis=1)
+        d, ln = d[ln > 1e-9], ln[ln > 1e-9]
+        if len(d) == 0:
+            continue
+        u = d / ln[:, None]
+        turn = np.flatnonzero(np.einsum("ij,ij->i", u[:-1], u[1:]) < math.cos(settings.stop_angle))
+        for lo, hi in zip([0, *(turn + 1)], [*(turn + 1), len(d)], strict=True):
+            a0 = settings.tcp_acceleration / np.abs(u[lo]).max()
+            a1 = settings.tcp_acceleration / np.abs(u[hi - 1]).max()
+            paint_t += ramp_time(float(ln[lo:hi].sum()), settings.tcp_speed, a0, a1)
+    for i, j in zip(paints[:-1], paints[1:], strict=True):
+        between = segs[i + 1 : j]
+        qa, qb = segs[i].q[-1], segs[j].q[0]
+        depth_a = -float((segs[i].tcp[-1] - o) @ n)
+        depth_b = -float((segs[j].tcp[0] - o) @ n)
+        release, _ = press_times(
+            depth_a, normal_acceleration(qa, n, flange_T_tcp), settings.press_speed,
+            settings.contact_speed,
+        )  # fmt: skip
+        _, press = press_times(
+            depth_b, normal_acceleration(qb, n, flange_T_tcp), settings.press_speed,
+            settings.contact_speed,
+        )  # fmt: skip
+        press_t += release + press
+        bottoms = [g.q[-1] for g in between if g.kind == "dip" and g.tcp[-1, 2] < g.tcp[0, 2]]
+        if not bottoms:
+            lateral = bang_bang((qb - qa)[[0, 3, 5]], v[[0, 3, 5]], a[[0, 3, 5]])
+            air_t += max(bang_bang(qb - qa, v, a) - release - press, lateral)
+            continue
+        wet = (dip_depth + settings.contact_zone) / settings.contact_speed
+        stops = [qa, *bottoms, qb]
+        for k, (x, y) in enumerate(zip(stops[:-1], stops[1:], strict=True)):
+            leg = bang_bang(y - x, v, a)
+            if k == 0:
+                air_t += max(leg - release, wet)  # the release is charged above
+            elif k == len(stops) - 2:
+                air_t += max(leg - press, wet)
+            else:
+                air_t += max(leg, 2 * wet)
+    total = paint_t + press_t + air_t
+    return {"floor": total, "paint": paint_t, "press": press_t, "air": air_t}
+
+
 def tcp_turns(tcp: np.ndarray, angle: float) -> int:
     """Interior waypoints where the TCP polyline turns by more than ``angle`` [rad]."""
     d = np.diff(tcp, axis=0)
@@ -188,7 +314,11 @@ def motion_figures(
     corners = sum(tcp_turns(s.tcp, stop_angle) for s in plan.segments if s.kind == "paint")
     bound_paint, bound_air = lower_bound_parts(plan, settings)
     bound = bound_paint + bound_air
+    floor = rules_floor(plan, settings)
     return {
+        "floor": floor["floor"],
+        "floor_parts": floor,
+        "floor_ratio": traj.duration / floor["floor"],
         "cycle": traj.duration,
         "bound": bound,
         "bound_paint": bound_paint,
@@ -335,6 +465,11 @@ def run(
                 f"{f['within10']:8.1%} {f['within10_smooth']:6.1%} {wall:8.2f}  {kinds}  "
                 f"({f['strokes']} strokes, {f['smooth_strokes']} smooth; "
                 f"bound: paint {f['bound_paint']:.1f} + air {f['bound_air']:.1f})"
+            )
+            fp = f["floor_parts"]
+            print(
+                f"{'':11} {'':11} floor {f['floor']:.1f} s = paint {fp['paint']:.1f} + press "
+                f"{fp['press']:.1f} + air {fp['air']:.1f}; cycle / floor {f['floor_ratio']:.2f}"
             )
             sys.stdout.flush()
         if cost:  # continuous timing only (rest to rest: benchmarks/bench_retime.py)
