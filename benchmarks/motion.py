@@ -55,6 +55,7 @@ import numpy as np
 
 from benchmarks.cases import _bundled, _picture_case, _skimage
 from planner.check import ValidationSettings, validate_plan
+from planner.errors import RetimingError
 from planner.path.plan import plan_drawing
 from planner.pipeline import StrokeOptions
 from planner.retime import RetimeSettings, plan_pieces, retime, workers_for
@@ -452,7 +453,16 @@ def run(
         for label, settings in timings:
             if only and label not in only:
                 continue
-            traj, wall = _timed(partial(retime, plan, robot, settings), repeats)
+            try:
+                traj, wall = _timed(partial(retime, plan, robot, settings), repeats)
+            except RetimingError as exc:
+                if label == "continuous":
+                    raise
+                # A reference timing that cannot time these paths (the previous round's grid
+                # with toppra: one 6 mm lift-off of paint_2000 "not controllable") is said,
+                # and the default's figures still come.
+                print(f"{case.name:11} {label:11} no timing: {exc}")
+                continue
             f = motion_figures(plan, traj, settings, new.stop_angle)
             report = validate_plan(traj, plan, ValidationSettings()) if check else None
             if report is not None and not report.ok:
