@@ -6,6 +6,8 @@ the kinematics at its own ``q``, whatever else ran on the robot's shared data si
 
 from __future__ import annotations
 
+from collections.abc import Sequence
+
 import numpy as np
 import pinocchio as pin
 
@@ -60,14 +62,15 @@ class Configuration:
         return cached
 
     def projected_point_jacobian(
-        self, frame_id: int, point: np.ndarray, n: np.ndarray
+        self, frame_id: int, point: np.ndarray, n: np.ndarray | Sequence[float]
     ) -> np.ndarray:
         """Row ``n^T J_p`` (6,) of a point fixed to a frame, along a direction ``n``.
 
         ``n^T (v_o + w x r) = [n; r x n]^T [v_o; w]`` with ``r = p - o``: one mat-vec.
         """
         J, origin = self.frame_jacobian(frame_id)
-        rx, ry, rz = point - origin
-        nx, ny, nz = n
+        # Python floats: the same IEEE products as numpy scalars', a few us less a row.
+        rx, ry, rz = (point - origin).tolist()
+        nx, ny, nz = n.tolist() if isinstance(n, np.ndarray) else n
         w = np.array([nx, ny, nz, ry * nz - rz * ny, rz * nx - rx * nz, rx * ny - ry * nx])
         return w @ J

@@ -10,15 +10,16 @@ more than half the tracking tolerance, so the whole joint polyline stays on the 
 from __future__ import annotations
 
 import logging
+import math
 from dataclasses import dataclass, field
 
 import numpy as np
 
 from planner.errors import PlannerError
 from planner.ik.configuration import Configuration
-from planner.ik.limits import CollisionDamper, JointPositionLimit, JointVelocityLimit
-from planner.ik.qp import NoSolutionFound, build_qp, solve_qp
-from planner.ik.tasks import PostureTask, TcpPositionTask, ToolAxisTask
+from planner.ik.limits import CollisionDamper, JointPositionLimit
+from planner.ik.qp import QP, NoSolutionFound, solve_daqp, solve_qp
+from planner.ik.tasks import PostureTask, Task, TcpPositionTask, ToolAxisTask
 from planner.settings import PlanSettings
 from robot import irb120
 from robot.collision import CollisionModel
@@ -32,6 +33,12 @@ log = logging.getLogger(__name__)
 DAMPER_BUFFER = Margins().buffer
 #: Deepest recursive halving of one step before the step is declared untrackable.
 MAX_SUBDIVISION = 6
+#: Weights of the step's TCP position and tool axis tasks, the posture task's gain.
+TCP_WEIGHT = 1.0
+AXIS_WEIGHT = 1e-2
+POSTURE_GAIN = 0.01
+_NO_ROWS = np.zeros((0, 6))
+_NO_H = np.zeros(0)
 
 
 @dataclass
@@ -60,7 +67,13 @@ def segment_distance(p: np.ndarray, a: np.ndarray, b: np.ndarray) -> float:
     ab = b - a
     denom = float(ab @ ab)
     t = 0.0 if denom < 1e-18 else min(max(float((p - a) @ ab) / denom, 0.0), 1.0)
-    return float(np.linalg.norm(p - (a + t * ab)))
+    return _norm(p - (a + t * ab))
+
+
+def _norm(v: np.ndarray) -> float:
+    """``np.linalg.norm`` of a real vector as numpy computes it, ``sqrt(v . v)``, without
+    its argument handling (the same bits; ~1 us instead of ~4 in the step loop)."""
+    return math.sqrt(float(v.dot(v)))
 
 
 def plan_margins(clearance: float, settings: PlanSettings) -> Margins:
@@ -93,7 +106,76 @@ class Tracker:
         self.converge = 0.1 * settings.tracking_tolerance
         self.steps = 0
         self._data = robot.model.createData()  # the step loop's (see Configuration)
+        # Constants of step_qp (the step's task weights and bounds).
+        n = robot.model.nv
+        self._damping_eye = settings.damping * np.eye(n)
+        self._zeros = np.zeros(n)
+        w = settings.posture_weight
+        self._posture_H = w * np.eye(n)
+        self._posture_c = POSTURE_GAIN * w
+        self._v_max = np.asarray(irb120.VELOCITY_LIMITS, dtype=float)
+        self._axis_key = b""
+        self._axis_unit = np.zeros(3)
         self._last: Configuration | None = None  # the configuration self._data holds
+
+    def step_tasks(self, target: np.ndarray, axis: np.ndarray, q_ref: np.ndarray) -> list[Task]:
+        """The step's cost terms (TCP position, tool axis, posture), as objects."""
+        return [
+            TcpPositionTask(target, weight=TCP_WEIGHT, gain=1.0),
+            ToolAxisTask(axis, weight=AXIS_WEIGHT, gain=1.0),
+            PostureTask(q_ref, weight=self.settings.posture_weight, gain=POSTURE_GAIN),
+        ]
+
+    def step_qp(
+        self,
+        conf: Configuration,
+        target: np.ndarray,
+        axis: np.ndarray,
+        q_ref: np.ndarray,
+        dt: float,
+    ) -> QP:
+        """The QP of one step: :func:`build_qp` of :meth:`step_tasks`, the joint position and
+        velocity bounds and the collision dampers, assembled here without the task and limit
+        objects (this runs ~90,000 times on a 2,000-stroke plan). Bit for bit the same
+        arrays: the same floating-point operations in the same order (tested against
+        ``build_qp``); only products by 1.0 are left out (exact)."""
+        # TCP position, weight 1, gain 1: H = J^T (J w), c = (J w)^T e (Task.compute_objective).
+        J_tcp = conf.J_tcp
+        J = J_tcp[:3]
+        WJ = J * TCP_WEIGHT
+        H = self._damping_eye + J.T @ WJ
+        c = self._zeros + WJ.T @ (conf.tcp_position - target)
+        # Tool axis (ToolAxisTask): e = [x^T; y^T] (a x z), J = [x^T; y^T] J_w.
+        R = conf.base_T_tcp[:3, :3]
+        a = self._unit(axis)
+        z = R[:, 2]
+        w = np.array(
+            [a[1] * z[2] - a[2] * z[1], a[2] * z[0] - a[0] * z[2], a[0] * z[1] - a[1] * z[0]]
+        )
+        Rxy = R[:, :2].T
+        J = Rxy @ J_tcp[3:]
+        WJ = J * AXIS_WEIGHT
+        H += J.T @ WJ
+        c += WJ.T @ (Rxy @ w)
+        # Posture (PostureTask): H = w I, c = (gain w) (q - q_ref).
+        H += self._posture_H
+        c += self._posture_c * (conf.q - q_ref)
+        # Bounds: joint position (with margin), then joint speed over dt.
+        q = conf.q
+        step = self._v_max * dt
+        lower = np.maximum(np.minimum(self.position_limit.lower - q, 0.0), -step)
+        upper = np.minimum(np.maximum(self.position_limit.upper - q, 0.0), step)
+        con = self.damper.compute_constraint(conf)
+        G, h = (con.G, con.h) if con.G.shape[0] else (_NO_ROWS, _NO_H)
+        return QP(H, c, lower, upper, G, h)
+
+    def _unit(self, axis: np.ndarray) -> np.ndarray:
+        """``axis`` normalised as :class:`ToolAxisTask` does (cached: one axis a stroke)."""
+        key = axis.tobytes()
+        if key != self._axis_key:
+            a = np.asarray(axis, dtype=float)
+            self._axis_key, self._axis_unit = key, a / math.sqrt(float(a @ a))
+        return self._axis_unit
 
     def solve_step(
         self,
@@ -104,19 +186,11 @@ class Tracker:
         dt: float,
     ) -> np.ndarray:
         """One QP step ``dq`` toward ``target`` from the configuration ``conf``."""
-        s = self.settings
-        tasks = [
-            TcpPositionTask(target, weight=1.0, gain=1.0),
-            ToolAxisTask(axis, weight=1e-2, gain=1.0),
-            PostureTask(q_ref, weight=s.posture_weight, gain=0.01),
-        ]
-        bounds = [
-            self.position_limit.compute_bounds(conf),
-            JointVelocityLimit(irb120.VELOCITY_LIMITS, dt).compute_bounds(conf),
-        ]
-        qp = build_qp(conf, tasks, bounds, [self.damper.compute_constraint(conf)], s.damping)
+        qp = self.step_qp(conf, target, axis, q_ref, dt)
         self.steps += 1
-        return solve_qp(qp, s.qp_backend)
+        if self.settings.qp_backend == "daqp":
+            return solve_daqp(qp)
+        return solve_qp(qp, self.settings.qp_backend)
 
     def _reach(
         self,
@@ -135,12 +209,12 @@ class Tracker:
             # target starts where the previous one converged: that configuration is reused
             # (nothing else writes this data, so it still holds the kinematics at its q).
             last = self._last
-            if last is not None and np.array_equal(last.q, q):
+            if last is not None and bool((last.q == q).all()):
                 conf = last
             else:
                 conf = self._last = Configuration(self.robot, q, self._data)
             if (
-                np.linalg.norm(conf.tcp_position - target) < self.converge
+                _norm(conf.tcp_position - target) < self.converge
                 and conf.tool_axis @ cone >= cos_tilt
             ):
                 return q, True
@@ -206,7 +280,7 @@ class Tracker:
     ) -> bool:
         """Append the configuration(s) reaching ``target``; False if it cannot be reached."""
         q_prev, p_prev = qs[-1], refs[-1]
-        step = float(np.linalg.norm(target - p_prev))
+        step = _norm(target - p_prev)
         dt = max(step / self.settings.nominal_speed, 1e-3)
         q_new, ok = self._reach(q_prev, target, axis, q_ref, dt, cone)
         if ok:

@@ -48,6 +48,8 @@ class CollisionDamper:
         self._d_last = np.full(self._n, -np.inf)
         # Per pair, the lever arms of the joints between its two sides (0 for the others).
         self._weights = collision.closing_weights[: self._n]
+        # Per pair, the pinocchio frames carrying its two sides (-1: fixed).
+        self._frames = [(collision.object_frame(a), collision.object_frame(b)) for a, b in names]
         self.exact_queries = 0
 
     def reset(self) -> None:
@@ -84,10 +86,10 @@ class CollisionDamper:
 
     def compute_constraint(self, configuration: Configuration) -> Constraint:
         # The configuration's own data holds the joint placements at its q.
-        _, res = self.distances(configuration.q, configuration.data)
+        idx, res = self.distances(configuration.q, configuration.data)
         influence, d_safe, gain = self.influence, self.d_safe, self.gain
         rows, h, names = [], [], []
-        frame = self.collision.object_frame
+        row_of = configuration.projected_point_jacobian
         for k, dk in enumerate(res.distance.tolist()):
             if dk >= influence:
                 continue
@@ -97,19 +99,18 @@ class CollisionDamper:
             if norm < 1e-9:
                 continue  # touching: no direction to damp along
             # Overlapping pairs report crossed witness points: keep n pointing a -> b.
-            n = diff * ((1.0 if dk >= 0.0 else -1.0) / norm)
-            a, b = res.names[k]
-            fa, fb = frame(a), frame(b)
+            n = (diff * ((1.0 if dk >= 0.0 else -1.0) / norm)).tolist()
+            fa, fb = self._frames[idx[k]]
             # n^T v(p) for a point p on frame f: [n; (p - o_f) x n]^T J_f qd.
             if fb >= 0:
-                row = -configuration.projected_point_jacobian(fb, pb, n)
+                row = -row_of(fb, pb, n)
                 if fa >= 0:
-                    row += configuration.projected_point_jacobian(fa, pa, n)
+                    row += row_of(fa, pa, n)
             else:
-                row = configuration.projected_point_jacobian(fa, pa, n)
+                row = row_of(fa, pa, n)
             rows.append(row)
             h.append(gain * (dk - d_safe))
-            names.append((a, b))
+            names.append(res.names[k])
         if not rows:
             return _EMPTY
         return Constraint(np.array(rows), np.array(h), tuple(names))
