@@ -38,7 +38,7 @@ import numpy as np
 from scipy.spatial import cKDTree
 
 from planner.check.dynamics import inverse_dynamics_batch
-from planner.check.fk import fk_batch
+from planner.check.fk import fk_batch, fk_flange
 from planner.check.geometry import clearances, point_polyline_distance
 from planner.check.limits import JointLimits
 from planner.check.report import Collector, ValidationSettings, Violation
@@ -110,7 +110,8 @@ class Samples:
 
 @dataclass(frozen=True)
 class Pose:
-    """Kinematics of every sample: DH ``frames`` (6, N, 4, 4), the TCP position in canvas
+    """Kinematics of every sample: DH ``frames`` (6, N, 4, 4; or (1, N, 4, 4), the flange
+    alone, see :func:`tcp_pose`), the TCP position in canvas
     coordinates ``p_canvas`` (N, 3) and the tool z axis in canvas axes ``z_tool`` (N, 3)."""
 
     frames: np.ndarray
@@ -222,13 +223,15 @@ def torque_model(
 # The brush on the canvas
 
 
-def tcp_pose(x: Samples, scene: ValidationScene) -> Pose:
-    """DH frames of every sample and the TCP in the canvas frame."""
-    frames = fk_batch(x.q_finite)
-    base_T_tcp = frames[5] @ scene.flange_T_tcp
+def tcp_pose(x: Samples, scene: ValidationScene, frames: bool = True) -> Pose:
+    """DH frames of every sample and the TCP in the canvas frame; ``frames=False``: the
+    flange frame alone is computed (``Pose.frames`` then holds just it, (1, N, 4, 4)), for
+    checks that do not read the links (all but the clearance)."""
+    dh = fk_batch(x.q_finite) if frames else fk_flange(x.q_finite)[None]
+    base_T_tcp = dh[-1] @ scene.flange_T_tcp
     Rc, oc = scene.base_T_canvas[:3, :3], scene.base_T_canvas[:3, 3]
     p_canvas = (base_T_tcp[:, :3, 3] - oc) @ Rc
-    return Pose(frames, p_canvas, base_T_tcp[:, :3, 2] @ Rc)
+    return Pose(dh, p_canvas, base_T_tcp[:, :3, 2] @ Rc)
 
 
 def stroke_index(stroke: np.ndarray, n_strokes: int, out: Collector) -> Labels:

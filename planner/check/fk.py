@@ -9,7 +9,10 @@ import numpy as np
 
 from robot import irb120
 
-__all__ = ["fk_batch", "apply"]
+__all__ = ["fk_batch", "fk_flange", "apply"]
+
+#: Samples per block of :func:`fk_flange` (its temporaries stay in the cache).
+FLANGE_BLOCK = 4096
 
 
 def _dh_batch(theta: np.ndarray, d: float, a: float, alpha: float) -> np.ndarray:
@@ -43,6 +46,17 @@ def fk_batch(q: np.ndarray) -> np.ndarray:
             out[0] = A
         else:
             np.matmul(out[i - 1], A, out=out[i])  # in place: no temporary to copy
+    return out
+
+
+def fk_flange(q: np.ndarray, block: int = FLANGE_BLOCK) -> np.ndarray:
+    """The flange frame ``T_06`` (N, 4, 4) of every sample: :func:`fk_batch`'s ``[5]``,
+    bit for bit (the same operations on each sample), computed ``block`` samples at a time
+    without the other five frames (~240 MB on 300k samples, and their page faults)."""
+    q = np.atleast_2d(np.asarray(q, float))
+    out = np.empty((len(q), 4, 4))
+    for start in range(0, len(q), block):
+        out[start : start + block] = fk_batch(q[start : start + block])[5]
     return out
 
 

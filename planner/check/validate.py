@@ -120,7 +120,8 @@ def validate(
         checks.continuity(x, lim, s, out)
         report.max_torque_model_error = checks.torque_model(x, scene, s, out)
 
-        pose = checks.tcp_pose(x, scene)
+        # The clearance (the one check reading every link's frame) runs in the child.
+        pose = checks.tcp_pose(x, scene, frames=pending is None)
         labels = checks.stroke_index(x.stroke, len(polylines), out)
         report.paint_time = float(np.sum(x.dt[labels.painting[:-1]])) if x.n >= 2 else 0.0
         checks.contact(pose, labels, scene, s, out)
