@@ -12,7 +12,9 @@ wider than their box, so the preview painted a 2 mm stroke 2.8 mm wide at 0.5 mm
 
 from __future__ import annotations
 
+import functools
 import math
+from collections.abc import Callable
 
 import numpy as np
 from numpy.typing import NDArray
@@ -27,7 +29,10 @@ Pixels = tuple[NDArray[np.intp], NDArray[np.intp]]
 
 
 def sweep_pixels(
-    shape: tuple[int, int], uv: NDArray[np.float64], radius: NDArray[np.float64] | float
+    shape: tuple[int, int],
+    uv: NDArray[np.float64],
+    radius: NDArray[np.float64] | float,
+    compiled: bool = True,
 ) -> Pixels:
     r"""The pixels a round footprint covers as it sweeps along a polyline.
 
@@ -42,7 +47,12 @@ def sweep_pixels(
 
     Returns ``(rows, cols)``: the covered pixels of the ``shape`` = (H, W) canvas (a
     pixel may appear more than once), for ``canvas[rows, cols] = ...``.
+
+    ``compiled``: test the pixels with the numba kernel (:func:`_chunk_compiled`) rather than
+    numpy's arrays (:func:`_chunk_numpy`, the reference): the same pixels in the same order
+    (the same floating-point operations on each pixel), ~10x faster on a preview.
     """
+    chunk = _chunk_compiled if compiled else _chunk_numpy
     pts = np.asarray(uv, dtype=np.float64).reshape(-1, 2)
     rad = np.broadcast_to(np.asarray(radius, dtype=np.float64), (len(pts),)).astype(np.float64)
     none = (np.zeros(0, np.intp), np.zeros(0, np.intp))
@@ -86,25 +96,111 @@ def sweep_pixels(
         start += count
         A, B, RA, RB = pa[idx], pb[idx], qa[idx], qb[idx]
         lo = np.floor(np.minimum(A, B) - np.maximum(RA, RB)[:, None]).astype(int)
-        grid = np.arange(s) + 0.5
-        px = (lo[:, 0, None] + grid)[:, None, :]  # (P, 1, s) pixel centre u
-        py = (lo[:, 1, None] + grid)[:, :, None]  # (P, s, 1) pixel centre v
-        D = B - A
-        L2 = np.maximum((D**2).sum(axis=1), 1e-12)[:, None, None]
-        dx, dy = px - A[:, 0, None, None], py - A[:, 1, None, None]
-        t = np.clip((dx * D[:, 0, None, None] + dy * D[:, 1, None, None]) / L2, 0.0, 1.0)
-        r = RA[:, None, None] + t * (RB - RA)[:, None, None]
-        ex, ey = dx - t * D[:, 0, None, None], dy - t * D[:, 1, None, None]
-        inside = ex * ex + ey * ey <= r * r
-        inside |= dx * dx + dy * dy <= (RA * RA)[:, None, None]
-        fx, fy = px - B[:, 0, None, None], py - B[:, 1, None, None]
-        inside |= fx * fx + fy * fy <= (RB * RB)[:, None, None]
-        k, i, j = np.nonzero(inside)
-        rows, cols = lo[k, 1] + i, lo[k, 0] + j
-        ok = (rows >= 0) & (rows < h) & (cols >= 0) & (cols < w)
-        found_rows.append(rows[ok])
-        found_cols.append(cols[ok])
+        rows, cols = chunk(A, B, RA, RB, lo, s, h, w)
+        found_rows.append(rows)
+        found_cols.append(cols)
     return np.concatenate(found_rows), np.concatenate(found_cols)
+
+
+def _chunk_numpy(
+    A: NDArray[np.float64],
+    B: NDArray[np.float64],
+    RA: NDArray[np.float64],
+    RB: NDArray[np.float64],
+    lo: NDArray[np.intp],
+    s: int,
+    h: int,
+    w: int,
+) -> Pixels:
+    """The pixels of the ``s`` x ``s`` boxes from ``lo`` (P, 2) that pieces ``A -> B`` with
+    radii ``RA -> RB`` cover, in piece, row, column order; inside the ``(h, w)`` canvas."""
+    grid = np.arange(s) + 0.5
+    px = (lo[:, 0, None] + grid)[:, None, :]  # (P, 1, s) pixel centre u
+    py = (lo[:, 1, None] + grid)[:, :, None]  # (P, s, 1) pixel centre v
+    D = B - A
+    L2 = np.maximum((D**2).sum(axis=1), 1e-12)[:, None, None]
+    dx, dy = px - A[:, 0, None, None], py - A[:, 1, None, None]
+    t = np.clip((dx * D[:, 0, None, None] + dy * D[:, 1, None, None]) / L2, 0.0, 1.0)
+    r = RA[:, None, None] + t * (RB - RA)[:, None, None]
+    ex, ey = dx - t * D[:, 0, None, None], dy - t * D[:, 1, None, None]
+    inside = ex * ex + ey * ey <= r * r
+    inside |= dx * dx + dy * dy <= (RA * RA)[:, None, None]
+    fx, fy = px - B[:, 0, None, None], py - B[:, 1, None, None]
+    inside |= fx * fx + fy * fy <= (RB * RB)[:, None, None]
+    k, i, j = np.nonzero(inside)
+    rows, cols = lo[k, 1] + i, lo[k, 0] + j
+    ok = (rows >= 0) & (rows < h) & (cols >= 0) & (cols < w)
+    return rows[ok], cols[ok]
+
+
+def _chunk_compiled(
+    A: NDArray[np.float64],
+    B: NDArray[np.float64],
+    RA: NDArray[np.float64],
+    RB: NDArray[np.float64],
+    lo: NDArray[np.intp],
+    s: int,
+    h: int,
+    w: int,
+) -> Pixels:
+    """:func:`_chunk_numpy` pixel by pixel in compiled code (one count pass, one fill)."""
+    kernel = _kernel()
+    args = (
+        np.ascontiguousarray(A, np.float64),
+        np.ascontiguousarray(B, np.float64),
+        np.ascontiguousarray(RA, np.float64),
+        np.ascontiguousarray(RB, np.float64),
+        np.ascontiguousarray(lo, np.int64),
+        s,
+        h,
+        w,
+    )
+    n = kernel(*args, np.zeros(0, np.intp), np.zeros(0, np.intp))
+    rows, cols = np.empty(n, np.intp), np.empty(n, np.intp)
+    kernel(*args, rows, cols)
+    return rows, cols
+
+
+@functools.cache
+def _kernel() -> Callable[..., int]:
+    """The compiled pixel test (numba, cached on disk; imported on first use). No fast-math:
+    each operation rounds as numpy's does, so the tests agree bit for bit."""
+    import numba as nb
+
+    @nb.njit(cache=True, nogil=True)
+    def kernel(A, B, RA, RB, lo, s, h, w, rows, cols):
+        fill = len(rows) > 0
+        n = 0
+        for k in range(A.shape[0]):
+            a0, a1, b0, b1 = A[k, 0], A[k, 1], B[k, 0], B[k, 1]
+            ra, rb = RA[k], RB[k]
+            d0, d1 = b0 - a0, b1 - a1
+            L2 = max(d0 * d0 + d1 * d1, 1e-12)
+            dr, ra2, rb2 = rb - ra, ra * ra, rb * rb
+            for i in range(s):
+                py = lo[k, 1] + (i + 0.5)
+                row = lo[k, 1] + i
+                for j in range(s):
+                    px = lo[k, 0] + (j + 0.5)
+                    dx, dy = px - a0, py - a1
+                    t = min(max((dx * d0 + dy * d1) / L2, 0.0), 1.0)
+                    r = ra + t * dr
+                    ex, ey = dx - t * d0, dy - t * d1
+                    inside = ex * ex + ey * ey <= r * r
+                    if not inside:
+                        inside = dx * dx + dy * dy <= ra2
+                    if not inside:
+                        fx, fy = px - b0, py - b1
+                        inside = fx * fx + fy * fy <= rb2
+                    col = lo[k, 0] + j
+                    if inside and row >= 0 and row < h and col >= 0 and col < w:
+                        if fill:
+                            rows[n] = row
+                            cols[n] = col
+                        n += 1
+        return n
+
+    return kernel
 
 
 #: the thinnest footprint rendered [px]: a one pixel wide line stays connected

@@ -1,0 +1,37 @@
+"""The compiled footprint sweep gives numpy's pixels, in the same order (bit for bit)."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from strokes.footprint import sweep_pixels
+
+
+@pytest.mark.parametrize("seed", range(4))
+def test_compiled_sweep_equals_numpy(seed: int) -> None:
+    rng = np.random.default_rng(seed)
+    for _ in range(60):
+        n = int(rng.integers(1, 30))
+        shape = (int(rng.integers(5, 120)), int(rng.integers(5, 120)))
+        # Paths partly off the canvas, short and long segments, constant or varying radius.
+        uv = rng.uniform(-15, max(shape) + 15, (n, 2)) * rng.choice([1.0, 0.1])
+        radius = rng.uniform(0.3, 6, n) if rng.random() < 0.5 else float(rng.uniform(0.3, 6))
+        want = sweep_pixels(shape, uv, radius, compiled=False)
+        got = sweep_pixels(shape, uv, radius, compiled=True)
+        assert np.array_equal(got[0], want[0])
+        assert np.array_equal(got[1], want[1])
+        assert got[0].dtype == want[0].dtype
+
+
+def test_compiled_sweep_paints_a_disc() -> None:
+    """One point of radius 2 px at a pixel corner: the 12 pixels whose centres are within 2."""
+    rows, cols = sweep_pixels((10, 10), np.array([[5.0, 5.0]]), 2.0)
+    got = set(zip(rows.tolist(), cols.tolist(), strict=True))
+    want = {
+        (i, j)
+        for i in range(10)
+        for j in range(10)
+        if (j + 0.5 - 5.0) ** 2 + (i + 0.5 - 5.0) ** 2 <= 4.0
+    }
+    assert got == want and len(want) == 12
