@@ -11,7 +11,7 @@ from robot import irb120
 
 __all__ = ["fk_batch", "fk_flange", "apply"]
 
-#: Samples per block of :func:`fk_flange` (its temporaries stay in the cache).
+#: Samples per block of :func:`fk_batch` and :func:`fk_flange` (factors stay in the cache).
 FLANGE_BLOCK = 4096
 
 
@@ -27,11 +27,14 @@ def _dh_batch(theta: np.ndarray, d: float, a: float, alpha: float) -> np.ndarray
     return A
 
 
-def fk_batch(q: np.ndarray) -> np.ndarray:
+def fk_batch(q: np.ndarray, block: int = FLANGE_BLOCK) -> np.ndarray:
     """DH frames 1..6 in the base frame for every sample: ``T_0i = A_1 ... A_i``.
 
     Args:
         q: (N, 6) joint angles [rad] (ABB axis angles, ``theta_i = q_i + offset_i``).
+        block: samples whose factors ``A_i`` are built at a time (each sample's frames are
+            the same whatever the block; small blocks keep the factors in the cache
+            instead of six (N, 4, 4) temporaries, 240 MB on 300k samples).
 
     Returns:
         (6, N, 4, 4); ``[5]`` is the flange. The factors are those of
@@ -39,24 +42,27 @@ def fk_batch(q: np.ndarray) -> np.ndarray:
     """
     q = np.atleast_2d(np.asarray(q, float))
     theta = q + irb120.DH_THETA_OFFSET
-    out = np.empty((6, len(q), 4, 4))
-    for i in range(6):
-        A = _dh_batch(theta[:, i], irb120.DH_D[i], irb120.DH_A[i], irb120.DH_ALPHA[i])
-        if i == 0:
-            out[0] = A
-        else:
-            np.matmul(out[i - 1], A, out=out[i])  # in place: no temporary to copy
+    n = len(q)
+    out = np.empty((6, n, 4, 4))
+    for a in range(0, n, block):
+        b = min(a + block, n)
+        for i in range(6):
+            A = _dh_batch(theta[a:b, i], irb120.DH_D[i], irb120.DH_A[i], irb120.DH_ALPHA[i])
+            if i == 0:
+                out[0, a:b] = A
+            else:
+                np.matmul(out[i - 1, a:b], A, out=out[i, a:b])  # in place: no temporary
     return out
 
 
 def fk_flange(q: np.ndarray, block: int = FLANGE_BLOCK) -> np.ndarray:
     """The flange frame ``T_06`` (N, 4, 4) of every sample: :func:`fk_batch`'s ``[5]``,
-    bit for bit (the same operations on each sample), computed ``block`` samples at a time
-    without the other five frames (~240 MB on 300k samples, and their page faults)."""
+    bit for bit (the same operations on each sample), without the other five frames
+    (~200 MB on 300k samples)."""
     q = np.atleast_2d(np.asarray(q, float))
     out = np.empty((len(q), 4, 4))
     for start in range(0, len(q), block):
-        out[start : start + block] = fk_batch(q[start : start + block])[5]
+        out[start : start + block] = fk_batch(q[start : start + block], block)[5]
     return out
 
 

@@ -1,4 +1,4 @@
-"""The validator's flange-only FK is fk_batch's flange frame bit for bit."""
+"""The validator's FK: blocks and the flange-only frames change no bit."""
 
 from __future__ import annotations
 
@@ -20,6 +20,15 @@ def test_fk_flange_equals_fk_batch_bitwise(
     got = fk_flange(q, block)
     assert got.shape == want.shape
     assert np.array_equal(got, want)
+
+
+@pytest.mark.parametrize("block", [1, 5, 64])
+def test_fk_batch_does_not_depend_on_its_block(
+    robot: RobotModel, rng: np.random.Generator, block: int
+) -> None:
+    """Every frame, every sample: blocks of any size give the one-block frames bit for bit."""
+    q = random_q(rng, robot, 300)
+    assert np.array_equal(fk_batch(q, block), fk_batch(q, len(q)))
 
 
 def test_fk_flange_of_no_samples() -> None:
