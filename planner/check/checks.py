@@ -343,12 +343,17 @@ def coverage(
 
 
 def clearance(
-    pose: Pose, scene: ValidationScene, s: ValidationSettings, out: Collector
+    pose: Pose | None,
+    scene: ValidationScene,
+    s: ValidationSettings,
+    out: Collector,
+    caps: dict[str, tuple[np.ndarray, np.ndarray, float]] | None = None,
 ) -> tuple[float, tuple[str, str] | None]:
     """Every checked pair at least the clearance apart ("clearance", one per pair and run;
-    ``s.clearance`` or the scene's). Returns the least distance [m] and its pair."""
+    ``s.clearance`` or the scene's). Returns the least distance [m] and its pair. ``caps``:
+    the arm's capsules (:func:`planner.check.geometry.capsules_of`) instead of ``pose``."""
     limit = s.clearance if s.clearance is not None else scene.clearance
-    names, dists = clearances(pose.frames, scene, limit)
+    names, dists = clearances(None if pose is None else pose.frames, scene, limit, caps)
     best, best_pair = math.inf, None
     for (body_a, body_b), d in zip(names, dists, strict=True):
         k = int(np.argmin(d))

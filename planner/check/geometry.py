@@ -23,7 +23,7 @@ from collections.abc import Callable
 
 import numpy as np
 
-from planner.check.fk import apply
+from planner.check.fk import apply, fk_batch
 from planner.check.scene import Shape, ValidationScene
 from robot import irb120
 from robot.lagrangian import dh_T_link_frames
@@ -35,6 +35,7 @@ __all__ = [
     "sd_cylinder",
     "capsule_shape_distance",
     "point_polyline_distance",
+    "capsules_of",
     "moving_capsules",
     "clearances",
 ]
@@ -263,6 +264,33 @@ def moving_capsules(
     return out
 
 
+def capsules_of(
+    q: np.ndarray, scene: ValidationScene, block: int = 4096
+) -> dict[str, tuple[np.ndarray, np.ndarray, float]]:
+    """:func:`moving_capsules` of :func:`fk_batch` ``(q)``, bit for bit (each sample's
+    operations are the same), ``block`` samples at a time: the (6, N, 4, 4) frames (240 MB on
+    300k samples) are never held at once."""
+    q = np.atleast_2d(np.asarray(q, float))
+    n = len(q)
+    out: dict[str, tuple[np.ndarray, np.ndarray, float]] = {}
+    for a in range(0, n, block):
+        part = moving_capsules(fk_batch(q[a : a + block]), scene)
+        for name, (p0, p1, r) in part.items():
+            if name == "base":
+                continue  # fixed: broadcast below
+            if name not in out:
+                out[name] = (np.empty((n, 3)), np.empty((n, 3)), r)
+            out[name][0][a : a + block] = p0
+            out[name][1][a : a + block] = p1
+    base = irb120.LINK_CAPSULES["base"]
+    out["base"] = (
+        np.broadcast_to(np.array(base.p0, float), (n, 3)),
+        np.broadcast_to(np.array(base.p1, float), (n, 3)),
+        base.radius,
+    )
+    return out
+
+
 def _in_front_of_canvas(shape: Shape, base_T_canvas: np.ndarray) -> bool:
     """Whether part of the box ``shape`` lies at canvas z > 0 (in front of the paper)."""
     signs = np.array([[x, y, z] for x in (-1, 1) for y in (-1, 1) for z in (-1, 1)], float)
@@ -310,7 +338,10 @@ def _samples(near: np.ndarray, n: int) -> np.ndarray:
 
 
 def clearances(
-    frames: np.ndarray, scene: ValidationScene, clearance: float
+    frames: np.ndarray | None,
+    scene: ValidationScene,
+    clearance: float,
+    caps: dict[str, tuple[np.ndarray, np.ndarray, float]] | None = None,
 ) -> tuple[list[tuple[str, str]], list[np.ndarray]]:
     """Signed distances of every checked pair at every sample [m].
 
@@ -330,10 +361,13 @@ def clearances(
     capsule-capsule distances are exact; a capsule-shape sample is bounded by its midpoint
     (``sd(mid) - half - r <= d <= sd(mid) - r``) and solved exactly
     (:func:`capsule_shape_distance`, stopping once proven above the threshold) where the
-    lower bound reaches it.
+    lower bound reaches it. ``caps``: :func:`moving_capsules` of ``frames`` when known (e.g.
+    from :func:`capsules_of`; ``frames`` is not read then).
     """
-    caps = moving_capsules(frames, scene)
-    n = frames.shape[1]
+    if caps is None:
+        assert frames is not None, "clearances needs the frames or their capsules"
+        caps = moving_capsules(frames, scene)
+    n = len(caps["brush"][0])
     first = np.arange(0, n, BLOCK)  # one sample per block, for the upper bound U
     balls = {body: _blocks(*caps[body]) for body in caps}
     # (names, lower bound per block, distances at some samples given the threshold)

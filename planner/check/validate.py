@@ -23,6 +23,7 @@ import numpy as np
 from planner.check import checks
 from planner.check.audit import audit_plan
 from planner.check.checks import Labels, Pose, Samples
+from planner.check.geometry import capsules_of
 from planner.check.limits import JointLimits
 from planner.check.program import check_program
 from planner.check.reader import read_plan, read_skipped, read_strokes, read_trajectory
@@ -50,7 +51,9 @@ _ClearanceResult = tuple[tuple[float, tuple[str, str] | None], list[Violation], 
 def _clearance_part(x: Samples, scene: ValidationScene, s: ValidationSettings) -> _ClearanceResult:
     """The clearance check on its own: (least distance, its pair), violations, dropped."""
     out = Collector(x.t, s.max_violations_per_kind)
-    best = checks.clearance(checks.tcp_pose(x, scene), scene, s, out)
+    # The capsules block by block: the same distances as from tcp_pose's frames, without
+    # holding every link's frame (page faults of ~400 MB in the child on 300k samples).
+    best = checks.clearance(None, scene, s, out, capsules_of(x.q_finite, scene))
     return best, out.items, out.dropped
 
 

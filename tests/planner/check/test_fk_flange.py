@@ -1,4 +1,4 @@
-"""The validator's FK: blocks and the flange-only frames change no bit."""
+"""The validator's FK and capsules: blocks and the flange-only frames change no bit."""
 
 from __future__ import annotations
 
@@ -33,3 +33,28 @@ def test_fk_batch_does_not_depend_on_its_block(
 
 def test_fk_flange_of_no_samples() -> None:
     assert fk_flange(np.zeros((0, 6))).shape == (0, 4, 4)
+
+
+def test_capsules_of_equals_moving_capsules_bitwise(
+    robot: RobotModel, rng: np.random.Generator
+) -> None:
+    """Blockwise capsules (the forked clearance check's) are those of the full frames, and
+    give the same clearances."""
+    from planner.check.geometry import capsules_of, clearances, moving_capsules
+    from planner.check.scene import ValidationScene
+    from robot.cell import default_cell
+
+    scene = ValidationScene.from_cell(default_cell())
+    q = random_q(rng, robot, 200)
+    frames = fk_batch(q)
+    want = moving_capsules(frames, scene)
+    got = capsules_of(q, scene, block=7)
+    assert got.keys() == want.keys()
+    for name, (p0, p1, r) in want.items():
+        assert np.array_equal(got[name][0], p0), name
+        assert np.array_equal(got[name][1], p1), name
+        assert got[name][2] == r
+    names, dists = clearances(frames, scene, 0.01)
+    names2, dists2 = clearances(None, scene, 0.01, caps=got)
+    assert names == names2
+    assert all(np.array_equal(a, b) for a, b in zip(dists, dists2, strict=True))
