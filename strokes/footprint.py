@@ -32,7 +32,7 @@ def sweep_pixels(
     shape: tuple[int, int],
     uv: NDArray[np.float64],
     radius: NDArray[np.float64] | float,
-    compiled: bool = True,
+    compiled: bool = False,
 ) -> Pixels:
     r"""The pixels a round footprint covers as it sweeps along a polyline.
 
@@ -49,8 +49,10 @@ def sweep_pixels(
     pixel may appear more than once), for ``canvas[rows, cols] = ...``.
 
     ``compiled``: test the pixels with the numba kernel (:func:`_chunk_compiled`) rather than
-    numpy's arrays (:func:`_chunk_numpy`, the reference): the same pixels in the same order
-    (the same floating-point operations on each pixel), ~10x faster on a preview.
+    numpy's arrays (:func:`_chunk_numpy`): the same pixels in the same order (the same
+    floating-point operations on each pixel), ~2.4 -> 0.4 s on the preview of a 2,000-stroke
+    plan; but numba's first use in a process costs ~0.3 s (its typing context, loading
+    the cached kernel), so it pays only on large jobs or where numba already ran.
     """
     chunk = _chunk_compiled if compiled else _chunk_numpy
     pts = np.asarray(uv, dtype=np.float64).reshape(-1, 2)
@@ -212,9 +214,11 @@ def paint_sweep(
     uv: NDArray[np.float64],
     radius: NDArray[np.float64] | float,
     colour: tuple[int, int, int],
+    compiled: bool = False,
 ) -> None:
     """Paint :func:`sweep_pixels` of the polyline into the (H, W, 3) ``canvas`` in place."""
-    canvas[sweep_pixels(canvas.shape[:2], uv, np.maximum(radius, MIN_RADIUS_PX))] = colour
+    hit = sweep_pixels(canvas.shape[:2], uv, np.maximum(radius, MIN_RADIUS_PX), compiled)
+    canvas[hit] = colour
 
 
 def downsample(canvas: NDArray[np.uint8], factor: int) -> NDArray[np.uint8]:

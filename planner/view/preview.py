@@ -23,6 +23,10 @@ from strokes.io import atomic_write_bytes
 from strokes.types import Drawing
 
 PX_PER_M = 2000.0  # 0.5 mm per pixel
+#: Fewest samples for which the painted panel is swept by the compiled kernel
+#: (``strokes.footprint.sweep_pixels(compiled=True)``: the same pixels; ~0.3 s to start numba
+#: in a process where it did not run yet, ~2 s saved on 300k samples).
+COMPILED_SWEEP_SAMPLES = 50_000
 
 
 def painted_image(
@@ -47,6 +51,7 @@ def painted_image(
     h = max(int(np.ceil(drawing.height * px_per_m)), 1) * supersample
     canvas = np.full((h, w, 3), 255, dtype=np.uint8)
     tips = canvas_tips(trajectory, cell)
+    compiled = len(trajectory.t) >= COMPILED_SWEEP_SAMPLES
     # The brush carries the paint of the pot it was dipped in (nearest colour), not the
     # picture's exact colour.
     from planner.path.plan import pot_for
@@ -65,7 +70,7 @@ def painted_image(
         radius = brush.widths_at_depths(-tip[:, 2]) * (0.5 * k)
         uv = np.column_stack([tip[:, 0] * k, (drawing.height - tip[:, 1]) * k])
         rgb = ImageColor.getrgb(colors[stroke])
-        paint_sweep(canvas, uv, radius, (rgb[0], rgb[1], rgb[2]))
+        paint_sweep(canvas, uv, radius, (rgb[0], rgb[1], rgb[2]), compiled)
     return Image.fromarray(downsample(canvas, supersample), "RGB")
 
 

@@ -24,9 +24,10 @@ def test_compiled_sweep_equals_numpy(seed: int) -> None:
         assert got[0].dtype == want[0].dtype
 
 
-def test_compiled_sweep_paints_a_disc() -> None:
+@pytest.mark.parametrize("compiled", [False, True])
+def test_sweep_paints_a_disc(compiled: bool) -> None:
     """One point of radius 2 px at a pixel corner: the 12 pixels whose centres are within 2."""
-    rows, cols = sweep_pixels((10, 10), np.array([[5.0, 5.0]]), 2.0)
+    rows, cols = sweep_pixels((10, 10), np.array([[5.0, 5.0]]), 2.0, compiled)
     got = set(zip(rows.tolist(), cols.tolist(), strict=True))
     want = {
         (i, j)

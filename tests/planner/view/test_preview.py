@@ -25,3 +25,21 @@ def test_canvas_tips_equal_pinocchio_fk_where_painting() -> None:
         np.testing.assert_allclose(tips[i], want, atol=1e-12)
     assert np.all(np.isnan(tips[traj.stroke < 0]))
     assert np.all(tips[painting, 2] < 1e-3)  # on the canvas
+
+
+def test_painted_panel_the_same_with_the_compiled_sweep(monkeypatch) -> None:  # type: ignore[no-untyped-def]
+    """Large trajectories sweep with the compiled kernel: the same pixels as numpy's."""
+    from planner.settings import BrushModel
+    from planner.view import preview
+
+    cell = default_cell()
+    robot = robot_for(cell)
+    strokes = [np.array([[0.08, 0.06], [0.12, 0.09], [0.15, 0.07]])]
+    plan = plan_from_strokes(robot, cell, strokes)
+    traj = retime(plan, robot)
+    images = []
+    for threshold in (10**9, 0):  # numpy, then compiled
+        monkeypatch.setattr(preview, "COMPILED_SWEEP_SAMPLES", threshold)
+        images.append(np.asarray(preview.painted_image(traj, plan.drawing, cell, BrushModel())))
+    assert (images[0] != 255).any()  # something painted
+    assert np.array_equal(images[0], images[1])
