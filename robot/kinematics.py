@@ -48,7 +48,7 @@ def manipulability(robot: RobotModel, q: np.ndarray, frame: str = "tcp") -> floa
     return float(np.sqrt(max(np.linalg.det(J @ J.T), 0.0)))
 
 
-def fk_batch(q: np.ndarray) -> np.ndarray:
+def fk_batch(q: np.ndarray, block: int = 4096) -> np.ndarray:
     """DH frames 1..6 in the base frame for many samples at once: ``T_0i = A_1 ... A_i``.
 
     ``A_i = Rz(theta_i) Tz(d_i) Tx(a_i) Rx(alpha_i)`` with ``theta_i = q_i + offset_i``, the
@@ -56,23 +56,28 @@ def fk_batch(q: np.ndarray) -> np.ndarray:
 
     Args:
         q: (N, 6) joint angles [rad] (ABB axis angles).
+        block: samples computed at a time (the factors and partial products of a block stay
+            in the cache; each sample's frames are the same bits whatever the block).
 
     Returns:
         (6, N, 4, 4) poses ``base_T_dh_i``; ``[5]`` is the flange.
     """
     q = np.atleast_2d(np.asarray(q, float))
     theta = q + irb120.DH_THETA_OFFSET
-    out = np.empty((6, len(q), 4, 4))
-    T = None
-    for i in range(6):
-        ct, st = np.cos(theta[:, i]), np.sin(theta[:, i])
-        ca, sa = math.cos(irb120.DH_ALPHA[i]), math.sin(irb120.DH_ALPHA[i])
-        a, d = irb120.DH_A[i], irb120.DH_D[i]
-        A = np.zeros((len(q), 4, 4))
-        A[:, 0, 0], A[:, 0, 1], A[:, 0, 2], A[:, 0, 3] = ct, -st * ca, st * sa, a * ct
-        A[:, 1, 0], A[:, 1, 1], A[:, 1, 2], A[:, 1, 3] = st, ct * ca, -ct * sa, a * st
-        A[:, 2, 1], A[:, 2, 2], A[:, 2, 3] = sa, ca, d
-        A[:, 3, 3] = 1.0
-        T = A if T is None else T @ A
-        out[i] = T
+    n = len(q)
+    out = np.empty((6, n, 4, 4))
+    for start in range(0, n, block):
+        th = theta[start : start + block]
+        T = None
+        for i in range(6):
+            ct, st = np.cos(th[:, i]), np.sin(th[:, i])
+            ca, sa = math.cos(irb120.DH_ALPHA[i]), math.sin(irb120.DH_ALPHA[i])
+            a, d = irb120.DH_A[i], irb120.DH_D[i]
+            A = np.zeros((len(th), 4, 4))
+            A[:, 0, 0], A[:, 0, 1], A[:, 0, 2], A[:, 0, 3] = ct, -st * ca, st * sa, a * ct
+            A[:, 1, 0], A[:, 1, 1], A[:, 1, 2], A[:, 1, 3] = st, ct * ca, -ct * sa, a * st
+            A[:, 2, 1], A[:, 2, 2], A[:, 2, 3] = sa, ca, d
+            A[:, 3, 3] = 1.0
+            T = A if T is None else T @ A
+            out[i, start : start + block] = T
     return out

@@ -96,13 +96,22 @@ def segments_from_plan(plan: Mapping[str, Any]) -> tuple[SegmentTiming, ...]:
         raise PlanFormatError(f"plan.json: malformed segments: {exc!r}") from exc
 
 
+#: Samples per forward-kinematics block of :func:`_tcp_travel_length`.
+_FK_BLOCK = 8192
+
+
 def _tcp_travel_length(trajectory: Trajectory, flange_T_tcp: np.ndarray) -> float:
     """TCP path length while the brush is clear of the canvas (``stroke == -1``) [m]."""
     from robot.kinematics import fk_batch
 
     if len(trajectory.t) < 2:
         return 0.0
-    p = (fk_batch(np.asarray(trajectory.q, float))[5] @ flange_T_tcp)[:, :3, 3]
+    q = np.asarray(trajectory.q, float)
+    p = np.empty((len(q), 3))
+    # Block by block: the flange frames only, never all six frames of every sample (same bits).
+    for start in range(0, len(q), _FK_BLOCK):
+        part = q[start : start + _FK_BLOCK]
+        p[start : start + len(part)] = (fk_batch(part)[5] @ flange_T_tcp)[:, :3, 3]
     step = np.linalg.norm(np.diff(p, axis=0), axis=1)
     clear = np.asarray(trajectory.stroke)[:-1] < 0
     return float(step[clear].sum())

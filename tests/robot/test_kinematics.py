@@ -128,3 +128,14 @@ def test_fk_jacobian_returns_the_pose_of_the_same_pass(
 def test_manipulability_vanishes_at_wrist_singularity(robot: RobotModel) -> None:
     assert manipulability(robot, np.array([0.3, 0.2, -0.4, 0.5, 0.0, 0.1])) < 1e-7
     assert manipulability(robot, np.array([0.3, 0.2, -0.4, 0.5, 0.8, 0.1])) > 1e-3
+
+
+@pytest.mark.parametrize("block", [1, 5, 64])
+def test_fk_batch_does_not_depend_on_its_block(
+    robot: RobotModel, rng: np.random.Generator, block: int
+) -> None:
+    """Every frame of every sample: the same bits in blocks of any size as in one block."""
+    from robot.kinematics import fk_batch
+
+    q = random_q(rng, robot, 300)
+    assert np.array_equal(fk_batch(q, block), fk_batch(q, len(q)))
