@@ -135,7 +135,9 @@ class Labels:
 
 def finite(x: Samples, out: Collector) -> None:
     """Every sample's ``t``, ``q``, ``qd``, ``qdd`` and ``tau`` finite ("nonfinite")."""
-    ok = np.isfinite(x.t) & np.all(np.isfinite(np.hstack([x.q, x.qd, x.qdd, x.tau])), axis=1)
+    ok = np.isfinite(x.t)
+    for a in (x.q, x.qd, x.qdd, x.tau):  # per array: no (N, 24) copy of them all
+        ok &= np.isfinite(a).all(axis=1)
     out.runs("nonfinite", ~ok, np.zeros(x.n), 0.0, None)
 
 
