@@ -1855,12 +1855,16 @@ def retime_pieces(
     robot: RobotModel,
     settings: RetimeSettings,
     stats: dict[str, float] | None = None,
+    reuse: bool = True,
 ) -> list[SegmentProfile]:
     """:func:`planner.retime.retime_piece` of every piece (same constraints, grid and
     refinement), all pieces of a refinement round solved in one compiled call.
 
     ``stats``, when given, receives ``problems`` (moving pieces), ``rounds``, ``solves``
     (problems solved over all rounds), ``solved_gridpoints`` and ``gridpoints`` (final).
+    ``reuse``: a refined grid keeps the point data (spline, dynamics, speed bounds, all
+    pointwise) of its old gridpoints and computes only its new ones (False: all again;
+    the same numbers, a test).
 
     Raises:
         SegmentRetimingError: TOPP-RA found no parametrisation of a piece (the first one).
@@ -1953,16 +1957,11 @@ def retime_pieces(
         items.append(_Item(k, seg, path, kn, press, owner, grid))
     owner_all = np.concatenate([it.owner for it in items])
     row0 = knot_off[:-1] - np.arange(len(items))
-    active = np.arange(len(items))
-    counts = {"problems": len(items), "rounds": 0, "solves": 0, "solved_gridpoints": 0}
-    for _ in range(_REFINE_ROUNDS + 1):
-        lens = np.array([len(items[i].grid) for i in active])
-        counts["rounds"] += 1
-        counts["solves"] += len(active)
-        counts["solved_gridpoints"] += int(lens.sum())
-        off = np.concatenate(([0], np.cumsum(lens))).astype(np.int64)
-        s = np.concatenate([items[i].grid for i in active])
-        pid = np.repeat(active, lens).astype(np.int64)
+
+    def point_data(pid: np.ndarray, s: np.ndarray) -> tuple[np.ndarray, ...]:
+        """Everything TOPP-RA needs at gridpoints ``s`` of items ``pid``, pointwise (so a
+        refined grid only computes its new points): ``q'``, ``q''``, the torque rows
+        ``a, b, c``, the TCP rows (zero off paint) and ``x_max``."""
         q, qs, qss, right, left = rp.spline_eval(pid, s, knot_off, knots, coef)
         p, ps, pss, ta, tb, tc = rp.path_dynamics(tables, q, qs, qss)
         own_r, own_l = owner_all[row0[pid] + right], owner_all[row0[pid] + left]
@@ -1974,9 +1973,27 @@ def retime_pieces(
             x_vel = np.min((v_lim / np.abs(qs)) ** 2, axis=1)
         x_tcp = v**2 / np.maximum(np.einsum("ij,ij->i", ps, ps), 1e-300)
         xmax = np.minimum(_landing_xmax(x_tcp, ps, sides, plan, settings), x_vel)
-        tcp_rows = (np.where(paint[:, None], ps, 0.0), np.where(paint[:, None], pss, 0.0))
+        tcp_ps, tcp_pss = np.where(paint[:, None], ps, 0.0), np.where(paint[:, None], pss, 0.0)
+        return qs, qss, ta, tb, tc, tcp_ps, tcp_pss, xmax
+
+    # The gridpoints of the active items, concatenated in item order (item active[j] at
+    # off[j] : off[j + 1]), and their point data.
+    active = np.arange(len(items))
+    lens = np.array([len(it.grid) for it in items])
+    s = np.concatenate([it.grid for it in items])
+    pid = np.repeat(active, lens).astype(np.int64)
+    data = point_data(pid, s)
+    best_w = np.full(len(items), np.nan)  # worst excess ratio of each item's best profile
+    has_best = np.zeros(len(items), dtype=bool)
+    counts = {"problems": len(items), "rounds": 0, "solves": 0, "solved_gridpoints": 0}
+    for rnd in range(_REFINE_ROUNDS + 1):
+        counts["rounds"] += 1
+        counts["solves"] += len(active)
+        counts["solved_gridpoints"] += int(lens.sum())
+        off = np.concatenate(([0], np.cumsum(lens))).astype(np.int64)
+        qs, qss, ta, tb, tc, tcp_ps, tcp_pss, xmax = data
         x, status = rp.topp_batch(
-            off, s, qs, qss, (ta, tb, tc), tcp_rows, xmax, a_lim, tau_lim,
+            off, s, qs, qss, (ta, tb, tc), (tcp_ps, tcp_pss), xmax, a_lim, tau_lim,
             settings.tcp_acceleration,
         )  # fmt: skip
         failed = np.flatnonzero(status >= 0)
@@ -1993,26 +2010,28 @@ def retime_pieces(
         sd_all[off[:-1]] = 0.0  # rest to rest
         sd_all[off[1:] - 1] = 0.0
         worst_all = np.maximum.reduceat(ratio, off[:-1])  # (a piece's last entry is 0)
-        again = []
-        for j, i in enumerate(active.tolist()):
-            it = items[i]
-            worst = float(worst_all[j])
-            if it.best is None or worst < it.best[2]:
-                it.best = (it.grid, sd_all[off[j] : off[j + 1]], worst)
-            if worst <= 1.0 + _LIMIT_SLACK:
-                continue
-            grid = it.grid
-            bad = np.flatnonzero(ratio[off[j] : off[j + 1] - 1] > 1.0 + _LIMIT_SLACK)
-            bad = np.unique(np.clip(np.concatenate((bad - 1, bad, bad + 1)), 0, len(grid) - 2))
-            bad = bad[np.diff(grid)[bad] > _MIN_STEP]
-            if len(bad) == 0:
-                continue
-            f = np.array([0.25, 0.5, 0.75])
-            it.grid = np.union1d(grid, (grid[bad, None] + f * np.diff(grid)[bad, None]).ravel())
-            again.append(i)
-        if not again:
+        better = ~has_best[active] | (worst_all < best_w[active])
+        for j in np.flatnonzero(better).tolist():
+            items[int(active[j])].best = (s[off[j] : off[j + 1]], sd_all[off[j] : off[j + 1]],
+                                          float(worst_all[j]))  # fmt: skip
+        has_best[active[better]] = True
+        best_w[active[better]] = worst_all[better]
+        if rnd == _REFINE_ROUNDS:
             break
-        active = np.array(again)
+        refined = _refined_grids(s, pid, off, ratio)
+        if refined is None:
+            break
+        s, pid, src = refined
+        if reuse:
+            new = src < 0
+            data = tuple(
+                _gather(a, src, new, b)
+                for a, b in zip(data, point_data(pid[new], s[new]), strict=True)
+            )
+        else:
+            data = point_data(pid, s)
+        active = np.unique(pid)
+        lens = np.bincount(np.searchsorted(active, pid), minlength=len(active))
     if stats is not None:
         stats.update({k: float(v) for k, v in counts.items()})
         stats["gridpoints"] = float(sum(len(it.best[0]) for it in items if it.best is not None))
@@ -2039,6 +2058,47 @@ def retime_pieces(
             it.owner,
         )
     return profiles  # type: ignore[return-value]
+
+
+def _gather(old: np.ndarray, src: np.ndarray, new: np.ndarray, fresh: np.ndarray) -> np.ndarray:
+    """Rows ``old[src]``, with ``fresh`` (in order) where ``new``."""
+    out = old[np.maximum(src, 0)]
+    out[new] = fresh
+    return out
+
+
+def _refined_grids(
+    s: np.ndarray, pid: np.ndarray, off: np.ndarray, ratio: np.ndarray
+) -> tuple[np.ndarray, np.ndarray, np.ndarray] | None:
+    """The next refinement round's grids of the items whose profiles exceed a limit.
+
+    ``s``: the gridpoints of all items of this round, item ``pid[g]``, item ``j``'s at
+    ``off[j] : off[j + 1]``; ``ratio``: :func:`planner.retime_pass.overshoot_batch`'s
+    excess per grid interval. Every interval with ``ratio > 1 + _LIMIT_SLACK`` and its
+    neighbours (within the item), when longer than ``_MIN_STEP``, gets gridpoints at its
+    quarters; an item's new grid is ``np.union1d`` of its grid and those. Returns
+    ``(s, pid, src)`` over the refined items only (same order), ``src`` the index in this
+    round's arrays of an old gridpoint, -1 for a new one; None when nothing is refined.
+    """
+    lens = np.diff(off)
+    bad = np.flatnonzero(ratio > 1.0 + _LIMIT_SLACK)
+    j = np.searchsorted(off, bad, side="right") - 1
+    local = np.clip(bad[:, None] - off[j, None] + np.array([-1, 0, 1]), 0, lens[j, None] - 2)
+    bad = np.unique((local + off[j, None]).ravel())
+    bad = bad[s[bad + 1] - s[bad] > _MIN_STEP]  # (bad + 1: the same item's next gridpoint)
+    if len(bad) == 0:
+        return None
+    new_s = (s[bad, None] + np.array([0.25, 0.5, 0.75]) * (s[bad + 1] - s[bad])[:, None]).ravel()
+    old = np.flatnonzero(np.isin(pid, np.unique(pid[bad])))
+    all_s = np.concatenate((s[old], new_s))
+    all_pid = np.concatenate((pid[old], np.repeat(pid[bad], 3)))
+    order = np.lexsort((all_s, all_pid))  # (stable: an old point before an equal new one)
+    all_s, all_pid = all_s[order], all_pid[order]
+    first = np.ones(len(order), dtype=bool)
+    first[1:] = (all_s[1:] != all_s[:-1]) | (all_pid[1:] != all_pid[:-1])
+    order = order[first]
+    src = np.where(order < len(old), old[np.minimum(order, len(old) - 1)], -1)
+    return all_s[first], all_pid[first], src
 
 
 def screen_pieces(

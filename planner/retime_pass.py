@@ -106,15 +106,19 @@ class RobotTables:
         )
 
 
-_TABLES: dict[int, RobotTables] = {}
+_TABLES: dict[int, tuple[object, RobotTables]] = {}
 
 
 def tables_for(robot: RobotModel) -> RobotTables:
-    """:meth:`RobotTables.of`, cached per model object."""
+    """:meth:`RobotTables.of`, cached per model object (the entry holds the model: an id
+    alone is reused by a later model once the first is freed, and a robot with another
+    brush or payload then got the old tables)."""
     key = id(robot.model)
-    if key not in _TABLES:
-        _TABLES[key] = RobotTables.of(robot)
-    return _TABLES[key]
+    hit = _TABLES.get(key)
+    if hit is None or hit[0] is not robot.model:
+        hit = (robot.model, RobotTables.of(robot))
+        _TABLES[key] = hit
+    return hit[1]
 
 
 # -- splines through waypoints --------------------------------------------------------------

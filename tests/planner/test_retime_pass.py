@@ -189,3 +189,68 @@ def test_screened_cutting_equals_the_per_piece_cutting(wave: tuple) -> None:
                 np.testing.assert_allclose(cb, ca, rtol=0, atol=1e-12 * np.abs(ca).max())
                 moving += 1
         assert moving > 0
+
+
+def test_refined_grids_equal_the_per_piece_rule() -> None:
+    # The batched refinement step against the per-piece rule it replaces: per item, the
+    # intervals above the limit and their neighbours, if longer than _MIN_STEP, quartered,
+    # the new grid np.union1d of the old one and those points; old points keep their index.
+    rng = np.random.default_rng(5)
+    grids = [np.sort(rng.uniform(0.0, 1.0, n)) for n in (2, 5, 40, 3, 17, 9)]
+    grids[4][5] = grids[4][4] + 1e-7  # an interval too short to split
+    off = np.concatenate(([0], np.cumsum([len(g) for g in grids])))
+    s = np.concatenate(grids)
+    pid = np.repeat(np.arange(len(grids)), [len(g) for g in grids])
+    ratio = np.where(rng.uniform(size=len(s)) < 0.2, 1.5, 0.5)
+    ratio[off[1:] - 1] = 0.0  # (a piece's last entry)
+    ratio[off[4] + 4] = 2.0
+    ratio[off[3] : off[4]] = 0.5  # an item that needs nothing
+    refined = rt._refined_grids(s, pid, off, ratio)
+    assert refined is not None
+    s_new, pid_new, src = refined
+    f = np.array([0.25, 0.5, 0.75])
+    for j, grid in enumerate(grids):
+        r = ratio[off[j] : off[j + 1] - 1]
+        bad = np.flatnonzero(r > 1.0 + rt._LIMIT_SLACK)
+        bad = np.unique(np.clip(np.concatenate((bad - 1, bad, bad + 1)), 0, len(grid) - 2))
+        bad = bad[np.diff(grid)[bad] > rt._MIN_STEP]
+        mine = s_new[pid_new == j]
+        if len(bad) == 0:
+            assert len(mine) == 0
+            continue
+        ref = np.union1d(grid, (grid[bad, None] + f * np.diff(grid)[bad, None]).ravel())
+        np.testing.assert_array_equal(mine, ref)
+        k = src[pid_new == j]
+        old = k >= 0
+        np.testing.assert_array_equal(s[k[old]], mine[old])
+        assert old.sum() == len(grid)
+    assert rt._refined_grids(s, pid, off, np.zeros(len(s))) is None
+
+
+def test_refinement_reusing_point_data_equals_recomputing_it(wave: tuple) -> None:
+    # retime_pieces computes only the new gridpoints of a refined grid: the same profiles,
+    # bit for bit, as computing every gridpoint again; and batched over all pieces as one
+    # piece at a time.
+    plan, robot = wave
+    settings = RetimeSettings(workers=1, solver="compiled")
+    pieces = plan_pieces(plan, robot, settings)
+    stats: dict[str, float] = {}
+    reused = rt.retime_pieces(pieces, plan, robot, settings, stats)
+    assert stats["rounds"] > 1
+    again = rt.retime_pieces(pieces, plan, robot, settings, reuse=False)
+    single = [rt.retime_pieces([p], plan, robot, settings)[0] for p in pieces]
+    for a, b, c in zip(reused, again, single, strict=True):
+        for name in ("grid", "sd", "sdd", "ts"):
+            np.testing.assert_array_equal(getattr(a, name), getattr(b, name))
+            np.testing.assert_array_equal(getattr(a, name), getattr(c, name))
+
+
+def test_tables_follow_the_model_not_its_id() -> None:
+    # tables_for caches per model object; a model freed and another allocated (often at the
+    # same address) must get its own tables (a stale entry gave a heavier payload's robot
+    # the old masses, and the torque rows were wrong).
+    for mass in (0.2, 1.5, 0.7, 2.0):
+        robot = RobotModel(payload_mass=mass)
+        got = rp.tables_for(robot)
+        np.testing.assert_array_equal(got.mass, rp.RobotTables.of(robot).mass)
+        del robot
