@@ -767,7 +767,7 @@ def _with_extra(settings: RetimeSettings, grid: np.ndarray, extra: np.ndarray | 
         extra = extra[(extra > 0.0) & (extra < grid[-1])]
         j = np.clip(np.searchsorted(grid, extra), 1, len(grid) - 1)
         gap = np.minimum(extra - grid[j - 1], grid[j] - extra)
-        grid = np.union1d(grid, extra[gap > 1e-6 * grid[-1]])
+        grid = np.union1d(grid, extra[gap > _EXTRA_GAP * grid[-1]])
     return grid
 
 
@@ -1145,6 +1145,9 @@ _LIMIT_SLACK = 1e-4
 _WARN_EXCESS = 1e-3
 #: Smallest grid interval [rad] the refinement still splits.
 _MIN_STEP = 2e-6
+#: An extra gridpoint (a zone end) closer than this fraction of the path to the grid is
+#: left out (:func:`_with_extra`).
+_EXTRA_GAP = 1e-6
 
 
 @dataclass(frozen=True)
@@ -1943,13 +1946,18 @@ def retime_pieces(
     levels_p = np.split(lev_s_all, lev_cut)
     policy = settings.grid
     batched = policy.fixed is None and policy.interval is not None
-    if batched:  # GridPolicy.gridpoints' density of all pieces at once (elementwise)
+    if batched:  # GridPolicy.gridpoints' density and spread of all pieces at once
         sd_knot = policy.knot_speed(qs_k, qss_k, (v_lim, a_lim))
-        rhos = np.split(policy.time_density(sd_knot[lo], sd_knot[lo + 1], cap_all), cut)
-        dks = np.split(dk, cut)
+        rho = policy.time_density(sd_knot[lo], sd_knot[lo + 1], cap_all)
+        weight = np.maximum(rho, policy.per_waypoint / dk) * dk  # (as GridPolicy.spread)
+        extra_off = np.concatenate(([0], lev_cut, [len(lev_s_all)])).astype(np.int64)
+        grids, grid_off = rp.spread_grids(
+            knots, knot_off, weight, policy.per_waypoint > 0, policy.min_intervals,
+            policy.max_intervals, np.ascontiguousarray(lev_s_all), extra_off, _EXTRA_GAP,
+        )  # fmt: skip
     for j, (k, seg, path, kn, press, owner, _) in enumerate(prep):
         if batched:
-            grid = _with_extra(settings, policy.spread(kn, dks[j], rhos[j]), levels_p[j])
+            grid = grids[grid_off[j] : grid_off[j + 1]]
         else:
             sl = slice(int(knot_off[j]), int(knot_off[j + 1]))
             derivs = (qs_k[sl], qss_k[sl])

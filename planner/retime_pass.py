@@ -55,6 +55,7 @@ __all__ = [
     "overshoot_batch",
     "path_dynamics",
     "spline_eval",
+    "spread_grids",
     "tcp_positions",
     "topp_batch",
 ]
@@ -459,6 +460,100 @@ def spline_eval(pid, s, knot_off, knots, coef):
             qs[k, j] = (3.0 * c0 * d + 2.0 * c1) * d + c2
             qss[k, j] = 6.0 * c0 * d + 2.0 * c1
     return q, qs, qss, right, left
+
+
+@nb.njit(cache=True)
+def _sorted_unique(a):
+    """``np.unique`` of a float array without NaN (sorted, exact duplicates once)."""
+    a = np.sort(a)
+    keep = np.ones(len(a), dtype=np.bool_)
+    for i in range(1, len(a)):
+        keep[i] = a[i] != a[i - 1]
+    return a[keep]
+
+
+@nb.njit(cache=True)
+def _interp(x, xp, fp):
+    """``np.interp(x, xp, fp)`` for ``x`` within ``[xp[0], xp[-1]]`` and increasing ``xp``,
+    with numpy's arithmetic (``slope (x - xp_j) + fp_j``, exact at the knots)."""
+    out = np.empty(len(x))
+    n = len(xp)
+    for i in range(len(x)):
+        v = x[i]
+        j = np.searchsorted(xp, v, side="right") - 1  # last j with xp[j] <= v
+        if j < 0:
+            out[i] = fp[0]
+        elif j >= n - 1:
+            out[i] = fp[n - 1]
+        elif xp[j] == v:
+            out[i] = fp[j]
+        else:
+            slope = (fp[j + 1] - fp[j]) / (xp[j + 1] - xp[j])
+            out[i] = slope * (v - xp[j]) + fp[j]
+    return out
+
+
+@nb.njit(cache=True)
+def spread_grids(knots, knot_off, weight, union, min_iv, max_iv, extra, extra_off, extra_tol):
+    """The first TOPP-RA grid of every piece, as ``GridPolicy.spread`` and then
+    ``planner.retime._with_extra`` make it one piece at a time (the same operations).
+
+    Piece ``p``'s knots are ``knots[knot_off[p] : knot_off[p + 1]]``, ``weight`` per knot
+    interval (one fewer per piece) the gridpoints it wants (``max(rho, per_waypoint / ds)
+    ds``): ``n`` intervals (the weights' sum rounded up, clipped to ``[min_iv, max_iv]``)
+    spread evenly over their running sum; with ``union`` the knots join the grid and a
+    point within ``1e-9`` of the length after the previous one is dropped; the ends are
+    exactly 0 and the length. Then the ``extra`` points ``extra[extra_off[p] :
+    extra_off[p + 1]]`` inside the path farther than ``extra_tol`` times the length from
+    the grid join it. Returns ``(grid, grid_off)``, concatenated."""
+    P = len(knot_off) - 1
+    parts = []
+    total = 0
+    for p in range(P):
+        lo, hi = knot_off[p], knot_off[p + 1]
+        kn = knots[lo:hi]
+        w = weight[lo - p : hi - p - 1]
+        cum = np.empty(len(kn))
+        cum[0] = 0.0
+        acc = 0.0
+        for i in range(len(w)):
+            acc = w[i] if i == 0 else acc + w[i]
+            cum[i + 1] = acc
+        s_end = kn[-1]
+        n = int(math.ceil(cum[-1] - 1e-9))
+        n = min(max(n, min_iv), max_iv)
+        step = cum[-1] / n
+        x = np.empty(n + 1)
+        for i in range(n + 1):
+            x[i] = i * step + 0.0
+        x[n] = cum[-1]
+        grid = _interp(x, cum, kn)
+        if union:
+            u = _sorted_unique(np.concatenate((grid, kn)))
+            keep = np.ones(len(u), dtype=np.bool_)
+            tol = 1e-9 * max(s_end, 1e-9)
+            for i in range(1, len(u)):
+                keep[i] = u[i] - u[i - 1] > tol
+            grid = u[keep]
+        grid[0] = 0.0
+        grid[-1] = s_end
+        e = extra[extra_off[p] : extra_off[p + 1]]
+        if len(e):
+            e = e[(e > 0.0) & (e < grid[-1])]
+            add = np.ones(len(e), dtype=np.bool_)
+            for i in range(len(e)):
+                j = min(max(np.searchsorted(grid, e[i]), 1), len(grid) - 1)
+                gap = min(e[i] - grid[j - 1], grid[j] - e[i])
+                add[i] = gap > extra_tol * grid[-1]
+            grid = _sorted_unique(np.concatenate((grid, e[add])))
+        parts.append(grid)
+        total += len(grid)
+    out = np.empty(total)
+    off = np.zeros(P + 1, dtype=np.int64)
+    for p in range(P):
+        off[p + 1] = off[p] + len(parts[p])
+        out[off[p] : off[p + 1]] = parts[p]
+    return out, off
 
 
 # -- TOPP-RA -------------------------------------------------------------------------------

@@ -254,3 +254,33 @@ def test_tables_follow_the_model_not_its_id() -> None:
         got = rp.tables_for(robot)
         np.testing.assert_array_equal(got.mass, rp.RobotTables.of(robot).mass)
         del robot
+
+
+@pytest.mark.parametrize("per_waypoint", [1.0, 0.0])
+def test_spread_grids_equal_the_per_piece_spread(per_waypoint: float) -> None:
+    # The batched first grids (retime_pass.spread_grids) against GridPolicy.spread and
+    # _with_extra, one piece at a time: bit-equal (the same operations).
+    rng = np.random.default_rng(11)
+    policy = rt.GridPolicy(per_waypoint=per_waypoint)
+    settings = RetimeSettings(grid=policy)
+    knots, rhos, extras = [], [], []
+    for n in (2, 3, 9, 60, 200, 5):
+        kn = np.concatenate(([0.0], np.cumsum(rng.uniform(1e-4, 0.05, n - 1))))
+        knots.append(kn)
+        rhos.append(rng.uniform(1.0, 3e3, n - 1))
+        e = rng.uniform(-0.01, kn[-1] + 0.01, rng.integers(0, 4))
+        if n == 60:  # one right on a knot, one within the gap tolerance of another
+            e = np.concatenate((e, [kn[7], kn[20] + 1e-9]))
+        extras.append(e)
+    knot_off = np.concatenate(([0], np.cumsum([len(k) for k in knots]))).astype(np.int64)
+    extra_off = np.concatenate(([0], np.cumsum([len(e) for e in extras]))).astype(np.int64)
+    all_knots = np.concatenate(knots)
+    ds = np.concatenate([np.diff(k) for k in knots])
+    weight = np.maximum(np.concatenate(rhos), per_waypoint / ds) * ds
+    grids, off = rp.spread_grids(
+        all_knots, knot_off, weight, per_waypoint > 0, policy.min_intervals,
+        policy.max_intervals, np.concatenate(extras), extra_off, rt._EXTRA_GAP,
+    )  # fmt: skip
+    for j, (kn, rho, e) in enumerate(zip(knots, rhos, extras, strict=True)):
+        ref = rt._with_extra(settings, policy.spread(kn, np.diff(kn), rho), e)
+        np.testing.assert_array_equal(grids[off[j] : off[j + 1]], ref)
