@@ -841,7 +841,20 @@ def sample_profiles(
         ) if plan is not None else None
     )  # fmt: skip
     fast = _evaluate_all(profiles, t, bounds, t_start)
+    done = np.zeros(len(profiles), dtype=bool)  # spans and samples of these: batched
+    if (
+        fast is not None and plan is not None and robot is not None
+        and base_T_canvas is not None and all(p.owner is not None for p in profiles)
+    ):  # fmt: skip
+        assert labels is not None
+        q[:], qd[:], qdd[:] = fast[2], fast[3], fast[4]
+        batch_spans, done = _batched_spans_and_labels(
+            profiles, t, bounds, t_start, t_end, fast, q, robot, base_T_canvas, labels, stroke
+        )
+        spans += batch_spans
     for k, prof in enumerate(profiles):
+        if done[k]:
+            continue
         if prof.owner is None or plan is None:
             spans.append((int(own_default[k]), float(t_start[k]), float(t_end[k])))
         elif len(prof.owner):
@@ -877,6 +890,82 @@ def sample_profiles(
         t=t, q=q, qd=qd, qdd=qdd, tau=tau, stroke=stroke,
         segments=_segment_timings(spans, profiles, plan),
     )  # fmt: skip
+
+
+def _batched_spans_and_labels(
+    profiles: list[SegmentProfile],
+    t: np.ndarray,
+    bounds: np.ndarray,
+    t_start: np.ndarray,
+    t_end: np.ndarray,
+    fast: tuple[np.ndarray, ...],
+    q: np.ndarray,
+    robot: RobotModel,
+    base_T_canvas: np.ndarray,
+    labels: np.ndarray,
+    stroke: np.ndarray,
+) -> tuple[list[tuple[int, float, float]], np.ndarray]:
+    """:func:`sample_profiles`' per-profile work for all moving profiles (``owner`` set,
+    evaluated by :func:`_evaluate_all` where they have samples) at once, the same
+    operations: the (segment, start, end) span of each owner run (:func:`_time_at` at
+    its ends), and the stroke label of each sample (:meth:`SegmentProfile.pressed`,
+    FK by pinocchio as there). Writes ``stroke``; returns the spans, in profile order,
+    and which profiles were handled (the others: static, or moving without a
+    compiled evaluation, are left to the caller)."""
+    n_samples = np.diff(bounds)
+    moving = [
+        k for k, p in enumerate(profiles)
+        if p.owner is not None and len(p.owner) and len(p.knots) >= 2 and len(p.grid) >= 2
+        and (n_samples[k] == 0 or fast[0][k] >= 0)
+    ]  # fmt: skip
+    done = np.zeros(len(profiles), dtype=bool)
+    if not moving:
+        return [], done
+    done[moving] = True
+    mv = [profiles[k] for k in moving]
+    m_idx = np.array(moving)
+    n_own = np.array([len(p.owner) for p in mv])
+    n_grid = np.array([len(p.grid) for p in mv])
+    ooff = np.concatenate(([0], np.cumsum(n_own))).astype(np.int64)
+    koff = ooff + np.arange(len(mv) + 1)  # (one knot more than owner entries)
+    goff = np.concatenate(([0], np.cumsum(n_grid))).astype(np.int64)
+    owner = np.concatenate([p.owner for p in mv])
+    knots = np.concatenate([p.knots for p in mv])
+    grid, sd, ts = (np.concatenate([getattr(p, f) for p in mv]) for f in ("grid", "sd", "ts"))
+    sdd = np.concatenate([p.sdd for p in mv])
+    # spans: each run of equal owners, from the time at its first knot to its last
+    pk = np.repeat(np.arange(len(mv)), n_own)
+    start = np.ones(len(owner), dtype=bool)
+    start[1:] = (owner[1:] != owner[:-1]) | (pk[1:] != pk[:-1])
+    firsts = np.flatnonzero(start)
+    lasts = np.append(firsts[1:], len(owner))  # the next run's first, or the profile end
+    pr = pk[firsts]
+    lasts = np.minimum(lasts, ooff[pr + 1])
+    at = np.concatenate((firsts, lasts)) + np.concatenate((pr, pr))  # (knot rows)
+    tt = rp.time_at_batch(np.concatenate((pr, pr)), knots[at], goff, grid, sd, sdd, ts)
+    tt = tt + t_start[m_idx][np.concatenate((pr, pr))]
+    ta, tb = tt[: len(firsts)], tt[len(firsts) :]
+    head = np.ones(len(firsts), dtype=bool)
+    head[1:] = pr[1:] != pr[:-1]
+    tail = np.append(head[1:], True)
+    ta[head] = t_start[m_idx][pr[head]]
+    tb[tail] = t_end[m_idx][pr[tail]]
+    spans = list(zip(owner[firsts].tolist(), ta.tolist(), tb.tolist(), strict=True))
+    # labels: the pressed samples of a profile carry its segment's stroke
+    pos = np.full(len(profiles), -1)
+    pos[m_idx] = np.arange(len(mv))
+    which = np.repeat(np.arange(len(profiles)), n_samples)
+    rows = np.flatnonzero(pos[which] >= 0)
+    pid = pos[which[rows]]
+    press = np.concatenate([p.press for p in mv]).astype(float)
+    out, near, iv = rp.press_batch(pid, fast[1][rows], koff, knots, press)
+    R, p0 = base_T_canvas[:3, :3], base_T_canvas[:3, 3]
+    for i in np.flatnonzero(near & ~out).tolist():
+        pin.forwardKinematics(robot.model, robot.data, q[rows[i]])
+        p = pin.updateFramePlacement(robot.model, robot.data, robot.tcp_id).translation
+        out[i] = float(R[:, 2] @ (p - p0)) <= 0.0
+    stroke[rows] = np.where(out, labels[owner[ooff[pid] + iv]], -1)
+    return spans, done
 
 
 def _evaluate_all(

@@ -54,9 +54,11 @@ __all__ = [
     "not_a_knot_slopes",
     "overshoot_batch",
     "path_dynamics",
+    "press_batch",
     "spline_eval",
     "spread_grids",
     "tcp_positions",
+    "time_at_batch",
     "topp_batch",
 ]
 
@@ -815,6 +817,66 @@ def overshoot_batch(off, pid, s, x, knot_off, knots, coef, v_lim, a_lim):
                 worst = max(worst, max(abs(f0), abs(f1), abs(fv)) / a_lim[j])
             ratio[g] = worst
     return ratio
+
+
+@nb.njit(cache=True)
+def time_at_batch(pid, s, goff, grid, sd, sdd, ts):
+    """``planner.retime._time_at`` of many profiles: the time profile ``pid[k]`` reaches
+    ``s[k]``, profile ``p``'s gridpoints ``grid``, ``sd``, ``ts`` at ``goff[p] :
+    goff[p + 1]`` and its ``sdd`` one fewer (rows ``goff[p] - p`` on); the same operations.
+    """
+    n = len(s)
+    out = np.empty(n)
+    for k in range(n):
+        p = pid[k]
+        g0 = goff[p]
+        i = g0 + _interval(grid, g0, goff[p + 1] - g0, s[k], False)
+        ds = max(s[k] - grid[i], 0.0)
+        v = sd[i]
+        root = math.sqrt(max(v * v + 2.0 * sdd[i - p] * ds, 0.0))
+        tau = 2.0 * ds / (v + root) if v + root > 0 else 0.0
+        out[k] = min(ts[i] + tau, ts[i + 1])
+    return out
+
+
+@nb.njit(cache=True)
+def press_batch(pid, s, koff, knots, press):
+    """The waypoint part of ``planner.retime.SegmentProfile.pressed`` for many profiles
+    (profile ``p``'s knots and 0/1 press flags at ``koff[p] : koff[p + 1]``, at least two):
+    ``(out, near, iv)``: pressed outright (the flags' interpolant ``>= 1 - 1e-12``), in
+    or next to a touch-down or lift-off interval (interpolant ``> 1e-12``, or a pressed
+    knot one before or two after the interval when a profile has more than two knots),
+    and the knot interval of ``s`` (``np.searchsorted`` right minus one, clipped)."""
+    n = len(s)
+    out = np.empty(n, dtype=np.bool_)
+    near = np.empty(n, dtype=np.bool_)
+    iv = np.empty(n, dtype=np.int64)
+    for k in range(n):
+        p = pid[k]
+        lo = koff[p]
+        m = koff[p + 1] - lo
+        x = s[k]
+        r = _interval(knots, lo, m, x, False)
+        iv[k] = r
+        # np.interp(x, knots, press): numpy's arithmetic (exact at a knot, ends clamped)
+        if x < knots[lo]:
+            value = press[lo]
+        elif x >= knots[lo + m - 1]:
+            value = press[lo + m - 1]
+        elif knots[lo + r] == x:
+            value = press[lo + r]
+        else:
+            slope = (press[lo + r + 1] - press[lo + r]) / (knots[lo + r + 1] - knots[lo + r])
+            value = slope * (x - knots[lo + r]) + press[lo + r]
+        out[k] = value >= 1.0 - 1e-12
+        nk = value > 1e-12
+        if m > 2:
+            if r >= 1 and press[lo + r - 1] > 0.5:
+                nk = True
+            if r + 2 <= m - 1 and press[lo + r + 2] > 0.5:
+                nk = True
+        near[k] = nk
+    return out, near, iv
 
 
 @nb.njit(cache=True)

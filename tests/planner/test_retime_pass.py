@@ -284,3 +284,22 @@ def test_spread_grids_equal_the_per_piece_spread(per_waypoint: float) -> None:
     for j, (kn, rho, e) in enumerate(zip(knots, rhos, extras, strict=True)):
         ref = rt._with_extra(settings, policy.spread(kn, np.diff(kn), rho), e)
         np.testing.assert_array_equal(grids[off[j] : off[j + 1]], ref)
+
+
+@pytest.mark.parametrize("touchdown", ["rest", "moving"])
+def test_batched_sampling_equals_the_per_profile_loop(
+    wave: tuple, monkeypatch: pytest.MonkeyPatch, touchdown: str
+) -> None:
+    # sample_profiles' batched spans and stroke labels (time_at_batch, press_batch)
+    # against its per-profile loop (_time_at, SegmentProfile.pressed): bit-equal.
+    plan, robot = wave
+    settings = RetimeSettings(workers=1, solver="compiled", touchdown=touchdown)
+    batched = retime(plan, robot, settings)
+    monkeypatch.setattr(
+        rt, "_batched_spans_and_labels", lambda profiles, *a: ([], np.zeros(len(profiles), bool))
+    )
+    looped = retime(plan, robot, settings)
+    for name in ("t", "q", "qd", "qdd", "tau", "stroke"):
+        np.testing.assert_array_equal(getattr(batched, name), getattr(looped, name))
+    assert batched.segments == looped.segments
+    assert (batched.stroke >= 0).any() and (batched.stroke < 0).any()
