@@ -924,12 +924,13 @@ def _batched_spans_and_labels(
     done[moving] = True
     mv = [profiles[k] for k in moving]
     m_idx = np.array(moving)
-    n_own = np.array([len(p.owner) for p in mv])
+    owners = [p.owner for p in mv if p.owner is not None]  # (all of them: see above)
+    n_own = np.array([len(o) for o in owners])
     n_grid = np.array([len(p.grid) for p in mv])
     ooff = np.concatenate(([0], np.cumsum(n_own))).astype(np.int64)
     koff = ooff + np.arange(len(mv) + 1)  # (one knot more than owner entries)
     goff = np.concatenate(([0], np.cumsum(n_grid))).astype(np.int64)
-    owner = np.concatenate([p.owner for p in mv])
+    owner = np.concatenate(owners)
     knots = np.concatenate([p.knots for p in mv])
     grid, sd, ts = (np.concatenate([getattr(p, f) for p in mv]) for f in ("grid", "sd", "ts"))
     sdd = np.concatenate([p.sdd for p in mv])
