@@ -1418,14 +1418,16 @@ def plan_pieces(
     whole = _concat(plan)
     base_T_canvas = plan.cell.base_T_canvas  # (a rotation from Euler angles on every call)
 
-    def refine(piece: Piece, depth: int) -> list[Piece]:
+    def refine(piece: Piece, depth: int) -> tuple[Piece | None, list[Piece]]:
+        """``(piece, [])`` when it needs no cut (maybe subdivided), else ``(None, parts)``,
+        the parts to refine at ``depth + 1``."""
         for _ in range(16):
             piece = replace(piece, spline=joint_path(piece.q))
             cuts = (
                 _blend_cuts(piece, plan, robot, settings) if depth < 8 else np.zeros(0, dtype=int)
             )
             if len(cuts) == 0:
-                return [piece]
+                return piece, []
             tcp_chord = np.linalg.norm(np.diff(piece.tcp, axis=0), axis=1)
             q_chord = np.linalg.norm(np.diff(piece.q, axis=0), axis=1)
             long = np.where(piece.press[1:] | piece.press[:-1], tcp_chord > MIN_CHORD,
@@ -1435,24 +1437,36 @@ def plan_pieces(
                 break
             at = np.unique(np.concatenate((cuts[split] - 1, cuts[split])))
             piece = _subdivide(piece, at, base_T_canvas)
-        parts = _split(piece, np.concatenate(([0], cuts, [len(piece.q) - 1])))
-        return refine_all(parts, depth + 1)
+        return None, _split(piece, np.concatenate(([0], cuts, [len(piece.q) - 1])))
 
-    def refine_all(parts: list[Piece], depth: int) -> list[Piece]:
-        if not screen:
-            return [p for piece in parts for p in refine(piece, depth)]
+    def refine_all(parts: list[Piece], depth: int) -> list[list[Piece]]:
+        """Per part, the pieces it ends as. Level by level: the parts of every piece cut
+        at this depth are refined together at the next (each piece's refinement depends
+        on it alone, so the pieces and their order are those of refining depth first)."""
         # Most pieces need no cut: one batched check of all of them, with a margin; only
         # those it cannot clear go through refine() (so the result is the same as without
-        # it). The parts of a cut piece are screened the same way.
-        splines = screen_pieces(parts, plan, robot, settings)
-        out: list[Piece] = []
-        for piece, spline in zip(parts, splines, strict=True):
-            out.extend(
-                [replace(piece, spline=spline)] if spline is not None else refine(piece, depth)
-            )
+        # it). The parts of all cut pieces are screened the same way, at once.
+        splines = screen_pieces(parts, plan, robot, settings) if screen else [None] * len(parts)
+        out: list[list[Piece]] = []
+        children: list[Piece] = []
+        spans: dict[int, tuple[int, int]] = {}  # part -> its children
+        for i, (piece, spline) in enumerate(zip(parts, splines, strict=True)):
+            if spline is not None:
+                out.append([replace(piece, spline=spline)])
+                continue
+            whole, sub = refine(piece, depth)
+            out.append([] if whole is None else [whole])
+            if whole is None:
+                spans[i] = (len(children), len(children) + len(sub))
+                children.extend(sub)
+        if children:
+            below = refine_all(children, depth + 1)
+            for i, (a, b) in spans.items():
+                out[i] = [p for c in below[a:b] for p in c]
         return out
 
-    return refine_all(_split(whole, _hard_cuts(whole, plan, settings)), 0)
+    parts = refine_all(_split(whole, _hard_cuts(whole, plan, settings)), 0)
+    return [p for part in parts for p in part]
 
 
 class _Precomputed(tcon.LinearConstraint):

@@ -173,11 +173,21 @@ def test_screened_cutting_equals_the_per_piece_cutting(wave: tuple) -> None:
     corners = plan_from_strokes(
         robot_for(cell), cell, [np.array([[0.10, 0.15], [0.12, 0.05], [0.20, 0.06]])]
     )
-    for plan in (wave[0], corners):
-        settings = RetimeSettings()
+    zigzag = plan_from_strokes(  # (moving touch-downs: pieces cut again at depth 1)
+        robot_for(cell), cell, [np.array([[0.10 + 0.004 * i, 0.10 + 0.003 * (i % 2)]
+                                          for i in range(12)])]
+    )  # fmt: skip
+    for plan, touchdown in ((wave[0], "rest"), (corners, "rest"), (zigzag, "moving")):
+        settings = RetimeSettings(touchdown=touchdown)
         exact = plan_pieces(plan, wave[1], settings, screen=False)
         screened = plan_pieces(plan, wave[1], settings)
         assert len(exact) == len(screened)
+        # in path order (the cutting goes level by level): each piece starts where the
+        # one before ends, and they cover the plan's waypoints from its start to its end
+        for a, b in zip(screened[:-1], screened[1:], strict=True):
+            np.testing.assert_array_equal(a.q[-1], b.q[0])
+        np.testing.assert_array_equal(screened[0].q[0], plan.segments[0].q[0])
+        np.testing.assert_array_equal(screened[-1].q[-1], plan.segments[-1].q[-1])
         moving = 0
         for a, b in zip(exact, screened, strict=True):
             for name in ("q", "tcp", "press", "owner"):
