@@ -463,9 +463,30 @@ class _Spline(toppra.SplineInterpolator):
             if coef is None
             else coef
         )
+        self.coef = c  # (the array itself: PPoly.c checks the array API on every access)
         self.cspl = PPoly.construct_fast(c, x)
-        self.cspld = PPoly.construct_fast(c[:-1] * np.array([3.0, 2.0, 1.0])[:, None, None], x)
-        self.cspldd = PPoly.construct_fast(c[:-2] * np.array([6.0, 2.0])[:, None, None], x)
+
+    # The derivative splines when first asked for (most paths are only ever evaluated
+    # through their coefficients, by the compiled pass).
+    @functools.cached_property
+    def cspld(self) -> object:
+        from scipy.interpolate import PPoly
+
+        c = self.coef
+        return PPoly.construct_fast(c[:-1] * np.array([3.0, 2.0, 1.0])[:, None, None], self.cspl.x)
+
+    @functools.cached_property
+    def cspldd(self) -> object:
+        from scipy.interpolate import PPoly
+
+        c = self.coef
+        return PPoly.construct_fast(c[:-2] * np.array([6.0, 2.0])[:, None, None], self.cspl.x)
+
+
+def _coefficients(path: object) -> np.ndarray | None:
+    """The cubic coefficients (4, n - 1, 6) of a path, None if it is no piecewise cubic."""
+    c = getattr(path, "coef", None)
+    return c if c is not None else getattr(getattr(path, "cspl", None), "c", None)
 
 
 @dataclass(frozen=True)
@@ -983,8 +1004,10 @@ def _evaluate_all(
     pid = np.full(len(t), -1, dtype=np.int64)
     for k, prof in enumerate(profiles):
         lo, hi = int(bounds[k]), int(bounds[k + 1])
-        c = getattr(getattr(prof.path, "cspl", None), "c", None)
-        if prof.path is None or hi == lo or c is None or len(prof.grid) < 2:
+        if prof.path is None or hi == lo or len(prof.grid) < 2:
+            continue
+        c = _coefficients(prof.path)
+        if c is None:
             continue
         idx[k] = len(parts)
         pid[lo:hi] = idx[k]
@@ -2001,9 +2024,9 @@ def retime_pieces(
     # its cubic coefficients rows knot_off[p] - p onwards (one interval fewer than knots).
     knot_off = np.concatenate(([0], np.cumsum(n_iv + 1))).astype(np.int64)
     knots = np.concatenate([kn for _, _, _, kn, *_ in prep])
-    coef = np.ascontiguousarray(
-        np.concatenate([np.transpose(pa.cspl.c, (1, 0, 2)) for _, _, pa, *_ in prep])
-    )
+    coefs = [_coefficients(pa) for _, _, pa, *_ in prep]
+    assert all(c is not None for c in coefs)  # (pieces' paths are _Spline: joint_path)
+    coef = np.ascontiguousarray(np.concatenate([np.transpose(c, (1, 0, 2)) for c in coefs]))  # type: ignore[arg-type]
     # Per knot interval of every piece (the rows of coef), as retime_piece sets them:
     # the grid's speed cap (zone speeds, landing) and the zone ends crossed.
     lo = np.arange(len(piv)) + piv  # interval row -> its first knot
@@ -2147,28 +2170,30 @@ def retime_pieces(
     if stats is not None:
         stats.update({k: float(v) for k, v in counts.items()})
         stats["gridpoints"] = float(sum(len(it.best[0]) for it in items if it.best is not None))
-    for it in items:
-        assert it.best is not None
-        grid, sd, worst = it.best
-        # constant path acceleration per interval, exactly consistent with sd
-        sdd = (sd[1:] ** 2 - sd[:-1] ** 2) / (2.0 * np.diff(grid))
-        ts = _times(grid, sd)
-        if not np.isfinite(ts[-1]):
+    # Every item's best profile at once: constant path acceleration per interval, exactly
+    # consistent with sd, and the times (as _times, one running sum per item).
+    bests = [it.best for it in items if it.best is not None]
+    assert len(bests) == len(items)
+    grid = np.concatenate([b[0] for b in bests])
+    sd = np.concatenate([b[1] for b in bests])
+    goff = np.concatenate(([0], np.cumsum([len(b[0]) for b in bests]))).astype(np.int64)
+    ds = np.diff(grid)
+    sdd = (sd[1:] ** 2 - sd[:-1] ** 2) / (2.0 * ds)  # (entries across two items: unused)
+    denom = sd[:-1] + sd[1:]
+    with np.errstate(divide="ignore"):
+        dts = np.where(denom > 0, 2.0 * ds / denom, np.inf)
+    ts = rp.segment_cumsum(dts, goff)
+    for j, it in enumerate(items):
+        a, b = int(goff[j]), int(goff[j + 1])
+        if not np.isfinite(ts[b - 1]):
             raise SegmentRetimingError(
                 int(it.owner[0]), it.seg.kind, "path velocity vanishes inside the segment"
             )
-        _report_excess(int(it.owner[0]), worst)
+        _report_excess(int(it.owner[0]), bests[j][2])
         profiles[it.index] = SegmentProfile(
-            it.seg,
-            it.path,
-            it.knots,
-            it.press,
-            grid,
-            sd,
-            sdd,
-            ts,
-            it.owner,
-        )
+            it.seg, it.path, it.knots, it.press, bests[j][0], bests[j][1], sdd[a : b - 1],
+            ts[a:b], it.owner,
+        )  # fmt: skip
     return profiles  # type: ignore[return-value]
 
 

@@ -55,6 +55,7 @@ __all__ = [
     "overshoot_batch",
     "path_dynamics",
     "press_batch",
+    "segment_cumsum",
     "spline_eval",
     "spread_grids",
     "tcp_positions",
@@ -462,6 +463,23 @@ def spline_eval(pid, s, knot_off, knots, coef):
             qs[k, j] = (3.0 * c0 * d + 2.0 * c1) * d + c2
             qss[k, j] = 6.0 * c0 * d + 2.0 * c1
     return q, qs, qss, right, left
+
+
+@nb.njit(cache=True)
+def segment_cumsum(x, off):
+    """Per segment ``p`` (entries ``off[p] : off[p + 1]`` of the output, one more than of
+    ``x``: ``x[off[p] : off[p + 1] - 1]`` are its steps, ``x[off[p + 1] - 1]`` lies between
+    two segments and is skipped), ``concatenate(([0], cumsum(steps)))``: the same
+    left-to-right sums as ``np.cumsum``."""
+    out = np.empty(off[-1])
+    for p in range(len(off) - 1):
+        a, b = off[p], off[p + 1]
+        out[a] = 0.0
+        acc = 0.0
+        for i in range(a, b - 1):
+            acc = x[i] if i == a else acc + x[i]
+            out[i + 1] = acc
+    return out
 
 
 @nb.njit(cache=True)

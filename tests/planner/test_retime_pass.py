@@ -313,3 +313,17 @@ def test_batched_sampling_equals_the_per_profile_loop(
         np.testing.assert_array_equal(getattr(batched, name), getattr(looped, name))
     assert batched.segments == looped.segments
     assert (batched.stroke >= 0).any() and (batched.stroke < 0).any()
+
+
+def test_segment_cumsum_equals_numpys_per_segment() -> None:
+    # The times of all profiles in one pass: per segment [0, cumsum(steps)], bit-equal.
+    rng = np.random.default_rng(2)
+    sizes = [2, 1, 7, 300, 3]
+    steps = [rng.uniform(1e-4, 1.0, n - 1) for n in sizes]
+    off = np.concatenate(([0], np.cumsum(sizes))).astype(np.int64)
+    x = np.concatenate([np.append(st, rng.uniform()) for st in steps])[:-1]  # (+ a junk gap)
+    out = rp.segment_cumsum(x, off)
+    for j, st in enumerate(steps):
+        np.testing.assert_array_equal(
+            out[off[j] : off[j + 1]], np.concatenate(([0.0], np.cumsum(st)))
+        )
