@@ -1773,6 +1773,37 @@ def _piece_parts(
     return seg, path, knots, press, piece.owner[moving], piece.tcp[keep], static
 
 
+def _all_piece_parts(pieces: list[Piece], plan: JointPlan) -> list[tuple]:
+    """:func:`_piece_parts` of every piece, the array work over all pieces at once (the
+    same values: row norms, comparisons and ORs are per row)."""
+    if not pieces or any(p.spline is None for p in pieces):
+        return [_piece_parts(p, plan) for p in pieces]
+    sizes = np.array([len(p.q) for p in pieces])
+    first = np.concatenate(([0], np.cumsum(sizes)))
+    Q = np.concatenate([p.q for p in pieces])
+    keep = np.concatenate(([True], np.linalg.norm(np.diff(Q, axis=0), axis=1) > _DUPLICATE_STEP))
+    keep[first[:-1]] = True  # (a piece's first waypoint; the steps across pieces unused)
+    group = np.cumsum(keep) - 1  # knot of each waypoint, numbered over all pieces
+    press = np.zeros(int(group[-1]) + 1, dtype=bool)
+    np.logical_or.at(press, group, np.concatenate([p.press for p in pieces]))
+    kfirst = group[first[:-1]]
+    out = []
+    for j, piece in enumerate(pieces):
+        path, knots, _ = piece.spline  # type: ignore[misc]
+        a, b = int(first[j]), int(first[j + 1])
+        kp = keep[a:b]
+        moving = kp[1:]
+        owner0 = int(piece.owner[0])
+        seg0 = plan.segments[owner0]
+        seg = PathSegment(seg0.kind, seg0.stroke, piece.q, piece.tcp, piece.press)
+        pk = press[int(kfirst[j]) : int(kfirst[j]) + len(knots)]
+        static = None
+        if path is None:
+            static = replace(_static_profile(seg, knots, pk), owner=np.full(0, owner0))
+        out.append((seg, path, knots, pk, piece.owner[moving], piece.tcp[kp], static))
+    return out
+
+
 def retime_piece(
     piece: Piece,
     plan: JointPlan,
@@ -2005,8 +2036,9 @@ def retime_pieces(
     profiles: list[SegmentProfile | None] = [None] * len(pieces)
     items: list[_Item] = []
     prep = []
-    for k, piece in enumerate(pieces):
-        seg, path, knots, press, owner, tk, static = _piece_parts(piece, plan)
+    for k, (seg, path, knots, press, owner, tk, static) in enumerate(
+        _all_piece_parts(pieces, plan)
+    ):
         if path is None:
             profiles[k] = static
             continue

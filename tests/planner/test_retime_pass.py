@@ -327,3 +327,23 @@ def test_segment_cumsum_equals_numpys_per_segment() -> None:
         np.testing.assert_array_equal(
             out[off[j] : off[j + 1]], np.concatenate(([0.0], np.cumsum(st)))
         )
+
+
+def test_all_piece_parts_equal_the_per_piece_set_up(wave: tuple) -> None:
+    # The pieces' set-up for the compiled pass, all at once, against _piece_parts per piece.
+    plan, robot = wave
+    pieces = plan_pieces(plan, robot, RetimeSettings())
+    static = rt.Piece(np.repeat(pieces[0].q[:1], 3, axis=0), pieces[0].tcp[:3],
+                      pieces[0].press[:3], pieces[0].owner[:2])  # fmt: skip
+    pieces = [*pieces, replace(static, spline=rt.joint_path(static.q))]
+    batched = rt._all_piece_parts(pieces, plan)
+    for piece, got in zip(pieces, batched, strict=True):
+        ref = rt._piece_parts(piece, plan)
+        assert (got[0].kind, got[0].stroke) == (ref[0].kind, ref[0].stroke)
+        for f in ("q", "tcp", "press"):
+            np.testing.assert_array_equal(getattr(got[0], f), getattr(ref[0], f))
+        assert got[1] is ref[1]
+        for a, b in zip(got[2:6], ref[2:6], strict=True):
+            np.testing.assert_array_equal(a, b)
+        assert (got[6] is None) == (ref[6] is None)
+    assert batched[-1][1] is None and batched[-1][6] is not None
