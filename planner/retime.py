@@ -807,12 +807,17 @@ def _sd_cap(tcp: np.ndarray, knots: np.ndarray, v: np.ndarray) -> np.ndarray:
 
 def _check_junctions(plan: JointPlan, tol: float) -> None:
     segs = plan.segments
-    for k in range(1, len(segs)):
-        gap = float(np.max(np.abs(segs[k].q[0] - segs[k - 1].q[-1])))
-        if gap > tol:
-            raise SegmentRetimingError(
-                k, segs[k].kind, f"starts {gap:.3g} rad away from where segment {k - 1} ends"
-            )
+    if len(segs) < 2:
+        return
+    starts = np.array([g.q[0] for g in segs[1:]])
+    ends = np.array([g.q[-1] for g in segs[:-1]])
+    gaps = np.max(np.abs(starts - ends), axis=1)
+    bad = np.flatnonzero(gaps > tol)
+    if len(bad):
+        k, gap = int(bad[0]) + 1, float(gaps[bad[0]])
+        raise SegmentRetimingError(
+            k, segs[k].kind, f"starts {gap:.3g} rad away from where segment {k - 1} ends"
+        )
 
 
 def sample_profiles(
@@ -868,7 +873,7 @@ def sample_profiles(
         and base_T_canvas is not None and all(p.owner is not None for p in profiles)
     ):  # fmt: skip
         assert labels is not None
-        q[:], qd[:], qdd[:] = fast[2], fast[3], fast[4]
+        q, qd, qdd = fast[2], fast[3], fast[4]  # (fresh arrays: adopted, the loop fills the rest)
         batch_spans, done = _batched_spans_and_labels(
             profiles, t, bounds, t_start, t_end, fast, q, robot, base_T_canvas, labels, stroke
         )
@@ -1019,6 +1024,8 @@ def _evaluate_all(
     local = t[sel] - t_start[which[sel]]
     s_, q_, qd_, qdd_ = rp.sample_eval(pid[sel], local, parts)
     n = len(t)
+    if len(sel) == n:  # (every sample evaluated here: no scatter)
+        return idx, s_, q_, qd_, qdd_
     s, q, qd, qdd = np.zeros(n), np.zeros((n, 6)), np.zeros((n, 6)), np.zeros((n, 6))
     s[sel], q[sel], qd[sel], qdd[sel] = s_, q_, qd_, qdd_
     return idx, s, q, qd, qdd

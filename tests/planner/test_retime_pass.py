@@ -347,3 +347,18 @@ def test_all_piece_parts_equal_the_per_piece_set_up(wave: tuple) -> None:
             np.testing.assert_array_equal(a, b)
         assert (got[6] is None) == (ref[6] is None)
     assert batched[-1][1] is None and batched[-1][6] is not None
+
+
+def test_segments_that_do_not_meet_are_named(wave: tuple) -> None:
+    # The junction check (all junctions at once): the first gap above junction_tol.
+    plan, robot = wave
+    segs = list(plan.segments)
+    for k in (2, len(segs) - 1):
+        moved = list(segs)
+        g = moved[k]
+        moved[k] = type(g)(g.kind, g.stroke, g.q + 0.01, g.tcp, g.press)
+        bad = replace(plan, segments=tuple(moved))
+        with pytest.raises(
+            SegmentRetimingError, match=rf"segment {k} .*rad away from where segment {k - 1}"
+        ):
+            retime(bad, robot, RetimeSettings(workers=1))
