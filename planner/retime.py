@@ -1052,24 +1052,28 @@ def _segment_timings(
     segment with no span (it does not move) gets an empty one where it lies."""
     segs = plan.segments if plan is not None else [p.segment for p in profiles]
     n = len(segs) if plan is not None else max(k for k, _, _ in spans) + 1
-    start = np.full(n, np.nan)
-    end = np.full(n, np.nan)
+    # (Python floats and lists: the same values as numpy scalars, far fewer calls)
+    start: list[float | None] = [None] * n
+    end: list[float | None] = [None] * n
     for k, a, b in spans:
-        start[k] = a if np.isnan(start[k]) else min(start[k], a)
-        end[k] = b if np.isnan(end[k]) else max(end[k], b)
+        a, b = float(a), float(b)
+        sk, ek = start[k], end[k]
+        start[k] = a if sk is None or math.isnan(sk) else min(sk, a)
+        end[k] = b if ek is None or math.isnan(ek) else max(ek, b)
     last = 0.0
     for k in range(n):
-        if np.isnan(start[k]):
+        sk = start[k]
+        if sk is None or math.isnan(sk):
             start[k] = end[k] = last
-        last = end[k]
+        last = end[k]  # type: ignore[assignment]
     if plan is None:  # one profile per owner run: kinds from the profiles
         kinds = {k: profiles[i].segment for i, (k, _, _) in enumerate(spans)}
         return tuple(
-            SegmentTiming(kinds[k].kind, kinds[k].stroke, float(start[k]), float(end[k]))
+            SegmentTiming(kinds[k].kind, kinds[k].stroke, start[k], end[k])  # type: ignore[arg-type]
             for k in range(n)
         )
     return tuple(
-        SegmentTiming(s.kind, s.stroke, float(a), float(b))
+        SegmentTiming(s.kind, s.stroke, a, b)  # type: ignore[arg-type]
         for s, a, b in zip(segs, start, end, strict=True)
     )
 
@@ -2237,10 +2241,11 @@ def retime_pieces(
 
 
 def _gather(old: np.ndarray, src: np.ndarray, new: np.ndarray, fresh: np.ndarray) -> np.ndarray:
-    """Rows ``old[src]``, with ``fresh`` (in order) where ``new``."""
-    out = old[np.maximum(src, 0)]
-    out[new] = fresh
-    return out
+    """Rows ``old[src]``, with ``fresh`` (in order) where ``new`` (``src < 0``)."""
+    f = np.ascontiguousarray
+    if old.ndim == 1:
+        return rp.gather_rows(f(old[:, None]), src, f(fresh[:, None]))[:, 0]
+    return rp.gather_rows(f(old), src, f(fresh))
 
 
 def _refined_grids(

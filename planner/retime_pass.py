@@ -50,6 +50,7 @@ if TYPE_CHECKING:
 __all__ = [
     "RobotTables",
     "cubic_coefficients",
+    "gather_rows",
     "inverse_dynamics",
     "not_a_knot_slopes",
     "overshoot_batch",
@@ -463,6 +464,20 @@ def spline_eval(pid, s, knot_off, knots, coef):
             qs[k, j] = (3.0 * c0 * d + 2.0 * c1) * d + c2
             qss[k, j] = 6.0 * c0 * d + 2.0 * c1
     return q, qs, qss, right, left
+
+
+@nb.njit(cache=True)
+def gather_rows(old, src, fresh):
+    """Rows ``old[src[i]]``, and where ``src[i] < 0`` the next row of ``fresh`` (2-D)."""
+    out = np.empty((len(src), old.shape[1]))
+    k = 0
+    for i in range(len(src)):
+        if src[i] >= 0:
+            out[i, :] = old[src[i], :]
+        else:
+            out[i, :] = fresh[k, :]
+            k += 1
+    return out
 
 
 @nb.njit(cache=True)
