@@ -1422,6 +1422,85 @@ def _blend_cuts(
     return np.array(sorted(out), dtype=int)
 
 
+def _blend_cuts_many(
+    pieces: list[Piece], plan: JointPlan, robot: RobotModel, settings: RetimeSettings
+) -> list[np.ndarray]:
+    """:func:`_blend_cuts` of each piece (its ``spline`` set, a :class:`_Spline`), the
+    array work over all pieces at once: the same operations on the same rows (row norms,
+    elementwise arithmetic, the spline evaluated as scipy's ``PPoly`` does:
+    :func:`planner.retime_pass.ppoly_eval`), so the same cuts (a test)."""
+    out = [np.zeros(0, dtype=int) for _ in pieces]
+    sel = [
+        i for i, p in enumerate(pieces)
+        if p.spline is not None and p.spline[0] is not None and len(p.spline[1]) >= 3
+    ]  # fmt: skip
+    if not sel:
+        return out
+    P = [pieces[i] for i in sel]
+    sizes = np.array([len(p.q) for p in P])
+    first = np.concatenate(([0], np.cumsum(sizes)))
+    Q = np.concatenate([p.q for p in P])
+    moving = np.linalg.norm(np.diff(Q, axis=0), axis=1) > _DUPLICATE_STEP
+    keep = np.concatenate(([True], moving))
+    keep[first[:-1]] = True
+    rows = np.flatnonzero(keep)  # kept waypoints, piece by piece
+    piece_of = np.repeat(np.arange(len(P)), sizes)[rows]
+    n_k = np.bincount(piece_of, minlength=len(P))
+    kstart = np.concatenate(([0], np.cumsum(n_k)))
+    K = np.concatenate([p.spline[1] for p in P])  # type: ignore[index]
+    coef = np.ascontiguousarray(
+        np.concatenate([np.transpose(p.spline[0].coef, (1, 0, 2)) for p in P])  # type: ignore[index,union-attr]
+    )
+    knot_off = kstart.astype(np.int64)
+    valid = np.ones(len(rows) - 1, dtype=bool)
+    valid[kstart[1:-1] - 1] = False  # (from a piece's last kept waypoint to the next's first)
+    iv = np.flatnonzero(valid)  # kept intervals
+    pid = piece_of[iv].astype(np.int64)
+    qk = Q[rows]
+    mid = 0.5 * (K[iv] + K[iv + 1])
+    lin = 0.5 * (qk[iv] + qk[iv + 1])
+    dev = np.linalg.norm(rp.ppoly_eval(pid, mid, knot_off, K, coef) - lin, axis=1)
+    # (per piece: the owners of its moving waypoint intervals, in order: its kept ones)
+    owner = np.concatenate([p.owner for p in P])[(rows[1:] - 1 - piece_of[1:])[iv]]
+    near = np.isin(_kinds(plan)[owner], _STROKE_KINDS)
+    pk = np.concatenate([p.press for p in P])[rows]
+    painted = near | pk[iv] | pk[iv + 1]
+    bad = ~painted & (dev > settings.air_tolerance)
+    check = np.flatnonzero(painted & (TCP_LEVER * dev > 0.2 * settings.blend_tolerance))
+    if len(check):
+        tk = np.concatenate([p.tcp for p in P])[rows]
+        a, b = tk[iv][check], tk[iv + 1][check]
+        ab = b - a
+        k0 = K[iv][check]
+        dk = (K[iv + 1] - K[iv])[check]
+        worst = np.zeros(len(check))
+        for f in (0.25, 0.5, 0.75):
+            x = _tcp_position(robot, rp.ppoly_eval(pid[check], k0 + f * dk, knot_off, K, coef))
+            u = np.clip(((x - a) * ab).sum(1) / np.maximum((ab * ab).sum(1), 1e-30), 0.0, 1.0)
+            worst = np.maximum(worst, np.linalg.norm(a + u[:, None] * ab - x, axis=1))
+        bad[check[worst > settings.blend_tolerance]] = True
+    # _turns of each piece's kept waypoints (0 at its ends)
+    d = np.diff(qk, axis=0)
+    n = np.linalg.norm(d, axis=1)
+    turn = np.zeros(len(qk))
+    ok = (n[:-1] > _DUPLICATE_STEP) & (n[1:] > _DUPLICATE_STEP)
+    u = d / np.maximum(n, 1e-300)[:, None]
+    cos = np.clip(np.einsum("ij,ij->i", u[:-1], u[1:]), -1.0, 1.0)
+    turn[1:-1] = np.where(ok, np.arccos(cos), 0.0)
+    turn[kstart[:-1]] = 0.0
+    turn[kstart[1:] - 1] = 0.0
+    g = iv[np.flatnonzero(bad)]  # failing intervals (from kept row g to g + 1)
+    j = np.where(turn[g] >= turn[g + 1], g, g + 1)
+    pj = piece_of[j]
+    inner = (j > kstart[pj]) & (j < kstart[pj + 1] - 1)
+    j, pj = j[inner], pj[inner]
+    local = rows[j] - first[pj]
+    split = np.split(local, np.searchsorted(pj, np.arange(1, len(P))))
+    for k, cuts in zip(sel, split, strict=True):
+        out[k] = np.unique(cuts).astype(int)
+    return out
+
+
 def _subdivide(piece: Piece, intervals: np.ndarray, base_T_canvas: np.ndarray) -> Piece:
     """``piece`` with a waypoint inserted in the middle of each of ``intervals`` (linear in
     joint space: the interpolation the planner's tracking tolerance is stated for); it is
@@ -1452,26 +1531,49 @@ def plan_pieces(
     whole = _concat(plan)
     base_T_canvas = plan.cell.base_T_canvas  # (a rotation from Euler angles on every call)
 
-    def refine(piece: Piece, depth: int) -> tuple[Piece | None, list[Piece]]:
-        """``(piece, [])`` when it needs no cut (maybe subdivided), else ``(None, parts)``,
-        the parts to refine at ``depth + 1``."""
+    def refine(pieces: list[Piece], depth: int) -> list[tuple[Piece | None, list[Piece]]]:
+        """Per piece ``(piece, [])`` when it needs no cut (maybe subdivided), else
+        ``(None, parts)``, the parts to refine at ``depth + 1``. All pieces step by step
+        together (the blend check over all of them at once); each piece's steps depend
+        on it alone."""
+        out: list[tuple[Piece | None, list[Piece]] | None] = [None] * len(pieces)
+        work = list(pieces)
+        last_cuts: list[np.ndarray] = [np.zeros(0, dtype=int)] * len(pieces)
+        active = list(range(len(pieces)))
         for _ in range(16):
-            piece = replace(piece, spline=joint_path(piece.q))
-            cuts = (
-                _blend_cuts(piece, plan, robot, settings) if depth < 8 else np.zeros(0, dtype=int)
-            )
-            if len(cuts) == 0:
-                return piece, []
-            tcp_chord = np.linalg.norm(np.diff(piece.tcp, axis=0), axis=1)
-            q_chord = np.linalg.norm(np.diff(piece.q, axis=0), axis=1)
-            long = np.where(piece.press[1:] | piece.press[:-1], tcp_chord > MIN_CHORD,
-                            q_chord > MIN_AIR_CHORD)  # fmt: skip
-            split = long[cuts - 1] & long[cuts]
-            if not split.any():
+            for i in active:
+                work[i] = replace(work[i], spline=joint_path(work[i].q))
+            found = (
+                _blend_cuts_many([work[i] for i in active], plan, robot, settings)
+                if depth < 8 else [np.zeros(0, dtype=int)] * len(active)
+            )  # fmt: skip
+            again = []
+            for i, cuts in zip(active, found, strict=True):
+                piece = work[i]
+                if len(cuts) == 0:
+                    out[i] = (piece, [])
+                    continue
+                last_cuts[i] = cuts
+                tcp_chord = np.linalg.norm(np.diff(piece.tcp, axis=0), axis=1)
+                q_chord = np.linalg.norm(np.diff(piece.q, axis=0), axis=1)
+                long = np.where(piece.press[1:] | piece.press[:-1], tcp_chord > MIN_CHORD,
+                                q_chord > MIN_AIR_CHORD)  # fmt: skip
+                split = long[cuts - 1] & long[cuts]
+                if not split.any():
+                    ends = np.concatenate(([0], cuts, [len(piece.q) - 1]))
+                    out[i] = (None, _split(piece, ends))
+                    continue
+                at = np.unique(np.concatenate((cuts[split] - 1, cuts[split])))
+                work[i] = _subdivide(piece, at, base_T_canvas)
+                again.append(i)
+            active = again
+            if not active:
                 break
-            at = np.unique(np.concatenate((cuts[split] - 1, cuts[split])))
-            piece = _subdivide(piece, at, base_T_canvas)
-        return None, _split(piece, np.concatenate(([0], cuts, [len(piece.q) - 1])))
+        for i in active:  # (16 subdivisions and still cut: the last cuts, as they were)
+            ends = np.concatenate(([0], last_cuts[i], [len(work[i].q) - 1]))
+            out[i] = (None, _split(work[i], ends))
+        assert all(o is not None for o in out)
+        return out  # type: ignore[return-value]
 
     def refine_all(parts: list[Piece], depth: int) -> list[list[Piece]]:
         """Per part, the pieces it ends as. Level by level: the parts of every piece cut
@@ -1484,11 +1586,13 @@ def plan_pieces(
         out: list[list[Piece]] = []
         children: list[Piece] = []
         spans: dict[int, tuple[int, int]] = {}  # part -> its children
+        todo = [i for i, spline in enumerate(splines) if spline is None]
+        refined = dict(zip(todo, refine([parts[i] for i in todo], depth), strict=True))
         for i, (piece, spline) in enumerate(zip(parts, splines, strict=True)):
             if spline is not None:
                 out.append([replace(piece, spline=spline)])
                 continue
-            whole, sub = refine(piece, depth)
+            whole, sub = refined[i]
             out.append([] if whole is None else [whole])
             if whole is None:
                 spans[i] = (len(children), len(children) + len(sub))

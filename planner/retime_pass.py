@@ -55,6 +55,7 @@ __all__ = [
     "not_a_knot_slopes",
     "overshoot_batch",
     "path_dynamics",
+    "ppoly_eval",
     "press_batch",
     "segment_cumsum",
     "spline_eval",
@@ -589,6 +590,32 @@ def spread_grids(knots, knot_off, weight, union, min_iv, max_iv, extra, extra_of
         off[p + 1] = off[p] + len(parts[p])
         out[off[p] : off[p + 1]] = parts[p]
     return out, off
+
+
+@nb.njit(cache=True)
+def ppoly_eval(pid, s, knot_off, knots, coef):
+    """``q(s[k])`` of piece ``pid[k]``'s cubic (tables as :func:`spline_eval`) with
+    ``scipy.interpolate.PPoly``'s arithmetic (the power sum ``c_3 + c_2 d + c_1 d^2 + c_0
+    d^3`` term by term, ``d = s - x_i``; its interval search, ends extrapolated), so the
+    values equal the profile splines' own ``path(s)`` bit for bit (a test)."""
+    n = len(s)
+    K = coef.shape[1]
+    q = np.empty((n, coef.shape[2]))
+    for k in range(n):
+        lo = knot_off[pid[k]]
+        m = knot_off[pid[k] + 1] - lo
+        r = _interval(knots, lo, m, s[k], False)
+        iv = lo - pid[k] + r
+        d = s[k] - knots[lo + r]
+        for j in range(coef.shape[2]):
+            res = 0.0
+            z = 1.0
+            for kp in range(K):
+                res = res + coef[iv, K - kp - 1, j] * z * 1.0
+                if kp < K - 1:
+                    z *= d
+            q[k, j] = res
+    return q
 
 
 # -- TOPP-RA -------------------------------------------------------------------------------

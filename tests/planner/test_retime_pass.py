@@ -362,3 +362,37 @@ def test_segments_that_do_not_meet_are_named(wave: tuple) -> None:
             SegmentRetimingError, match=rf"segment {k} .*rad away from where segment {k - 1}"
         ):
             retime(bad, robot, RetimeSettings(workers=1))
+
+
+def test_blend_cuts_of_many_pieces_equal_the_per_piece_check(wave: tuple) -> None:
+    # The cutting's blend check over many pieces at once against _blend_cuts per piece, on
+    # the first pieces of plans whose splines stray (moving touch-downs, a zigzag), and the
+    # spline evaluation it uses against scipy's (bit-equal: the same arithmetic).
+    from benchmarks.bench_retime import plan_from_strokes, robot_for
+    from robot.cell import default_cell
+
+    cell = default_cell()
+    zigzag = plan_from_strokes(
+        robot_for(cell), cell, [np.array([[0.10 + 0.004 * i, 0.10 + 0.003 * (i % 2)]
+                                          for i in range(12)])]
+    )  # fmt: skip
+    robot = wave[1]
+    n_cuts = 0
+    for plan in (wave[0], zigzag):
+        settings = RetimeSettings(touchdown="moving", blend_tolerance=2e-5)
+        whole = rt._concat(plan)
+        parts = rt._split(whole, rt._hard_cuts(whole, plan, settings))
+        parts = [replace(p, spline=rt.joint_path(p.q)) for p in parts]
+        many = rt._blend_cuts_many(parts, plan, robot, settings)
+        for piece, cuts in zip(parts, many, strict=True):
+            np.testing.assert_array_equal(cuts, rt._blend_cuts(piece, plan, robot, settings))
+            n_cuts += len(cuts)
+            path, knots, _ = piece.spline  # type: ignore[misc]
+            if path is None:
+                continue
+            s = np.concatenate((knots, 0.5 * (knots[:-1] + knots[1:]), [knots[-1] * 0.3]))
+            koff = np.array([0, len(knots)], dtype=np.int64)
+            coef = np.ascontiguousarray(np.transpose(path.coef, (1, 0, 2)))
+            ours = rp.ppoly_eval(np.zeros(len(s), dtype=np.int64), s, koff, knots, coef)
+            np.testing.assert_array_equal(ours, path(s))
+    assert n_cuts > 0
