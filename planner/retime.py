@@ -463,7 +463,8 @@ class _Spline(toppra.SplineInterpolator):
             if coef is None
             else coef
         )
-        self.coef = c  # (the array itself: PPoly.c checks the array API on every access)
+        # (the arrays themselves: PPoly.c and .x check the array API on every access)
+        self.coef, self.knots = c, x
         self.cspl = PPoly.construct_fast(c, x)
 
     # The derivative splines when first asked for (most paths are only ever evaluated
@@ -473,14 +474,14 @@ class _Spline(toppra.SplineInterpolator):
         from scipy.interpolate import PPoly
 
         c = self.coef
-        return PPoly.construct_fast(c[:-1] * np.array([3.0, 2.0, 1.0])[:, None, None], self.cspl.x)
+        return PPoly.construct_fast(c[:-1] * np.array([3.0, 2.0, 1.0])[:, None, None], self.knots)
 
     @functools.cached_property
     def cspldd(self) -> object:
         from scipy.interpolate import PPoly
 
         c = self.coef
-        return PPoly.construct_fast(c[:-2] * np.array([6.0, 2.0])[:, None, None], self.cspl.x)
+        return PPoly.construct_fast(c[:-2] * np.array([6.0, 2.0])[:, None, None], self.knots)
 
 
 def _coefficients(path: object) -> np.ndarray | None:
@@ -1016,7 +1017,9 @@ def _evaluate_all(
             continue
         idx[k] = len(parts)
         pid[lo:hi] = idx[k]
-        parts.append((prof.ts, prof.grid, prof.sd, prof.sdd, prof.path.cspl.x, c))
+        x = getattr(prof.path, "knots", None)
+        x = prof.path.cspl.x if x is None else x
+        parts.append((prof.ts, prof.grid, prof.sd, prof.sdd, x, c))
     if not parts:
         return None
     sel = np.flatnonzero(pid >= 0)
