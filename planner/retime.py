@@ -1433,10 +1433,15 @@ def _blend_cuts_many(
     elementwise arithmetic, the spline evaluated as scipy's ``PPoly`` does:
     :func:`planner.retime_pass.ppoly_eval`), so the same cuts (a test)."""
     out = [np.zeros(0, dtype=int) for _ in pieces]
-    sel = [
-        i for i, p in enumerate(pieces)
-        if p.spline is not None and p.spline[0] is not None and len(p.spline[1]) >= 3
-    ]  # fmt: skip
+    sel = []
+    for i, p in enumerate(pieces):
+        if p.spline is None or p.spline[0] is None or len(p.spline[1]) < 3:
+            if p.spline is None:  # (not set up: the per-piece check makes its spline)
+                out[i] = _blend_cuts(p, plan, robot, settings)
+        elif _coefficients(p.spline[0]) is None:  # (no piecewise cubic: per piece)
+            out[i] = _blend_cuts(p, plan, robot, settings)
+        else:
+            sel.append(i)
     if not sel:
         return out
     P = [pieces[i] for i in sel]
@@ -1452,7 +1457,7 @@ def _blend_cuts_many(
     kstart = np.concatenate(([0], np.cumsum(n_k)))
     K = np.concatenate([p.spline[1] for p in P])  # type: ignore[index]
     coef = np.ascontiguousarray(
-        np.concatenate([np.transpose(p.spline[0].coef, (1, 0, 2)) for p in P])  # type: ignore[index,union-attr]
+        np.concatenate([np.transpose(_coefficients(p.spline[0]), (1, 0, 2)) for p in P])  # type: ignore[arg-type,index]
     )
     knot_off = kstart.astype(np.int64)
     valid = np.ones(len(rows) - 1, dtype=bool)
