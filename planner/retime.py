@@ -463,9 +463,31 @@ class _Spline(toppra.SplineInterpolator):
             if coef is None
             else coef
         )
+        # (the arrays themselves: PPoly.c and .x check the array API on every access)
+        self.coef, self.knots = c, x
         self.cspl = PPoly.construct_fast(c, x)
-        self.cspld = PPoly.construct_fast(c[:-1] * np.array([3.0, 2.0, 1.0])[:, None, None], x)
-        self.cspldd = PPoly.construct_fast(c[:-2] * np.array([6.0, 2.0])[:, None, None], x)
+
+    # The derivative splines when first asked for (most paths are only ever evaluated
+    # through their coefficients, by the compiled pass).
+    @functools.cached_property
+    def cspld(self) -> object:
+        from scipy.interpolate import PPoly
+
+        c = self.coef
+        return PPoly.construct_fast(c[:-1] * np.array([3.0, 2.0, 1.0])[:, None, None], self.knots)
+
+    @functools.cached_property
+    def cspldd(self) -> object:
+        from scipy.interpolate import PPoly
+
+        c = self.coef
+        return PPoly.construct_fast(c[:-2] * np.array([6.0, 2.0])[:, None, None], self.knots)
+
+
+def _coefficients(path: object) -> np.ndarray | None:
+    """The cubic coefficients (4, n - 1, 6) of a path, None if it is no piecewise cubic."""
+    c = getattr(path, "coef", None)
+    return c if c is not None else getattr(getattr(path, "cspl", None), "c", None)
 
 
 @dataclass(frozen=True)
@@ -767,7 +789,7 @@ def _with_extra(settings: RetimeSettings, grid: np.ndarray, extra: np.ndarray | 
         extra = extra[(extra > 0.0) & (extra < grid[-1])]
         j = np.clip(np.searchsorted(grid, extra), 1, len(grid) - 1)
         gap = np.minimum(extra - grid[j - 1], grid[j] - extra)
-        grid = np.union1d(grid, extra[gap > 1e-6 * grid[-1]])
+        grid = np.union1d(grid, extra[gap > _EXTRA_GAP * grid[-1]])
     return grid
 
 
@@ -786,12 +808,17 @@ def _sd_cap(tcp: np.ndarray, knots: np.ndarray, v: np.ndarray) -> np.ndarray:
 
 def _check_junctions(plan: JointPlan, tol: float) -> None:
     segs = plan.segments
-    for k in range(1, len(segs)):
-        gap = float(np.max(np.abs(segs[k].q[0] - segs[k - 1].q[-1])))
-        if gap > tol:
-            raise SegmentRetimingError(
-                k, segs[k].kind, f"starts {gap:.3g} rad away from where segment {k - 1} ends"
-            )
+    if len(segs) < 2:
+        return
+    starts = np.array([g.q[0] for g in segs[1:]])
+    ends = np.array([g.q[-1] for g in segs[:-1]])
+    gaps = np.max(np.abs(starts - ends), axis=1)
+    bad = np.flatnonzero(gaps > tol)
+    if len(bad):
+        k, gap = int(bad[0]) + 1, float(gaps[bad[0]])
+        raise SegmentRetimingError(
+            k, segs[k].kind, f"starts {gap:.3g} rad away from where segment {k - 1} ends"
+        )
 
 
 def sample_profiles(
@@ -841,7 +868,20 @@ def sample_profiles(
         ) if plan is not None else None
     )  # fmt: skip
     fast = _evaluate_all(profiles, t, bounds, t_start)
+    done = np.zeros(len(profiles), dtype=bool)  # spans and samples of these: batched
+    if (
+        fast is not None and plan is not None and robot is not None
+        and base_T_canvas is not None and all(p.owner is not None for p in profiles)
+    ):  # fmt: skip
+        assert labels is not None
+        q, qd, qdd = fast[2], fast[3], fast[4]  # (fresh arrays: adopted, the loop fills the rest)
+        batch_spans, done = _batched_spans_and_labels(
+            profiles, t, bounds, t_start, t_end, fast, q, robot, base_T_canvas, labels, stroke
+        )
+        spans += batch_spans
     for k, prof in enumerate(profiles):
+        if done[k]:
+            continue
         if prof.owner is None or plan is None:
             spans.append((int(own_default[k]), float(t_start[k]), float(t_end[k])))
         elif len(prof.owner):
@@ -879,6 +919,83 @@ def sample_profiles(
     )  # fmt: skip
 
 
+def _batched_spans_and_labels(
+    profiles: list[SegmentProfile],
+    t: np.ndarray,
+    bounds: np.ndarray,
+    t_start: np.ndarray,
+    t_end: np.ndarray,
+    fast: tuple[np.ndarray, ...],
+    q: np.ndarray,
+    robot: RobotModel,
+    base_T_canvas: np.ndarray,
+    labels: np.ndarray,
+    stroke: np.ndarray,
+) -> tuple[list[tuple[int, float, float]], np.ndarray]:
+    """:func:`sample_profiles`' per-profile work for all moving profiles (``owner`` set,
+    evaluated by :func:`_evaluate_all` where they have samples) at once, the same
+    operations: the (segment, start, end) span of each owner run (:func:`_time_at` at
+    its ends), and the stroke label of each sample (:meth:`SegmentProfile.pressed`,
+    FK by pinocchio as there). Writes ``stroke``; returns the spans, in profile order,
+    and which profiles were handled (the others: static, or moving without a
+    compiled evaluation, are left to the caller)."""
+    n_samples = np.diff(bounds)
+    moving = [
+        k for k, p in enumerate(profiles)
+        if p.owner is not None and len(p.owner) and len(p.knots) >= 2 and len(p.grid) >= 2
+        and (n_samples[k] == 0 or fast[0][k] >= 0)
+    ]  # fmt: skip
+    done = np.zeros(len(profiles), dtype=bool)
+    if not moving:
+        return [], done
+    done[moving] = True
+    mv = [profiles[k] for k in moving]
+    m_idx = np.array(moving)
+    owners = [p.owner for p in mv if p.owner is not None]  # (all of them: see above)
+    n_own = np.array([len(o) for o in owners])
+    n_grid = np.array([len(p.grid) for p in mv])
+    ooff = np.concatenate(([0], np.cumsum(n_own))).astype(np.int64)
+    koff = ooff + np.arange(len(mv) + 1)  # (one knot more than owner entries)
+    goff = np.concatenate(([0], np.cumsum(n_grid))).astype(np.int64)
+    owner = np.concatenate(owners)
+    knots = np.concatenate([p.knots for p in mv])
+    grid, sd, ts = (np.concatenate([getattr(p, f) for p in mv]) for f in ("grid", "sd", "ts"))
+    sdd = np.concatenate([p.sdd for p in mv])
+    # spans: each run of equal owners, from the time at its first knot to its last
+    pk = np.repeat(np.arange(len(mv)), n_own)
+    start = np.ones(len(owner), dtype=bool)
+    start[1:] = (owner[1:] != owner[:-1]) | (pk[1:] != pk[:-1])
+    firsts = np.flatnonzero(start)
+    lasts = np.append(firsts[1:], len(owner))  # the next run's first, or the profile end
+    pr = pk[firsts]
+    lasts = np.minimum(lasts, ooff[pr + 1])
+    at = np.concatenate((firsts, lasts)) + np.concatenate((pr, pr))  # (knot rows)
+    tt = rp.time_at_batch(np.concatenate((pr, pr)), knots[at], goff, grid, sd, sdd, ts)
+    tt = tt + t_start[m_idx][np.concatenate((pr, pr))]
+    ta, tb = tt[: len(firsts)], tt[len(firsts) :]
+    head = np.ones(len(firsts), dtype=bool)
+    head[1:] = pr[1:] != pr[:-1]
+    tail = np.append(head[1:], True)
+    ta[head] = t_start[m_idx][pr[head]]
+    tb[tail] = t_end[m_idx][pr[tail]]
+    spans = list(zip(owner[firsts].tolist(), ta.tolist(), tb.tolist(), strict=True))
+    # labels: the pressed samples of a profile carry its segment's stroke
+    pos = np.full(len(profiles), -1)
+    pos[m_idx] = np.arange(len(mv))
+    which = np.repeat(np.arange(len(profiles)), n_samples)
+    rows = np.flatnonzero(pos[which] >= 0)
+    pid = pos[which[rows]]
+    press = np.concatenate([p.press for p in mv]).astype(float)
+    out, near, iv = rp.press_batch(pid, fast[1][rows], koff, knots, press)
+    R, p0 = base_T_canvas[:3, :3], base_T_canvas[:3, 3]
+    for i in np.flatnonzero(near & ~out).tolist():
+        pin.forwardKinematics(robot.model, robot.data, q[rows[i]])
+        p = pin.updateFramePlacement(robot.model, robot.data, robot.tcp_id).translation
+        out[i] = float(R[:, 2] @ (p - p0)) <= 0.0
+    stroke[rows] = np.where(out, labels[owner[ooff[pid] + iv]], -1)
+    return spans, done
+
+
 def _evaluate_all(
     profiles: list[SegmentProfile], t: np.ndarray, bounds: np.ndarray, t_start: np.ndarray
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray] | None:
@@ -893,12 +1010,16 @@ def _evaluate_all(
     pid = np.full(len(t), -1, dtype=np.int64)
     for k, prof in enumerate(profiles):
         lo, hi = int(bounds[k]), int(bounds[k + 1])
-        c = getattr(getattr(prof.path, "cspl", None), "c", None)
-        if prof.path is None or hi == lo or c is None or len(prof.grid) < 2:
+        if prof.path is None or hi == lo or len(prof.grid) < 2:
+            continue
+        c = _coefficients(prof.path)
+        if c is None:
             continue
         idx[k] = len(parts)
         pid[lo:hi] = idx[k]
-        parts.append((prof.ts, prof.grid, prof.sd, prof.sdd, prof.path.cspl.x, c))
+        x = getattr(prof.path, "knots", None)
+        x = prof.path.cspl.x if x is None else x
+        parts.append((prof.ts, prof.grid, prof.sd, prof.sdd, x, c))
     if not parts:
         return None
     sel = np.flatnonzero(pid >= 0)
@@ -906,6 +1027,8 @@ def _evaluate_all(
     local = t[sel] - t_start[which[sel]]
     s_, q_, qd_, qdd_ = rp.sample_eval(pid[sel], local, parts)
     n = len(t)
+    if len(sel) == n:  # (every sample evaluated here: no scatter)
+        return idx, s_, q_, qd_, qdd_
     s, q, qd, qdd = np.zeros(n), np.zeros((n, 6)), np.zeros((n, 6)), np.zeros((n, 6))
     s[sel], q[sel], qd[sel], qdd[sel] = s_, q_, qd_, qdd_
     return idx, s, q, qd, qdd
@@ -932,24 +1055,28 @@ def _segment_timings(
     segment with no span (it does not move) gets an empty one where it lies."""
     segs = plan.segments if plan is not None else [p.segment for p in profiles]
     n = len(segs) if plan is not None else max(k for k, _, _ in spans) + 1
-    start = np.full(n, np.nan)
-    end = np.full(n, np.nan)
+    # (Python floats and lists: the same values as numpy scalars, far fewer calls)
+    start: list[float | None] = [None] * n
+    end: list[float | None] = [None] * n
     for k, a, b in spans:
-        start[k] = a if np.isnan(start[k]) else min(start[k], a)
-        end[k] = b if np.isnan(end[k]) else max(end[k], b)
+        a, b = float(a), float(b)
+        sk, ek = start[k], end[k]
+        start[k] = a if sk is None or math.isnan(sk) else min(sk, a)
+        end[k] = b if ek is None or math.isnan(ek) else max(ek, b)
     last = 0.0
     for k in range(n):
-        if np.isnan(start[k]):
+        sk = start[k]
+        if sk is None or math.isnan(sk):
             start[k] = end[k] = last
-        last = end[k]
+        last = end[k]  # type: ignore[assignment]
     if plan is None:  # one profile per owner run: kinds from the profiles
         kinds = {k: profiles[i].segment for i, (k, _, _) in enumerate(spans)}
         return tuple(
-            SegmentTiming(kinds[k].kind, kinds[k].stroke, float(start[k]), float(end[k]))
+            SegmentTiming(kinds[k].kind, kinds[k].stroke, start[k], end[k])  # type: ignore[arg-type]
             for k in range(n)
         )
     return tuple(
-        SegmentTiming(s.kind, s.stroke, float(a), float(b))
+        SegmentTiming(s.kind, s.stroke, a, b)  # type: ignore[arg-type]
         for s, a, b in zip(segs, start, end, strict=True)
     )
 
@@ -1145,6 +1272,9 @@ _LIMIT_SLACK = 1e-4
 _WARN_EXCESS = 1e-3
 #: Smallest grid interval [rad] the refinement still splits.
 _MIN_STEP = 2e-6
+#: An extra gridpoint (a zone end) closer than this fraction of the path to the grid is
+#: left out (:func:`_with_extra`).
+_EXTRA_GAP = 1e-6
 
 
 @dataclass(frozen=True)
@@ -1295,6 +1425,90 @@ def _blend_cuts(
     return np.array(sorted(out), dtype=int)
 
 
+def _blend_cuts_many(
+    pieces: list[Piece], plan: JointPlan, robot: RobotModel, settings: RetimeSettings
+) -> list[np.ndarray]:
+    """:func:`_blend_cuts` of each piece (its ``spline`` set, a :class:`_Spline`), the
+    array work over all pieces at once: the same operations on the same rows (row norms,
+    elementwise arithmetic, the spline evaluated as scipy's ``PPoly`` does:
+    :func:`planner.retime_pass.ppoly_eval`), so the same cuts (a test)."""
+    out = [np.zeros(0, dtype=int) for _ in pieces]
+    sel = []
+    for i, p in enumerate(pieces):
+        if p.spline is None or p.spline[0] is None or len(p.spline[1]) < 3:
+            if p.spline is None:  # (not set up: the per-piece check makes its spline)
+                out[i] = _blend_cuts(p, plan, robot, settings)
+        elif _coefficients(p.spline[0]) is None:  # (no piecewise cubic: per piece)
+            out[i] = _blend_cuts(p, plan, robot, settings)
+        else:
+            sel.append(i)
+    if not sel:
+        return out
+    P = [pieces[i] for i in sel]
+    sizes = np.array([len(p.q) for p in P])
+    first = np.concatenate(([0], np.cumsum(sizes)))
+    Q = np.concatenate([p.q for p in P])
+    moving = np.linalg.norm(np.diff(Q, axis=0), axis=1) > _DUPLICATE_STEP
+    keep = np.concatenate(([True], moving))
+    keep[first[:-1]] = True
+    rows = np.flatnonzero(keep)  # kept waypoints, piece by piece
+    piece_of = np.repeat(np.arange(len(P)), sizes)[rows]
+    n_k = np.bincount(piece_of, minlength=len(P))
+    kstart = np.concatenate(([0], np.cumsum(n_k)))
+    K = np.concatenate([p.spline[1] for p in P])  # type: ignore[index]
+    coef = np.ascontiguousarray(
+        np.concatenate([np.transpose(_coefficients(p.spline[0]), (1, 0, 2)) for p in P])  # type: ignore[arg-type,index]
+    )
+    knot_off = kstart.astype(np.int64)
+    valid = np.ones(len(rows) - 1, dtype=bool)
+    valid[kstart[1:-1] - 1] = False  # (from a piece's last kept waypoint to the next's first)
+    iv = np.flatnonzero(valid)  # kept intervals
+    pid = piece_of[iv].astype(np.int64)
+    qk = Q[rows]
+    mid = 0.5 * (K[iv] + K[iv + 1])
+    lin = 0.5 * (qk[iv] + qk[iv + 1])
+    dev = np.linalg.norm(rp.ppoly_eval(pid, mid, knot_off, K, coef) - lin, axis=1)
+    # (per piece: the owners of its moving waypoint intervals, in order: its kept ones)
+    owner = np.concatenate([p.owner for p in P])[(rows[1:] - 1 - piece_of[1:])[iv]]
+    near = np.isin(_kinds(plan)[owner], _STROKE_KINDS)
+    pk = np.concatenate([p.press for p in P])[rows]
+    painted = near | pk[iv] | pk[iv + 1]
+    bad = ~painted & (dev > settings.air_tolerance)
+    check = np.flatnonzero(painted & (TCP_LEVER * dev > 0.2 * settings.blend_tolerance))
+    if len(check):
+        tk = np.concatenate([p.tcp for p in P])[rows]
+        a, b = tk[iv][check], tk[iv + 1][check]
+        ab = b - a
+        k0 = K[iv][check]
+        dk = (K[iv + 1] - K[iv])[check]
+        worst = np.zeros(len(check))
+        for f in (0.25, 0.5, 0.75):
+            x = _tcp_position(robot, rp.ppoly_eval(pid[check], k0 + f * dk, knot_off, K, coef))
+            u = np.clip(((x - a) * ab).sum(1) / np.maximum((ab * ab).sum(1), 1e-30), 0.0, 1.0)
+            worst = np.maximum(worst, np.linalg.norm(a + u[:, None] * ab - x, axis=1))
+        bad[check[worst > settings.blend_tolerance]] = True
+    # _turns of each piece's kept waypoints (0 at its ends)
+    d = np.diff(qk, axis=0)
+    n = np.linalg.norm(d, axis=1)
+    turn = np.zeros(len(qk))
+    ok = (n[:-1] > _DUPLICATE_STEP) & (n[1:] > _DUPLICATE_STEP)
+    u = d / np.maximum(n, 1e-300)[:, None]
+    cos = np.clip(np.einsum("ij,ij->i", u[:-1], u[1:]), -1.0, 1.0)
+    turn[1:-1] = np.where(ok, np.arccos(cos), 0.0)
+    turn[kstart[:-1]] = 0.0
+    turn[kstart[1:] - 1] = 0.0
+    g = iv[np.flatnonzero(bad)]  # failing intervals (from kept row g to g + 1)
+    j = np.where(turn[g] >= turn[g + 1], g, g + 1)
+    pj = piece_of[j]
+    inner = (j > kstart[pj]) & (j < kstart[pj + 1] - 1)
+    j, pj = j[inner], pj[inner]
+    local = rows[j] - first[pj]
+    split = np.split(local, np.searchsorted(pj, np.arange(1, len(P))))
+    for k, cuts in zip(sel, split, strict=True):
+        out[k] = np.unique(cuts).astype(int)
+    return out
+
+
 def _subdivide(piece: Piece, intervals: np.ndarray, base_T_canvas: np.ndarray) -> Piece:
     """``piece`` with a waypoint inserted in the middle of each of ``intervals`` (linear in
     joint space: the interpolation the planner's tracking tolerance is stated for); it is
@@ -1325,43 +1539,82 @@ def plan_pieces(
     whole = _concat(plan)
     base_T_canvas = plan.cell.base_T_canvas  # (a rotation from Euler angles on every call)
 
-    def refine(piece: Piece, depth: int) -> list[Piece]:
+    def refine(pieces: list[Piece], depth: int) -> list[tuple[Piece | None, list[Piece]]]:
+        """Per piece ``(piece, [])`` when it needs no cut (maybe subdivided), else
+        ``(None, parts)``, the parts to refine at ``depth + 1``. All pieces step by step
+        together (the blend check over all of them at once); each piece's steps depend
+        on it alone."""
+        out: list[tuple[Piece | None, list[Piece]] | None] = [None] * len(pieces)
+        work = list(pieces)
+        last_cuts: list[np.ndarray] = [np.zeros(0, dtype=int)] * len(pieces)
+        active = list(range(len(pieces)))
         for _ in range(16):
-            piece = replace(piece, spline=joint_path(piece.q))
-            cuts = (
-                _blend_cuts(piece, plan, robot, settings) if depth < 8 else np.zeros(0, dtype=int)
-            )
-            if len(cuts) == 0:
-                return [piece]
-            tcp_chord = np.linalg.norm(np.diff(piece.tcp, axis=0), axis=1)
-            q_chord = np.linalg.norm(np.diff(piece.q, axis=0), axis=1)
-            long = np.where(piece.press[1:] | piece.press[:-1], tcp_chord > MIN_CHORD,
-                            q_chord > MIN_AIR_CHORD)  # fmt: skip
-            # Halve the long intervals beside each turn (one side may already be short: a
-            # touch-down's steps below the paper are, the stroke's beside them are not).
-            before, after = long[cuts - 1], long[cuts]
-            if not (before | after).any():
+            for i in active:
+                work[i] = replace(work[i], spline=joint_path(work[i].q))
+            found = (
+                _blend_cuts_many([work[i] for i in active], plan, robot, settings)
+                if depth < 8 else [np.zeros(0, dtype=int)] * len(active)
+            )  # fmt: skip
+            again = []
+            for i, cuts in zip(active, found, strict=True):
+                piece = work[i]
+                if len(cuts) == 0:
+                    out[i] = (piece, [])
+                    continue
+                last_cuts[i] = cuts
+                tcp_chord = np.linalg.norm(np.diff(piece.tcp, axis=0), axis=1)
+                q_chord = np.linalg.norm(np.diff(piece.q, axis=0), axis=1)
+                long = np.where(piece.press[1:] | piece.press[:-1], tcp_chord > MIN_CHORD,
+                                q_chord > MIN_AIR_CHORD)  # fmt: skip
+                # Halve the long intervals beside each turn (one side may already be
+                # short: a touch-down's steps below the paper are, the stroke's are not).
+                before, after = long[cuts - 1], long[cuts]
+                if not (before | after).any():
+                    ends = np.concatenate(([0], cuts, [len(piece.q) - 1]))
+                    out[i] = (None, _split(piece, ends))
+                    continue
+                at = np.unique(np.concatenate((cuts[before] - 1, cuts[after])))
+                work[i] = _subdivide(piece, at, base_T_canvas)
+                again.append(i)
+            active = again
+            if not active:
                 break
-            at = np.unique(np.concatenate((cuts[before] - 1, cuts[after])))
-            piece = _subdivide(piece, at, base_T_canvas)
-        parts = _split(piece, np.concatenate(([0], cuts, [len(piece.q) - 1])))
-        return refine_all(parts, depth + 1)
+        for i in active:  # (16 subdivisions and still cut: the last cuts, as they were)
+            ends = np.concatenate(([0], last_cuts[i], [len(work[i].q) - 1]))
+            out[i] = (None, _split(work[i], ends))
+        assert all(o is not None for o in out)
+        return out  # type: ignore[return-value]
 
-    def refine_all(parts: list[Piece], depth: int) -> list[Piece]:
-        if not screen:
-            return [p for piece in parts for p in refine(piece, depth)]
+    def refine_all(parts: list[Piece], depth: int) -> list[list[Piece]]:
+        """Per part, the pieces it ends as. Level by level: the parts of every piece cut
+        at this depth are refined together at the next (each piece's refinement depends
+        on it alone, so the pieces and their order are those of refining depth first)."""
         # Most pieces need no cut: one batched check of all of them, with a margin; only
         # those it cannot clear go through refine() (so the result is the same as without
-        # it). The parts of a cut piece are screened the same way.
-        splines = screen_pieces(parts, plan, robot, settings)
-        out: list[Piece] = []
-        for piece, spline in zip(parts, splines, strict=True):
-            out.extend(
-                [replace(piece, spline=spline)] if spline is not None else refine(piece, depth)
-            )
+        # it). The parts of all cut pieces are screened the same way, at once.
+        splines = screen_pieces(parts, plan, robot, settings) if screen else [None] * len(parts)
+        out: list[list[Piece]] = []
+        children: list[Piece] = []
+        spans: dict[int, tuple[int, int]] = {}  # part -> its children
+        todo = [i for i, spline in enumerate(splines) if spline is None]
+        refined = dict(zip(todo, refine([parts[i] for i in todo], depth), strict=True))
+        for i, (piece, spline) in enumerate(zip(parts, splines, strict=True)):
+            if spline is not None:
+                out.append([replace(piece, spline=spline)])
+                continue
+            whole, sub = refined[i]
+            out.append([] if whole is None else [whole])
+            if whole is None:
+                spans[i] = (len(children), len(children) + len(sub))
+                children.extend(sub)
+        if children:
+            below = refine_all(children, depth + 1)
+            for i, (a, b) in spans.items():
+                out[i] = [p for c in below[a:b] for p in c]
         return out
 
-    return refine_all(_split(whole, _hard_cuts(whole, plan, settings)), 0)
+    parts = refine_all(_split(whole, _hard_cuts(whole, plan, settings)), 0)
+    return [p for part in parts for p in part]
 
 
 class _Precomputed(tcon.LinearConstraint):
@@ -1645,6 +1898,37 @@ def _piece_parts(
     return seg, path, knots, press, piece.owner[moving], piece.tcp[keep], static
 
 
+def _all_piece_parts(pieces: list[Piece], plan: JointPlan) -> list[tuple]:
+    """:func:`_piece_parts` of every piece, the array work over all pieces at once (the
+    same values: row norms, comparisons and ORs are per row)."""
+    if not pieces or any(p.spline is None for p in pieces):
+        return [_piece_parts(p, plan) for p in pieces]
+    sizes = np.array([len(p.q) for p in pieces])
+    first = np.concatenate(([0], np.cumsum(sizes)))
+    Q = np.concatenate([p.q for p in pieces])
+    keep = np.concatenate(([True], np.linalg.norm(np.diff(Q, axis=0), axis=1) > _DUPLICATE_STEP))
+    keep[first[:-1]] = True  # (a piece's first waypoint; the steps across pieces unused)
+    group = np.cumsum(keep) - 1  # knot of each waypoint, numbered over all pieces
+    press = np.zeros(int(group[-1]) + 1, dtype=bool)
+    np.logical_or.at(press, group, np.concatenate([p.press for p in pieces]))
+    kfirst = group[first[:-1]]
+    out = []
+    for j, piece in enumerate(pieces):
+        path, knots, _ = piece.spline  # type: ignore[misc]
+        a, b = int(first[j]), int(first[j + 1])
+        kp = keep[a:b]
+        moving = kp[1:]
+        owner0 = int(piece.owner[0])
+        seg0 = plan.segments[owner0]
+        seg = PathSegment(seg0.kind, seg0.stroke, piece.q, piece.tcp, piece.press)
+        pk = press[int(kfirst[j]) : int(kfirst[j]) + len(knots)]
+        static = None
+        if path is None:
+            static = replace(_static_profile(seg, knots, pk), owner=np.full(0, owner0))
+        out.append((seg, path, knots, pk, piece.owner[moving], piece.tcp[kp], static))
+    return out
+
+
 def retime_piece(
     piece: Piece,
     plan: JointPlan,
@@ -1857,12 +2141,16 @@ def retime_pieces(
     robot: RobotModel,
     settings: RetimeSettings,
     stats: dict[str, float] | None = None,
+    reuse: bool = True,
 ) -> list[SegmentProfile]:
     """:func:`planner.retime.retime_piece` of every piece (same constraints, grid and
     refinement), all pieces of a refinement round solved in one compiled call.
 
     ``stats``, when given, receives ``problems`` (moving pieces), ``rounds``, ``solves``
     (problems solved over all rounds), ``solved_gridpoints`` and ``gridpoints`` (final).
+    ``reuse``: a refined grid keeps the point data (spline, dynamics, speed bounds, all
+    pointwise) of its old gridpoints and computes only its new ones (False: all again;
+    the same numbers, a test).
 
     Raises:
         SegmentRetimingError: TOPP-RA found no parametrisation of a piece (the first one).
@@ -1873,8 +2161,9 @@ def retime_pieces(
     profiles: list[SegmentProfile | None] = [None] * len(pieces)
     items: list[_Item] = []
     prep = []
-    for k, piece in enumerate(pieces):
-        seg, path, knots, press, owner, tk, static = _piece_parts(piece, plan)
+    for k, (seg, path, knots, press, owner, tk, static) in enumerate(
+        _all_piece_parts(pieces, plan)
+    ):
         if path is None:
             profiles[k] = static
             continue
@@ -1892,9 +2181,9 @@ def retime_pieces(
     # its cubic coefficients rows knot_off[p] - p onwards (one interval fewer than knots).
     knot_off = np.concatenate(([0], np.cumsum(n_iv + 1))).astype(np.int64)
     knots = np.concatenate([kn for _, _, _, kn, *_ in prep])
-    coef = np.ascontiguousarray(
-        np.concatenate([np.transpose(pa.cspl.c, (1, 0, 2)) for _, _, pa, *_ in prep])
-    )
+    coefs = [_coefficients(pa) for _, _, pa, *_ in prep]
+    assert all(c is not None for c in coefs)  # (pieces' paths are _Spline: joint_path)
+    coef = np.ascontiguousarray(np.concatenate([np.transpose(c, (1, 0, 2)) for c in coefs]))  # type: ignore[arg-type]
     # Per knot interval of every piece (the rows of coef), as retime_piece sets them:
     # the grid's speed cap (zone speeds, landing) and the zone ends crossed.
     lo = np.arange(len(piv)) + piv  # interval row -> its first knot
@@ -1941,13 +2230,18 @@ def retime_pieces(
     levels_p = np.split(lev_s_all, lev_cut)
     policy = settings.grid
     batched = policy.fixed is None and policy.interval is not None
-    if batched:  # GridPolicy.gridpoints' density of all pieces at once (elementwise)
+    if batched:  # GridPolicy.gridpoints' density and spread of all pieces at once
         sd_knot = policy.knot_speed(qs_k, qss_k, (v_lim, a_lim))
-        rhos = np.split(policy.time_density(sd_knot[lo], sd_knot[lo + 1], cap_all), cut)
-        dks = np.split(dk, cut)
+        rho = policy.time_density(sd_knot[lo], sd_knot[lo + 1], cap_all)
+        weight = np.maximum(rho, policy.per_waypoint / dk) * dk  # (as GridPolicy.spread)
+        extra_off = np.concatenate(([0], lev_cut, [len(lev_s_all)])).astype(np.int64)
+        grids, grid_off = rp.spread_grids(
+            knots, knot_off, weight, policy.per_waypoint > 0, policy.min_intervals,
+            policy.max_intervals, np.ascontiguousarray(lev_s_all), extra_off, _EXTRA_GAP,
+        )  # fmt: skip
     for j, (k, seg, path, kn, press, owner, _) in enumerate(prep):
         if batched:
-            grid = _with_extra(settings, policy.spread(kn, dks[j], rhos[j]), levels_p[j])
+            grid = grids[grid_off[j] : grid_off[j + 1]]
         else:
             sl = slice(int(knot_off[j]), int(knot_off[j + 1]))
             derivs = (qs_k[sl], qss_k[sl])
@@ -1955,16 +2249,11 @@ def retime_pieces(
         items.append(_Item(k, seg, path, kn, press, owner, grid))
     owner_all = np.concatenate([it.owner for it in items])
     row0 = knot_off[:-1] - np.arange(len(items))
-    active = np.arange(len(items))
-    counts = {"problems": len(items), "rounds": 0, "solves": 0, "solved_gridpoints": 0}
-    for _ in range(_REFINE_ROUNDS + 1):
-        lens = np.array([len(items[i].grid) for i in active])
-        counts["rounds"] += 1
-        counts["solves"] += len(active)
-        counts["solved_gridpoints"] += int(lens.sum())
-        off = np.concatenate(([0], np.cumsum(lens))).astype(np.int64)
-        s = np.concatenate([items[i].grid for i in active])
-        pid = np.repeat(active, lens).astype(np.int64)
+
+    def point_data(pid: np.ndarray, s: np.ndarray) -> tuple[np.ndarray, ...]:
+        """Everything TOPP-RA needs at gridpoints ``s`` of items ``pid``, pointwise (so a
+        refined grid only computes its new points): ``q'``, ``q''``, the torque rows
+        ``a, b, c``, the TCP rows (zero off paint) and ``x_max``."""
         q, qs, qss, right, left = rp.spline_eval(pid, s, knot_off, knots, coef)
         p, ps, pss, ta, tb, tc = rp.path_dynamics(tables, q, qs, qss)
         own_r, own_l = owner_all[row0[pid] + right], owner_all[row0[pid] + left]
@@ -1976,9 +2265,27 @@ def retime_pieces(
             x_vel = np.min((v_lim / np.abs(qs)) ** 2, axis=1)
         x_tcp = v**2 / np.maximum(np.einsum("ij,ij->i", ps, ps), 1e-300)
         xmax = np.minimum(_landing_xmax(x_tcp, ps, sides, plan, settings), x_vel)
-        tcp_rows = (np.where(paint[:, None], ps, 0.0), np.where(paint[:, None], pss, 0.0))
+        tcp_ps, tcp_pss = np.where(paint[:, None], ps, 0.0), np.where(paint[:, None], pss, 0.0)
+        return qs, qss, ta, tb, tc, tcp_ps, tcp_pss, xmax
+
+    # The gridpoints of the active items, concatenated in item order (item active[j] at
+    # off[j] : off[j + 1]), and their point data.
+    active = np.arange(len(items))
+    lens = np.array([len(it.grid) for it in items])
+    s = np.concatenate([it.grid for it in items])
+    pid = np.repeat(active, lens).astype(np.int64)
+    data = point_data(pid, s)
+    best_w = np.full(len(items), np.nan)  # worst excess ratio of each item's best profile
+    has_best = np.zeros(len(items), dtype=bool)
+    counts = {"problems": len(items), "rounds": 0, "solves": 0, "solved_gridpoints": 0}
+    for rnd in range(_REFINE_ROUNDS + 1):
+        counts["rounds"] += 1
+        counts["solves"] += len(active)
+        counts["solved_gridpoints"] += int(lens.sum())
+        off = np.concatenate(([0], np.cumsum(lens))).astype(np.int64)
+        qs, qss, ta, tb, tc, tcp_ps, tcp_pss, xmax = data
         x, status = rp.topp_batch(
-            off, s, qs, qss, (ta, tb, tc), tcp_rows, xmax, a_lim, tau_lim,
+            off, s, qs, qss, (ta, tb, tc), (tcp_ps, tcp_pss), xmax, a_lim, tau_lim,
             settings.tcp_acceleration,
         )  # fmt: skip
         failed = np.flatnonzero(status >= 0)
@@ -1995,52 +2302,98 @@ def retime_pieces(
         sd_all[off[:-1]] = 0.0  # rest to rest
         sd_all[off[1:] - 1] = 0.0
         worst_all = np.maximum.reduceat(ratio, off[:-1])  # (a piece's last entry is 0)
-        again = []
-        for j, i in enumerate(active.tolist()):
-            it = items[i]
-            worst = float(worst_all[j])
-            if it.best is None or worst < it.best[2]:
-                it.best = (it.grid, sd_all[off[j] : off[j + 1]], worst)
-            if worst <= 1.0 + _LIMIT_SLACK:
-                continue
-            grid = it.grid
-            bad = np.flatnonzero(ratio[off[j] : off[j + 1] - 1] > 1.0 + _LIMIT_SLACK)
-            bad = np.unique(np.clip(np.concatenate((bad - 1, bad, bad + 1)), 0, len(grid) - 2))
-            bad = bad[np.diff(grid)[bad] > _MIN_STEP]
-            if len(bad) == 0:
-                continue
-            f = np.array([0.25, 0.5, 0.75])
-            it.grid = np.union1d(grid, (grid[bad, None] + f * np.diff(grid)[bad, None]).ravel())
-            again.append(i)
-        if not again:
+        better = ~has_best[active] | (worst_all < best_w[active])
+        for j in np.flatnonzero(better).tolist():
+            items[int(active[j])].best = (s[off[j] : off[j + 1]], sd_all[off[j] : off[j + 1]],
+                                          float(worst_all[j]))  # fmt: skip
+        has_best[active[better]] = True
+        best_w[active[better]] = worst_all[better]
+        if rnd == _REFINE_ROUNDS:
             break
-        active = np.array(again)
+        refined = _refined_grids(s, pid, off, ratio)
+        if refined is None:
+            break
+        s, pid, src = refined
+        if reuse:
+            new = src < 0
+            data = tuple(
+                _gather(a, src, new, b)
+                for a, b in zip(data, point_data(pid[new], s[new]), strict=True)
+            )
+        else:
+            data = point_data(pid, s)
+        active = np.unique(pid)
+        lens = np.bincount(np.searchsorted(active, pid), minlength=len(active))
     if stats is not None:
         stats.update({k: float(v) for k, v in counts.items()})
         stats["gridpoints"] = float(sum(len(it.best[0]) for it in items if it.best is not None))
-    for it in items:
-        assert it.best is not None
-        grid, sd, worst = it.best
-        # constant path acceleration per interval, exactly consistent with sd
-        sdd = (sd[1:] ** 2 - sd[:-1] ** 2) / (2.0 * np.diff(grid))
-        ts = _times(grid, sd)
-        if not np.isfinite(ts[-1]):
+    # Every item's best profile at once: constant path acceleration per interval, exactly
+    # consistent with sd, and the times (as _times, one running sum per item).
+    bests = [it.best for it in items if it.best is not None]
+    assert len(bests) == len(items)
+    grid = np.concatenate([b[0] for b in bests])
+    sd = np.concatenate([b[1] for b in bests])
+    goff = np.concatenate(([0], np.cumsum([len(b[0]) for b in bests]))).astype(np.int64)
+    ds = np.diff(grid)
+    sdd = (sd[1:] ** 2 - sd[:-1] ** 2) / (2.0 * ds)  # (entries across two items: unused)
+    denom = sd[:-1] + sd[1:]
+    with np.errstate(divide="ignore"):
+        dts = np.where(denom > 0, 2.0 * ds / denom, np.inf)
+    ts = rp.segment_cumsum(dts, goff)
+    for j, it in enumerate(items):
+        a, b = int(goff[j]), int(goff[j + 1])
+        if not np.isfinite(ts[b - 1]):
             raise SegmentRetimingError(
                 int(it.owner[0]), it.seg.kind, "path velocity vanishes inside the segment"
             )
-        _report_excess(int(it.owner[0]), worst)
+        _report_excess(int(it.owner[0]), bests[j][2])
         profiles[it.index] = SegmentProfile(
-            it.seg,
-            it.path,
-            it.knots,
-            it.press,
-            grid,
-            sd,
-            sdd,
-            ts,
-            it.owner,
-        )
+            it.seg, it.path, it.knots, it.press, bests[j][0], bests[j][1], sdd[a : b - 1],
+            ts[a:b], it.owner,
+        )  # fmt: skip
     return profiles  # type: ignore[return-value]
+
+
+def _gather(old: np.ndarray, src: np.ndarray, new: np.ndarray, fresh: np.ndarray) -> np.ndarray:
+    """Rows ``old[src]``, with ``fresh`` (in order) where ``new`` (``src < 0``)."""
+    f = np.ascontiguousarray
+    if old.ndim == 1:
+        return rp.gather_rows(f(old[:, None]), src, f(fresh[:, None]))[:, 0]
+    return rp.gather_rows(f(old), src, f(fresh))
+
+
+def _refined_grids(
+    s: np.ndarray, pid: np.ndarray, off: np.ndarray, ratio: np.ndarray
+) -> tuple[np.ndarray, np.ndarray, np.ndarray] | None:
+    """The next refinement round's grids of the items whose profiles exceed a limit.
+
+    ``s``: the gridpoints of all items of this round, item ``pid[g]``, item ``j``'s at
+    ``off[j] : off[j + 1]``; ``ratio``: :func:`planner.retime_pass.overshoot_batch`'s
+    excess per grid interval. Every interval with ``ratio > 1 + _LIMIT_SLACK`` and its
+    neighbours (within the item), when longer than ``_MIN_STEP``, gets gridpoints at its
+    quarters; an item's new grid is ``np.union1d`` of its grid and those. Returns
+    ``(s, pid, src)`` over the refined items only (same order), ``src`` the index in this
+    round's arrays of an old gridpoint, -1 for a new one; None when nothing is refined.
+    """
+    lens = np.diff(off)
+    bad = np.flatnonzero(ratio > 1.0 + _LIMIT_SLACK)
+    j = np.searchsorted(off, bad, side="right") - 1
+    local = np.clip(bad[:, None] - off[j, None] + np.array([-1, 0, 1]), 0, lens[j, None] - 2)
+    bad = np.unique((local + off[j, None]).ravel())
+    bad = bad[s[bad + 1] - s[bad] > _MIN_STEP]  # (bad + 1: the same item's next gridpoint)
+    if len(bad) == 0:
+        return None
+    new_s = (s[bad, None] + np.array([0.25, 0.5, 0.75]) * (s[bad + 1] - s[bad])[:, None]).ravel()
+    old = np.flatnonzero(np.isin(pid, np.unique(pid[bad])))
+    all_s = np.concatenate((s[old], new_s))
+    all_pid = np.concatenate((pid[old], np.repeat(pid[bad], 3)))
+    order = np.lexsort((all_s, all_pid))  # (stable: an old point before an equal new one)
+    all_s, all_pid = all_s[order], all_pid[order]
+    first = np.ones(len(order), dtype=bool)
+    first[1:] = (all_s[1:] != all_s[:-1]) | (all_pid[1:] != all_pid[:-1])
+    order = order[first]
+    src = np.where(order < len(old), old[np.minimum(order, len(old) - 1)], -1)
+    return all_s[first], all_pid[first], src
 
 
 def screen_pieces(

@@ -50,12 +50,18 @@ if TYPE_CHECKING:
 __all__ = [
     "RobotTables",
     "cubic_coefficients",
+    "gather_rows",
     "inverse_dynamics",
     "not_a_knot_slopes",
     "overshoot_batch",
     "path_dynamics",
+    "ppoly_eval",
+    "press_batch",
+    "segment_cumsum",
     "spline_eval",
+    "spread_grids",
     "tcp_positions",
+    "time_at_batch",
     "topp_batch",
 ]
 
@@ -106,15 +112,19 @@ class RobotTables:
         )
 
 
-_TABLES: dict[int, RobotTables] = {}
+_TABLES: dict[int, tuple[object, RobotTables]] = {}
 
 
 def tables_for(robot: RobotModel) -> RobotTables:
-    """:meth:`RobotTables.of`, cached per model object."""
+    """:meth:`RobotTables.of`, cached per model object (the entry holds the model: an id
+    alone is reused by a later model once the first is freed, and a robot with another
+    brush or payload then got the old tables)."""
     key = id(robot.model)
-    if key not in _TABLES:
-        _TABLES[key] = RobotTables.of(robot)
-    return _TABLES[key]
+    hit = _TABLES.get(key)
+    if hit is None or hit[0] is not robot.model:
+        hit = (robot.model, RobotTables.of(robot))
+        _TABLES[key] = hit
+    return hit[1]
 
 
 # -- splines through waypoints --------------------------------------------------------------
@@ -457,6 +467,157 @@ def spline_eval(pid, s, knot_off, knots, coef):
     return q, qs, qss, right, left
 
 
+@nb.njit(cache=True)
+def gather_rows(old, src, fresh):
+    """Rows ``old[src[i]]``, and where ``src[i] < 0`` the next row of ``fresh`` (2-D)."""
+    out = np.empty((len(src), old.shape[1]))
+    k = 0
+    for i in range(len(src)):
+        if src[i] >= 0:
+            out[i, :] = old[src[i], :]
+        else:
+            out[i, :] = fresh[k, :]
+            k += 1
+    return out
+
+
+@nb.njit(cache=True)
+def segment_cumsum(x, off):
+    """Per segment ``p`` (entries ``off[p] : off[p + 1]`` of the output, one more than of
+    ``x``: ``x[off[p] : off[p + 1] - 1]`` are its steps, ``x[off[p + 1] - 1]`` lies between
+    two segments and is skipped), ``concatenate(([0], cumsum(steps)))``: the same
+    left-to-right sums as ``np.cumsum``."""
+    out = np.empty(off[-1])
+    for p in range(len(off) - 1):
+        a, b = off[p], off[p + 1]
+        out[a] = 0.0
+        acc = 0.0
+        for i in range(a, b - 1):
+            acc = x[i] if i == a else acc + x[i]
+            out[i + 1] = acc
+    return out
+
+
+@nb.njit(cache=True)
+def _sorted_unique(a):
+    """``np.unique`` of a float array without NaN (sorted, exact duplicates once)."""
+    a = np.sort(a)
+    keep = np.ones(len(a), dtype=np.bool_)
+    for i in range(1, len(a)):
+        keep[i] = a[i] != a[i - 1]
+    return a[keep]
+
+
+@nb.njit(cache=True)
+def _interp(x, xp, fp):
+    """``np.interp(x, xp, fp)`` for ``x`` within ``[xp[0], xp[-1]]`` and increasing ``xp``,
+    with numpy's arithmetic (``slope (x - xp_j) + fp_j``, exact at the knots)."""
+    out = np.empty(len(x))
+    n = len(xp)
+    for i in range(len(x)):
+        v = x[i]
+        j = np.searchsorted(xp, v, side="right") - 1  # last j with xp[j] <= v
+        if j < 0:
+            out[i] = fp[0]
+        elif j >= n - 1:
+            out[i] = fp[n - 1]
+        elif xp[j] == v:
+            out[i] = fp[j]
+        else:
+            slope = (fp[j + 1] - fp[j]) / (xp[j + 1] - xp[j])
+            out[i] = slope * (v - xp[j]) + fp[j]
+    return out
+
+
+@nb.njit(cache=True)
+def spread_grids(knots, knot_off, weight, union, min_iv, max_iv, extra, extra_off, extra_tol):
+    """The first TOPP-RA grid of every piece, as ``GridPolicy.spread`` and then
+    ``planner.retime._with_extra`` make it one piece at a time (the same operations).
+
+    Piece ``p``'s knots are ``knots[knot_off[p] : knot_off[p + 1]]``, ``weight`` per knot
+    interval (one fewer per piece) the gridpoints it wants (``max(rho, per_waypoint / ds)
+    ds``): ``n`` intervals (the weights' sum rounded up, clipped to ``[min_iv, max_iv]``)
+    spread evenly over their running sum; with ``union`` the knots join the grid and a
+    point within ``1e-9`` of the length after the previous one is dropped; the ends are
+    exactly 0 and the length. Then the ``extra`` points ``extra[extra_off[p] :
+    extra_off[p + 1]]`` inside the path farther than ``extra_tol`` times the length from
+    the grid join it. Returns ``(grid, grid_off)``, concatenated."""
+    P = len(knot_off) - 1
+    parts = []
+    total = 0
+    for p in range(P):
+        lo, hi = knot_off[p], knot_off[p + 1]
+        kn = knots[lo:hi]
+        w = weight[lo - p : hi - p - 1]
+        cum = np.empty(len(kn))
+        cum[0] = 0.0
+        acc = 0.0
+        for i in range(len(w)):
+            acc = w[i] if i == 0 else acc + w[i]
+            cum[i + 1] = acc
+        s_end = kn[-1]
+        n = int(math.ceil(cum[-1] - 1e-9))
+        n = min(max(n, min_iv), max_iv)
+        step = cum[-1] / n
+        x = np.empty(n + 1)
+        for i in range(n + 1):
+            x[i] = i * step + 0.0
+        x[n] = cum[-1]
+        grid = _interp(x, cum, kn)
+        if union:
+            u = _sorted_unique(np.concatenate((grid, kn)))
+            keep = np.ones(len(u), dtype=np.bool_)
+            tol = 1e-9 * max(s_end, 1e-9)
+            for i in range(1, len(u)):
+                keep[i] = u[i] - u[i - 1] > tol
+            grid = u[keep]
+        grid[0] = 0.0
+        grid[-1] = s_end
+        e = extra[extra_off[p] : extra_off[p + 1]]
+        if len(e):
+            e = e[(e > 0.0) & (e < grid[-1])]
+            add = np.ones(len(e), dtype=np.bool_)
+            for i in range(len(e)):
+                j = min(max(np.searchsorted(grid, e[i]), 1), len(grid) - 1)
+                gap = min(e[i] - grid[j - 1], grid[j] - e[i])
+                add[i] = gap > extra_tol * grid[-1]
+            grid = _sorted_unique(np.concatenate((grid, e[add])))
+        parts.append(grid)
+        total += len(grid)
+    out = np.empty(total)
+    off = np.zeros(P + 1, dtype=np.int64)
+    for p in range(P):
+        off[p + 1] = off[p] + len(parts[p])
+        out[off[p] : off[p + 1]] = parts[p]
+    return out, off
+
+
+@nb.njit(cache=True)
+def ppoly_eval(pid, s, knot_off, knots, coef):
+    """``q(s[k])`` of piece ``pid[k]``'s cubic (tables as :func:`spline_eval`) with
+    ``scipy.interpolate.PPoly``'s arithmetic (the power sum ``c_3 + c_2 d + c_1 d^2 + c_0
+    d^3`` term by term, ``d = s - x_i``; its interval search, ends extrapolated), so the
+    values equal the profile splines' own ``path(s)`` bit for bit (a test)."""
+    n = len(s)
+    K = coef.shape[1]
+    q = np.empty((n, coef.shape[2]))
+    for k in range(n):
+        lo = knot_off[pid[k]]
+        m = knot_off[pid[k] + 1] - lo
+        r = _interval(knots, lo, m, s[k], False)
+        iv = lo - pid[k] + r
+        d = s[k] - knots[lo + r]
+        for j in range(coef.shape[2]):
+            res = 0.0
+            z = 1.0
+            for kp in range(K):
+                res = res + coef[iv, K - kp - 1, j] * z * 1.0
+                if kp < K - 1:
+                    z *= d
+            q[k, j] = res
+    return q
+
+
 # -- TOPP-RA -------------------------------------------------------------------------------
 
 #: Most rows of one stage's LP: 2 sides x (6 joint accelerations + 6 torques + 3 TCP axes)
@@ -716,6 +877,66 @@ def overshoot_batch(off, pid, s, x, knot_off, knots, coef, v_lim, a_lim):
                 worst = max(worst, max(abs(f0), abs(f1), abs(fv)) / a_lim[j])
             ratio[g] = worst
     return ratio
+
+
+@nb.njit(cache=True)
+def time_at_batch(pid, s, goff, grid, sd, sdd, ts):
+    """``planner.retime._time_at`` of many profiles: the time profile ``pid[k]`` reaches
+    ``s[k]``, profile ``p``'s gridpoints ``grid``, ``sd``, ``ts`` at ``goff[p] :
+    goff[p + 1]`` and its ``sdd`` one fewer (rows ``goff[p] - p`` on); the same operations.
+    """
+    n = len(s)
+    out = np.empty(n)
+    for k in range(n):
+        p = pid[k]
+        g0 = goff[p]
+        i = g0 + _interval(grid, g0, goff[p + 1] - g0, s[k], False)
+        ds = max(s[k] - grid[i], 0.0)
+        v = sd[i]
+        root = math.sqrt(max(v * v + 2.0 * sdd[i - p] * ds, 0.0))
+        tau = 2.0 * ds / (v + root) if v + root > 0 else 0.0
+        out[k] = min(ts[i] + tau, ts[i + 1])
+    return out
+
+
+@nb.njit(cache=True)
+def press_batch(pid, s, koff, knots, press):
+    """The waypoint part of ``planner.retime.SegmentProfile.pressed`` for many profiles
+    (profile ``p``'s knots and 0/1 press flags at ``koff[p] : koff[p + 1]``, at least two):
+    ``(out, near, iv)``: pressed outright (the flags' interpolant ``>= 1 - 1e-12``), in
+    or next to a touch-down or lift-off interval (interpolant ``> 1e-12``, or a pressed
+    knot one before or two after the interval when a profile has more than two knots),
+    and the knot interval of ``s`` (``np.searchsorted`` right minus one, clipped)."""
+    n = len(s)
+    out = np.empty(n, dtype=np.bool_)
+    near = np.empty(n, dtype=np.bool_)
+    iv = np.empty(n, dtype=np.int64)
+    for k in range(n):
+        p = pid[k]
+        lo = koff[p]
+        m = koff[p + 1] - lo
+        x = s[k]
+        r = _interval(knots, lo, m, x, False)
+        iv[k] = r
+        # np.interp(x, knots, press): numpy's arithmetic (exact at a knot, ends clamped)
+        if x < knots[lo]:
+            value = press[lo]
+        elif x >= knots[lo + m - 1]:
+            value = press[lo + m - 1]
+        elif knots[lo + r] == x:
+            value = press[lo + r]
+        else:
+            slope = (press[lo + r + 1] - press[lo + r]) / (knots[lo + r + 1] - knots[lo + r])
+            value = slope * (x - knots[lo + r]) + press[lo + r]
+        out[k] = value >= 1.0 - 1e-12
+        nk = value > 1e-12
+        if m > 2:
+            if r >= 1 and press[lo + r - 1] > 0.5:
+                nk = True
+            if r + 2 <= m - 1 and press[lo + r + 2] > 0.5:
+                nk = True
+        near[k] = nk
+    return out, near, iv
 
 
 @nb.njit(cache=True)

@@ -173,11 +173,21 @@ def test_screened_cutting_equals_the_per_piece_cutting(wave: tuple) -> None:
     corners = plan_from_strokes(
         robot_for(cell), cell, [np.array([[0.10, 0.15], [0.12, 0.05], [0.20, 0.06]])]
     )
-    for plan in (wave[0], corners):
-        settings = RetimeSettings()
+    zigzag = plan_from_strokes(  # (moving touch-downs: pieces cut again at depth 1)
+        robot_for(cell), cell, [np.array([[0.10 + 0.004 * i, 0.10 + 0.003 * (i % 2)]
+                                          for i in range(12)])]
+    )  # fmt: skip
+    for plan, touchdown in ((wave[0], "rest"), (corners, "rest"), (zigzag, "moving")):
+        settings = RetimeSettings(touchdown=touchdown)
         exact = plan_pieces(plan, wave[1], settings, screen=False)
         screened = plan_pieces(plan, wave[1], settings)
         assert len(exact) == len(screened)
+        # in path order (the cutting goes level by level): each piece starts where the
+        # one before ends, and they cover the plan's waypoints from its start to its end
+        for a, b in zip(screened[:-1], screened[1:], strict=True):
+            np.testing.assert_array_equal(a.q[-1], b.q[0])
+        np.testing.assert_array_equal(screened[0].q[0], plan.segments[0].q[0])
+        np.testing.assert_array_equal(screened[-1].q[-1], plan.segments[-1].q[-1])
         moving = 0
         for a, b in zip(exact, screened, strict=True):
             for name in ("q", "tcp", "press", "owner"):
@@ -189,3 +199,200 @@ def test_screened_cutting_equals_the_per_piece_cutting(wave: tuple) -> None:
                 np.testing.assert_allclose(cb, ca, rtol=0, atol=1e-12 * np.abs(ca).max())
                 moving += 1
         assert moving > 0
+
+
+def test_refined_grids_equal_the_per_piece_rule() -> None:
+    # The batched refinement step against the per-piece rule it replaces: per item, the
+    # intervals above the limit and their neighbours, if longer than _MIN_STEP, quartered,
+    # the new grid np.union1d of the old one and those points; old points keep their index.
+    rng = np.random.default_rng(5)
+    grids = [np.sort(rng.uniform(0.0, 1.0, n)) for n in (2, 5, 40, 3, 17, 9)]
+    grids[4][5] = grids[4][4] + 1e-7  # an interval too short to split
+    off = np.concatenate(([0], np.cumsum([len(g) for g in grids])))
+    s = np.concatenate(grids)
+    pid = np.repeat(np.arange(len(grids)), [len(g) for g in grids])
+    ratio = np.where(rng.uniform(size=len(s)) < 0.2, 1.5, 0.5)
+    ratio[off[1:] - 1] = 0.0  # (a piece's last entry)
+    ratio[off[4] + 4] = 2.0
+    ratio[off[3] : off[4]] = 0.5  # an item that needs nothing
+    refined = rt._refined_grids(s, pid, off, ratio)
+    assert refined is not None
+    s_new, pid_new, src = refined
+    f = np.array([0.25, 0.5, 0.75])
+    for j, grid in enumerate(grids):
+        r = ratio[off[j] : off[j + 1] - 1]
+        bad = np.flatnonzero(r > 1.0 + rt._LIMIT_SLACK)
+        bad = np.unique(np.clip(np.concatenate((bad - 1, bad, bad + 1)), 0, len(grid) - 2))
+        bad = bad[np.diff(grid)[bad] > rt._MIN_STEP]
+        mine = s_new[pid_new == j]
+        if len(bad) == 0:
+            assert len(mine) == 0
+            continue
+        ref = np.union1d(grid, (grid[bad, None] + f * np.diff(grid)[bad, None]).ravel())
+        np.testing.assert_array_equal(mine, ref)
+        k = src[pid_new == j]
+        old = k >= 0
+        np.testing.assert_array_equal(s[k[old]], mine[old])
+        assert old.sum() == len(grid)
+    assert rt._refined_grids(s, pid, off, np.zeros(len(s))) is None
+
+
+def test_refinement_reusing_point_data_equals_recomputing_it(wave: tuple) -> None:
+    # retime_pieces computes only the new gridpoints of a refined grid: the same profiles,
+    # bit for bit, as computing every gridpoint again; and batched over all pieces as one
+    # piece at a time.
+    plan, robot = wave
+    settings = RetimeSettings(workers=1, solver="compiled")
+    pieces = plan_pieces(plan, robot, settings)
+    stats: dict[str, float] = {}
+    reused = rt.retime_pieces(pieces, plan, robot, settings, stats)
+    assert stats["rounds"] > 1
+    again = rt.retime_pieces(pieces, plan, robot, settings, reuse=False)
+    single = [rt.retime_pieces([p], plan, robot, settings)[0] for p in pieces]
+    for a, b, c in zip(reused, again, single, strict=True):
+        for name in ("grid", "sd", "sdd", "ts"):
+            np.testing.assert_array_equal(getattr(a, name), getattr(b, name))
+            np.testing.assert_array_equal(getattr(a, name), getattr(c, name))
+
+
+def test_tables_follow_the_model_not_its_id() -> None:
+    # tables_for caches per model object; a model freed and another allocated (often at the
+    # same address) must get its own tables (a stale entry gave a heavier payload's robot
+    # the old masses, and the torque rows were wrong).
+    for mass in (0.2, 1.5, 0.7, 2.0):
+        robot = RobotModel(payload_mass=mass)
+        got = rp.tables_for(robot)
+        np.testing.assert_array_equal(got.mass, rp.RobotTables.of(robot).mass)
+        del robot
+
+
+@pytest.mark.parametrize("per_waypoint", [1.0, 0.0])
+def test_spread_grids_equal_the_per_piece_spread(per_waypoint: float) -> None:
+    # The batched first grids (retime_pass.spread_grids) against GridPolicy.spread and
+    # _with_extra, one piece at a time: bit-equal (the same operations).
+    rng = np.random.default_rng(11)
+    policy = rt.GridPolicy(per_waypoint=per_waypoint)
+    settings = RetimeSettings(grid=policy)
+    knots, rhos, extras = [], [], []
+    for n in (2, 3, 9, 60, 200, 5):
+        kn = np.concatenate(([0.0], np.cumsum(rng.uniform(1e-4, 0.05, n - 1))))
+        knots.append(kn)
+        rhos.append(rng.uniform(1.0, 3e3, n - 1))
+        e = rng.uniform(-0.01, kn[-1] + 0.01, rng.integers(0, 4))
+        if n == 60:  # one right on a knot, one within the gap tolerance of another
+            e = np.concatenate((e, [kn[7], kn[20] + 1e-9]))
+        extras.append(e)
+    knot_off = np.concatenate(([0], np.cumsum([len(k) for k in knots]))).astype(np.int64)
+    extra_off = np.concatenate(([0], np.cumsum([len(e) for e in extras]))).astype(np.int64)
+    all_knots = np.concatenate(knots)
+    ds = np.concatenate([np.diff(k) for k in knots])
+    weight = np.maximum(np.concatenate(rhos), per_waypoint / ds) * ds
+    grids, off = rp.spread_grids(
+        all_knots, knot_off, weight, per_waypoint > 0, policy.min_intervals,
+        policy.max_intervals, np.concatenate(extras), extra_off, rt._EXTRA_GAP,
+    )  # fmt: skip
+    for j, (kn, rho, e) in enumerate(zip(knots, rhos, extras, strict=True)):
+        ref = rt._with_extra(settings, policy.spread(kn, np.diff(kn), rho), e)
+        np.testing.assert_array_equal(grids[off[j] : off[j + 1]], ref)
+
+
+@pytest.mark.parametrize("touchdown", ["rest", "moving"])
+def test_batched_sampling_equals_the_per_profile_loop(
+    wave: tuple, monkeypatch: pytest.MonkeyPatch, touchdown: str
+) -> None:
+    # sample_profiles' batched spans and stroke labels (time_at_batch, press_batch)
+    # against its per-profile loop (_time_at, SegmentProfile.pressed): bit-equal.
+    plan, robot = wave
+    settings = RetimeSettings(workers=1, solver="compiled", touchdown=touchdown)
+    batched = retime(plan, robot, settings)
+    monkeypatch.setattr(
+        rt, "_batched_spans_and_labels", lambda profiles, *a: ([], np.zeros(len(profiles), bool))
+    )
+    looped = retime(plan, robot, settings)
+    for name in ("t", "q", "qd", "qdd", "tau", "stroke"):
+        np.testing.assert_array_equal(getattr(batched, name), getattr(looped, name))
+    assert batched.segments == looped.segments
+    assert (batched.stroke >= 0).any() and (batched.stroke < 0).any()
+
+
+def test_segment_cumsum_equals_numpys_per_segment() -> None:
+    # The times of all profiles in one pass: per segment [0, cumsum(steps)], bit-equal.
+    rng = np.random.default_rng(2)
+    sizes = [2, 1, 7, 300, 3]
+    steps = [rng.uniform(1e-4, 1.0, n - 1) for n in sizes]
+    off = np.concatenate(([0], np.cumsum(sizes))).astype(np.int64)
+    x = np.concatenate([np.append(st, rng.uniform()) for st in steps])[:-1]  # (+ a junk gap)
+    out = rp.segment_cumsum(x, off)
+    for j, st in enumerate(steps):
+        np.testing.assert_array_equal(
+            out[off[j] : off[j + 1]], np.concatenate(([0.0], np.cumsum(st)))
+        )
+
+
+def test_all_piece_parts_equal_the_per_piece_set_up(wave: tuple) -> None:
+    # The pieces' set-up for the compiled pass, all at once, against _piece_parts per piece.
+    plan, robot = wave
+    pieces = plan_pieces(plan, robot, RetimeSettings())
+    static = rt.Piece(np.repeat(pieces[0].q[:1], 3, axis=0), pieces[0].tcp[:3],
+                      pieces[0].press[:3], pieces[0].owner[:2])  # fmt: skip
+    pieces = [*pieces, replace(static, spline=rt.joint_path(static.q))]
+    batched = rt._all_piece_parts(pieces, plan)
+    for piece, got in zip(pieces, batched, strict=True):
+        ref = rt._piece_parts(piece, plan)
+        assert (got[0].kind, got[0].stroke) == (ref[0].kind, ref[0].stroke)
+        for f in ("q", "tcp", "press"):
+            np.testing.assert_array_equal(getattr(got[0], f), getattr(ref[0], f))
+        assert got[1] is ref[1]
+        for a, b in zip(got[2:6], ref[2:6], strict=True):
+            np.testing.assert_array_equal(a, b)
+        assert (got[6] is None) == (ref[6] is None)
+    assert batched[-1][1] is None and batched[-1][6] is not None
+
+
+def test_segments_that_do_not_meet_are_named(wave: tuple) -> None:
+    # The junction check (all junctions at once): the first gap above junction_tol.
+    plan, robot = wave
+    segs = list(plan.segments)
+    for k in (2, len(segs) - 1):
+        moved = list(segs)
+        g = moved[k]
+        moved[k] = type(g)(g.kind, g.stroke, g.q + 0.01, g.tcp, g.press)
+        bad = replace(plan, segments=tuple(moved))
+        with pytest.raises(
+            SegmentRetimingError, match=rf"segment {k} .*rad away from where segment {k - 1}"
+        ):
+            retime(bad, robot, RetimeSettings(workers=1))
+
+
+def test_blend_cuts_of_many_pieces_equal_the_per_piece_check(wave: tuple) -> None:
+    # The cutting's blend check over many pieces at once against _blend_cuts per piece, on
+    # the first pieces of plans whose splines stray (moving touch-downs, a zigzag), and the
+    # spline evaluation it uses against scipy's (bit-equal: the same arithmetic).
+    from benchmarks.bench_retime import plan_from_strokes, robot_for
+    from robot.cell import default_cell
+
+    cell = default_cell()
+    zigzag = plan_from_strokes(
+        robot_for(cell), cell, [np.array([[0.10 + 0.004 * i, 0.10 + 0.003 * (i % 2)]
+                                          for i in range(12)])]
+    )  # fmt: skip
+    robot = wave[1]
+    n_cuts = 0
+    for plan in (wave[0], zigzag):
+        settings = RetimeSettings(touchdown="moving", blend_tolerance=2e-5)
+        whole = rt._concat(plan)
+        parts = rt._split(whole, rt._hard_cuts(whole, plan, settings))
+        parts = [replace(p, spline=rt.joint_path(p.q)) for p in parts]
+        many = rt._blend_cuts_many(parts, plan, robot, settings)
+        for piece, cuts in zip(parts, many, strict=True):
+            np.testing.assert_array_equal(cuts, rt._blend_cuts(piece, plan, robot, settings))
+            n_cuts += len(cuts)
+            path, knots, _ = piece.spline  # type: ignore[misc]
+            if path is None:
+                continue
+            s = np.concatenate((knots, 0.5 * (knots[:-1] + knots[1:]), [knots[-1] * 0.3]))
+            koff = np.array([0, len(knots)], dtype=np.int64)
+            coef = np.ascontiguousarray(np.transpose(path.coef, (1, 0, 2)))
+            ours = rp.ppoly_eval(np.zeros(len(s), dtype=np.int64), s, koff, knots, coef)
+            np.testing.assert_array_equal(ours, path(s))
+    assert n_cuts > 0
