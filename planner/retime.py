@@ -255,8 +255,11 @@ class GridPolicy:
         # q'' peaks, so the limits checked at gridpoints hold between them (uneven waypoint
         # steps otherwise let joint accelerations overshoot by a few per cent mid-interval).
         # (With ``per_waypoint = 0`` the grid ignores the waypoints altogether.)
+        # A spread point nearer a knot than GRID_MIN_GAP gives way to it (no slivers).
         if self.per_waypoint > 0:
-            grid = np.union1d(grid, knots)
+            j = np.clip(np.searchsorted(knots, grid), 1, len(knots) - 1)
+            near = np.minimum(grid - knots[j - 1], knots[j] - grid) <= rp.GRID_MIN_GAP
+            grid = np.union1d(grid[~near], knots)
             grid = grid[np.concatenate(([True], np.diff(grid) > 1e-9 * max(s_end, 1e-9)))]
         grid[0], grid[-1] = 0.0, s_end
         return grid

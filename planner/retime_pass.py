@@ -529,6 +529,13 @@ def _interp(x, xp, fp):
     return out
 
 
+#: Closest a first grid's spread point may be to a waypoint knot [rad of path]: nearer, it
+#: gives way to the knot. toppra's interval constraints lose
+#: their feasible set over a sliver (a 6 mm lift-off of the 1,906-stroke painting, a point
+#: 8.8e-9 rad from a knot: "not controllable"); the refinement never splits below 2e-6.
+GRID_MIN_GAP = 1e-7
+
+
 @nb.njit(cache=True)
 def spread_grids(knots, knot_off, weight, union, min_iv, max_iv, extra, extra_off, extra_tol):
     """The first TOPP-RA grid of every piece, as ``GridPolicy.spread`` and then
@@ -537,8 +544,9 @@ def spread_grids(knots, knot_off, weight, union, min_iv, max_iv, extra, extra_of
     Piece ``p``'s knots are ``knots[knot_off[p] : knot_off[p + 1]]``, ``weight`` per knot
     interval (one fewer per piece) the gridpoints it wants (``max(rho, per_waypoint / ds)
     ds``): ``n`` intervals (the weights' sum rounded up, clipped to ``[min_iv, max_iv]``)
-    spread evenly over their running sum; with ``union`` the knots join the grid and a
-    point within ``1e-9`` of the length after the previous one is dropped; the ends are
+    spread evenly over their running sum; with ``union`` the knots join the grid (a spread
+    point within :data:`GRID_MIN_GAP` of one gives way to it) and a point within ``1e-9``
+    of the length after the previous one is dropped; the ends are
     exactly 0 and the length. Then the ``extra`` points ``extra[extra_off[p] :
     extra_off[p + 1]]`` inside the path farther than ``extra_tol`` times the length from
     the grid join it. Returns ``(grid, grid_off)``, concatenated."""
@@ -565,7 +573,11 @@ def spread_grids(knots, knot_off, weight, union, min_iv, max_iv, extra, extra_of
         x[n] = cum[-1]
         grid = _interp(x, cum, kn)
         if union:
-            u = _sorted_unique(np.concatenate((grid, kn)))
+            far = np.ones(len(grid), dtype=np.bool_)
+            for i in range(len(grid)):
+                j = min(max(np.searchsorted(kn, grid[i]), 1), len(kn) - 1)
+                far[i] = min(grid[i] - kn[j - 1], kn[j] - grid[i]) > GRID_MIN_GAP
+            u = _sorted_unique(np.concatenate((grid[far], kn)))
             keep = np.ones(len(u), dtype=np.bool_)
             tol = 1e-9 * max(s_end, 1e-9)
             for i in range(1, len(u)):

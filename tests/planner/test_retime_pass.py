@@ -278,8 +278,11 @@ def test_spread_grids_equal_the_per_piece_spread(per_waypoint: float) -> None:
         kn = np.concatenate(([0.0], np.cumsum(rng.uniform(1e-4, 0.05, n - 1))))
         knots.append(kn)
         rhos.append(rng.uniform(1.0, 3e3, n - 1))
+    knots.append(np.array([0.0, 1e-3, 1.0]))  # a spread point 5e-9 before the knot 1e-3
+    rhos.append(np.array([1e3, (3.0 - 2e-5) / (1.0 - 1e-3)]))
+    for kn in knots:
         e = rng.uniform(-0.01, kn[-1] + 0.01, rng.integers(0, 4))
-        if n == 60:  # one right on a knot, one within the gap tolerance of another
+        if len(kn) == 60:  # one right on a knot, one within the gap tolerance of another
             e = np.concatenate((e, [kn[7], kn[20] + 1e-9]))
         extras.append(e)
     knot_off = np.concatenate(([0], np.cumsum([len(k) for k in knots]))).astype(np.int64)
@@ -396,3 +399,14 @@ def test_blend_cuts_of_many_pieces_equal_the_per_piece_check(wave: tuple) -> Non
             ours = rp.ppoly_eval(np.zeros(len(s), dtype=np.int64), s, koff, knots, coef)
             np.testing.assert_array_equal(ours, path(s))
     assert n_cuts > 0
+
+
+def test_a_first_grid_has_no_sliver_next_to_a_knot() -> None:
+    # A spread point 5e-9 rad before a waypoint knot (one 6 mm lift-off of the 1,906-stroke
+    # painting had one 8.8e-9 away) left toppra an interval whose constraints had no
+    # feasible set ("not controllable"); such points are dropped, the knot stays.
+    policy = rt.GridPolicy(per_waypoint=1.0)
+    kn = np.array([0.0, 1e-3, 1.0])
+    grid = policy.spread(kn, np.diff(kn), np.array([1e3, (3.0 - 2e-5) / (1.0 - 1e-3)]))
+    assert np.diff(grid).min() > rp.GRID_MIN_GAP
+    assert 1e-3 in grid and grid[0] == 0.0 and grid[-1] == 1.0
