@@ -1490,14 +1490,7 @@ def _blend_cuts_many(
             u = np.clip(((x - a) * ab).sum(1) / np.maximum((ab * ab).sum(1), 1e-30), 0.0, 1.0)
             worst = np.maximum(worst, np.linalg.norm(a + u[:, None] * ab - x, axis=1))
         bad[check[worst > settings.blend_tolerance]] = True
-    # _turns of each piece's kept waypoints (0 at its ends)
-    d = np.diff(qk, axis=0)
-    n = np.linalg.norm(d, axis=1)
-    turn = np.zeros(len(qk))
-    ok = (n[:-1] > _DUPLICATE_STEP) & (n[1:] > _DUPLICATE_STEP)
-    u = d / np.maximum(n, 1e-300)[:, None]
-    cos = np.clip(np.einsum("ij,ij->i", u[:-1], u[1:]), -1.0, 1.0)
-    turn[1:-1] = np.where(ok, np.arccos(cos), 0.0)
+    turn = _turns(qk)  # of each piece's kept waypoints (0 at its ends:)
     turn[kstart[:-1]] = 0.0
     turn[kstart[1:] - 1] = 0.0
     g = iv[np.flatnonzero(bad)]  # failing intervals (from kept row g to g + 1)
