@@ -19,7 +19,9 @@ from collections.abc import Callable
 import numpy as np
 from numpy.typing import NDArray
 
-__all__ = ["sweep_pixels", "paint_sweep", "downsample", "MIN_RADIUS_PX"]
+from .canvas import to_linear, to_srgb
+
+__all__ = ["sweep_pixels", "paint_sweep", "paint_segments", "downsample", "MIN_RADIUS_PX"]
 
 #: pixel tests per vectorised chunk in :func:`sweep_pixels` (memory ~ 40 bytes each)
 _BUDGET = 1_000_000
@@ -221,10 +223,74 @@ def paint_sweep(
     canvas[hit] = colour
 
 
+def paint_segments(
+    canvas: NDArray[np.floating],
+    a: NDArray[np.float64],
+    b: NDArray[np.float64],
+    radius: NDArray[np.float64],
+    values: NDArray[np.floating],
+) -> None:
+    r"""Paint many straight strokes into a float ``canvas`` (H, W, C) in place, in order:
+    stroke i sets ``values[i]`` (C,) on every pixel whose centre lies within ``radius[i]``
+    of the segment ``a[i]`` -> ``b[i]`` (pixel units as :func:`sweep_pixels`; the same
+    test, a capsule: round caps). Compiled (numba), one pass over each stroke's box, for
+    the thousands of screen strokes the paint mode lays and renders."""
+    pa = np.ascontiguousarray(np.asarray(a, np.float64).reshape(-1, 2))
+    pb = np.ascontiguousarray(np.asarray(b, np.float64).reshape(-1, 2))
+    rad = np.ascontiguousarray(np.broadcast_to(np.asarray(radius, np.float64), (len(pa),)))
+    val = np.ascontiguousarray(np.asarray(values, canvas.dtype).reshape(len(pa), -1))
+    if len(pa):
+        _segment_kernel()(canvas, pa, pb, rad, val)
+
+
+@functools.cache
+def _segment_kernel() -> Callable[..., None]:
+    """The compiled capsule painter of :func:`paint_segments` (numba, cached on disk)."""
+    import numba as nb
+
+    @nb.njit(cache=True, nogil=True)
+    def kernel(canvas, a, b, radius, values):  # type: ignore[no-untyped-def]
+        h, w = canvas.shape[0], canvas.shape[1]
+        for k in range(a.shape[0]):
+            a0, a1, b0, b1, r = a[k, 0], a[k, 1], b[k, 0], b[k, 1], radius[k]
+            d0, d1 = b0 - a0, b1 - a1
+            l2 = max(d0 * d0 + d1 * d1, 1e-12)
+            r2 = r * r
+            i0 = max(int(np.floor(min(a1, b1) - r)) - 1, 0)
+            i1 = min(int(np.ceil(max(a1, b1) + r)) + 1, h)
+            j0 = max(int(np.floor(min(a0, b0) - r)) - 1, 0)
+            j1 = min(int(np.ceil(max(a0, b0) + r)) + 1, w)
+            for i in range(i0, i1):
+                py = i + 0.5
+                for j in range(j0, j1):
+                    px = j + 0.5
+                    dx, dy = px - a0, py - a1
+                    t = min(max((dx * d0 + dy * d1) / l2, 0.0), 1.0)
+                    ex, ey = dx - t * d0, dy - t * d1
+                    inside = ex * ex + ey * ey <= r2
+                    if not inside:
+                        inside = dx * dx + dy * dy <= r2
+                    if not inside:
+                        fx, fy = px - b0, py - b1
+                        inside = fx * fx + fy * fy <= r2
+                    if inside:
+                        for c in range(canvas.shape[2]):
+                            canvas[i, j, c] = values[k, c]
+
+    return kernel  # type: ignore[no-any-return]
+
+
 def downsample(canvas: NDArray[np.uint8], factor: int) -> NDArray[np.uint8]:
-    """Average ``factor`` x ``factor`` blocks (anti-aliasing of a supersampled rendering)."""
+    """Average ``factor`` x ``factor`` blocks in linear light (anti-aliasing of a
+    supersampled rendering): a pixel shows the optical mix of what covers it, the canvas
+    model of :mod:`strokes.canvas`."""
     if factor == 1:
         return canvas
     h, w = canvas.shape[0] // factor, canvas.shape[1] // factor
-    blocks = canvas[: h * factor, : w * factor].reshape(h, factor, w, factor, -1)
-    return np.asarray(blocks.mean(axis=(1, 3)) + 0.5, dtype=np.uint8)
+    light = _LINEAR[canvas[: h * factor, : w * factor]]
+    blocks = light.reshape(h, factor, w, factor, -1).mean(axis=(1, 3))
+    return np.asarray(to_srgb(blocks) * 255 + 0.5, dtype=np.uint8)
+
+
+#: linear light of the 256 sRGB levels of a channel
+_LINEAR = to_linear(np.arange(256) / 255.0)

@@ -5,9 +5,12 @@ The travel of a sequence with first vertices :math:`a_k` and last vertices :math
 .. math::  T = \|a_0 - s\| + \sum_{k=0}^{n-2} \|a_{k+1} - b_k\|
 
 (the first term only when a start point s is given). Strokes are grouped by layer
-(kept in increasing order) and, within a layer, by colour and brush width (kept in order
-of first appearance), so that no colour or brush change is added. Each group is solved as
-an open travelling-salesman path with free orientation:
+(kept in increasing order) and, within a layer, by colour (kept in order of first
+appearance), so that no colour change is added. Widths are not grouped: the brush paints
+every width in its range by how deep it presses, each stroke at its own touch-down, so a
+width change costs nothing (grouping a paint mode's line screen by its many widths once
+made the pen-up travel of a portrait 83 m instead of 4 m). Each group is solved as an
+open travelling-salesman path with free orientation:
 
 1. greedy nearest neighbour over both ends of every stroke (KD-tree, rebuilt as it
    empties); small groups try a few first strokes and keep the best result, and the
@@ -25,7 +28,7 @@ an open travelling-salesman path with free orientation:
 
 Every step only accepts strictly improving moves and the given order (grouped as above)
 is a candidate, so T never exceeds that of the given order when the given order already
-has its layers, colours and widths grouped; otherwise grouping comes first.
+has its layers and colours grouped; otherwise grouping comes first.
 """
 
 from __future__ import annotations
@@ -61,7 +64,7 @@ class OrderReport:
         travel_after: pen-up travel of the returned order [m].
         strokes: number of strokes (unchanged by ordering).
         reversed: strokes painted the other way than given.
-        groups: (layer, colour, width) groups solved separately.
+        groups: (layer, colour) groups solved separately.
         seconds: wall time spent.
     """
 
@@ -464,10 +467,10 @@ def _first_strokes(a: FArray, b: FArray, start: FArray | None, restarts: int) ->
 
 
 def _groups(strokes: tuple[Stroke, ...]) -> list[list[int]]:
-    """Stroke indices grouped by layer, then by (colour, width) in first-appearance order."""
-    keys: dict[tuple[int, str, float], list[int]] = {}
+    """Stroke indices grouped by layer, then by colour in first-appearance order."""
+    keys: dict[tuple[int, str], list[int]] = {}
     for i, s in enumerate(strokes):
-        keys.setdefault((s.layer, s.color, s.width), []).append(i)
+        keys.setdefault((s.layer, s.color), []).append(i)
     firsts = sorted(keys.items(), key=lambda item: (item[0][0], item[1][0]))
     return [members for _, members in firsts]
 

@@ -1,37 +1,24 @@
-r"""``paint``: colour strokes in the cell's paints, placed against the rendered canvas,
-after Hertzmann (1998), "Painterly rendering with curved brush strokes of multiple
-sizes", SIGGRAPH.
+r"""``paint``: the picture itself in the cell's pots, mixed in the eye, detail where it shows.
 
-1. The target: the picture posterised to the pots plus the paper in CIELAB
-   (:func:`strokes.palette.posterize`, CIEDE2000), a label map :math:`\ell(p)`, 0 = paper.
-   Only the pots are painted; near-white areas are left to the paper. Colours are painted
-   light under dark: each pot has a rank by CIELAB lightness and the painted canvas is the
-   rank map :math:`C(p) = \max` rank of the strokes covering p (a later, darker layer
-   covers an earlier one), which does not depend on the order strokes are placed in.
-2. The per-pixel error is the CIEDE2000 between target and canvas colours,
-   :math:`E(p) = \Delta E_{00}(c_{\ell(p)}, c_{C(p)})` (a table of the palette's pairwise
-   distances). A stroke of colour k may cover region k and regions of darker colours
-   (painted later, over it) but never lighter ones or the paper: its centre keeps a
-   distance :math:`\rho_k(p) \ge f R` from them (Euclidean distance transform), f = 1 for
-   every brush but the finest (f = 1/2 there, so thin features still get paint).
-3. Brush widths come from the brush model (:class:`strokes.brush.BrushSpec`): the widest
-   press, halving down to the finest (``width``, default :data:`PAINT_WIDTH`); no width
-   outside the brush's range is ever asked. Coarse to fine, on a grid of step R (strokes
-   overlap by half a footprint), every cell whose mean error exceeds T starts a stroke at
-   its worst pixel.
-4. A stroke grows in steps of R normal to the luminance gradient (structure tensor
-   :math:`J = G_{R/2} * (\nabla L \nabla L^T)`,
-   :math:`\phi = \tfrac12 \operatorname{atan2}(2 J_{uv}, J_{uu} - J_{vv})`, Hertzmann's
-   curved strokes), its direction low-pass filtered, until ``max_steps``, leaving what it
-   may cover, or, past ``min_steps``, reaching canvas that already has its colour.
-5. Each candidate is scored on the canvas it would change: the share of its centre line
-   where the canvas is still wrong. Strokes below :attr:`PaintStyle.min_gain` change
-   little and are dropped; the rest are rendered into the canvas as the brush paints
-   them (round footprint of the stroke's width). A level stops the loop when the error
-   left is under :attr:`PaintStyle.stop_error`, or the stroke budget is spent.
+A painter with four pots and white paper is not limited to five colours: marks laid at a
+pitch finer than the eye resolves mix optically (:mod:`strokes.canvas`). The mode
 
-Layers are colours, lightest first; within a layer strokes go coarse to fine, so the robot
-washes its brush once per colour.
+1. takes the picture, lightly blurred (:attr:`PaintStyle.target_blur`, in linear light)
+   at about half a millimetre a pixel, as the target, in CIELAB;
+2. finds, for every colour of it, the shares of the pots and the paper whose optical mix
+   looks most like it (:func:`strokes.mixing.mixture_map`: CIELAB error, the least
+   luminance variation among equal mixes, at most three pots at a place);
+3. paints the pots as crossing line screens (:mod:`strokes.screen`), one a pot, light
+   under dark (by CIELAB lightness), the darkest at the hatch angle and the others
+   45 deg on from it, each layer's coverage from the shares and the layers over it
+   (:func:`strokes.mixing.layer_coverages`); the lines' width carries the tone, their
+   pitch (:attr:`PaintStyle.pitch`) is fixed below the viewing scale, so no stripes show;
+   tone the brush's narrowest mark cannot reach is carried to the next line;
+4. leaves the paper where no pot is wanted: a white picture paints nothing.
+
+Every width is one the brush paints: from its narrowest mark (``width``, default the
+brush's :attr:`~strokes.brush.BrushSpec.min_width`) up to a little over the pitch; no mark
+leaves the picture's rectangle by more than half the narrowest width.
 """
 
 from __future__ import annotations
@@ -44,158 +31,80 @@ import numpy as np
 from numpy.typing import NDArray
 from PIL import Image
 from scipy import ndimage
+from skimage import feature
 
+from ..canvas import to_linear, to_srgb
+from ..detail import Candidate, CanvasModel, place_greedily
 from ..errors import ModeError, NothingToDrawError
-from ..footprint import MIN_RADIUS_PX, sweep_pixels
-from ..geometry import smooth
-from ..palette import PAPER, choose_pots, delta_e, hex_to_rgb, posterize, to_lab
+from ..footprint import paint_segments, sweep_pixels
+from ..geometry import resample, smooth
+from ..mixing import mixture_map
+from ..palette import PAPER, choose_pots, hex_to_rgb, to_lab
 from ..picture import Picture, picture_from_array
+from ..screen import Screen, screen_segments
+from ..trace import trace_skeleton
 from ..types import Stroke
 from .base import ModeParams, place
 
-__all__ = ["run", "PaintStyle", "PAINT_WIDTH"]
-
-#: finest brush of the paint mode when no width is given [m]
-PAINT_WIDTH = 2e-3
+__all__ = ["run", "PaintStyle"]
 
 log = logging.getLogger(__name__)
 
 FArray = NDArray[np.float64]
-IArray = NDArray[np.int64]
+#: a pot's straight segments: centre line ends (2, 2) [px] and width [px]
+Segments = list[tuple[FArray, float]]
 
 
 class PaintStyle:
-    """Style constants (Hertzmann's "impressionist" ones, T in CIEDE2000 units)."""
+    """Style constants, lengths in metres."""
 
-    error_threshold = 4.0  # T: mean CIEDE2000 of a grid cell that starts a stroke
-    blur_factor = 0.5  # f_sigma
-    curvature = 1.0  # f_c
-    min_steps = 3
-    max_steps = 16
-    min_gain = 0.3  # share of the centre line that must still be wrong
-    stop_error = 0.5  # mean CIEDE2000 left at which the loop stops
-    max_strokes = 8000  # stroke budget
-
-
-def _starts(diff: FArray, grid: int, threshold: float) -> NDArray[np.int64]:
-    """Worst pixel (v, u) of every grid cell whose mean error exceeds ``threshold``."""
-    h, w = diff.shape
-    gh, gw = math.ceil(h / grid), math.ceil(w / grid)
-    padded = np.zeros((gh * grid, gw * grid))
-    padded[:h, :w] = diff
-    cells = padded.reshape(gh, grid, gw, grid).transpose(0, 2, 1, 3).reshape(gh, gw, grid * grid)
-    area = np.zeros((gh * grid, gw * grid))
-    area[:h, :w] = 1.0
-    counts = area.reshape(gh, grid, gw, grid).sum(axis=(1, 3))
-    mean = cells.sum(axis=2) / np.maximum(counts, 1)
-    ci, cj = np.nonzero(mean > threshold)
-    worst = np.argmax(cells[ci, cj], axis=1)
-    return np.column_stack([ci * grid + worst // grid, cj * grid + worst % grid])
-
-
-def _tangents(lum: FArray, radius: float) -> tuple[FArray, FArray, FArray]:
-    """Stroke tangent field (u, v components) and its strength from the structure tensor
-    :math:`J = G_{R/2} * (\\nabla L \\nabla L^T)`: the major eigenvector is the gradient
-    orientation, defined at ridges too (a thin line's middle); strokes go across it."""
-    lum32 = lum.astype(np.float32)
-    gu = ndimage.sobel(lum32, axis=1)
-    gv = ndimage.sobel(lum32, axis=0)
-    sigma = max(1.0, 0.5 * radius)
-    juu = ndimage.gaussian_filter(gu * gu, sigma, truncate=3.0)
-    juv = ndimage.gaussian_filter(gu * gv, sigma, truncate=3.0)
-    jvv = ndimage.gaussian_filter(gv * gv, sigma, truncate=3.0)
-    theta = 0.5 * np.arctan2(2 * juv, juu - jvv)
-    strength = np.sqrt(np.hypot(juu - jvv, 2 * juv))  # lambda_1 - lambda_2
-    return -np.sin(theta), np.cos(theta), strength
-
-
-def _grow(
-    starts: IArray,
-    labels: IArray,
-    room: FArray,
-    rank: IArray,
-    canvas: IArray,
-    field: tuple[FArray, FArray, FArray],
-    radius: float,
-    fit: float,
-    default_dir: FArray,
-    style: type[PaintStyle],
-) -> tuple[FArray, IArray]:
-    """Grow all strokes at once. ``room[k]`` is how far colour k's footprint centre may be
-    from what it must not cover. Returns control points (steps+1, N, 2) as (u, v) and the
-    number of points of each stroke."""
-    tan_u, tan_v, strength = field
-    h, w = labels.shape
-    n = len(starts)
-    label = labels[starts[:, 0], starts[:, 1]]
-    pos = starts[:, ::-1].astype(np.float64)  # (u, v)
-    pts = np.empty((style.max_steps + 1, n, 2))
-    pts[0] = pos
-    count = np.ones(n, dtype=np.int64)
-    last = np.tile(default_dir, (n, 1))
-    has_last = np.zeros(n, dtype=bool)
-    active = np.ones(n, dtype=bool)
-    for i in range(1, style.max_steps + 1):
-        iu = np.clip(np.rint(pos[:, 0]).astype(np.int64), 0, w - 1)
-        iv = np.clip(np.rint(pos[:, 1]).astype(np.int64), 0, h - 1)
-        if i > style.min_steps:
-            # Hertzmann's stop: the canvas here already shows this colour (or a darker
-            # one that will cover it)
-            active &= canvas[iv, iu] < rank[label]
-        if not active.any():
-            break
-        d = np.column_stack([tan_u[iv, iu], tan_v[iv, iu]])
-        flat = strength[iv, iu] < 1e-4
-        d[flat] = last[flat]
-        flip = has_last & (np.sum(d * last, axis=1) < 0)
-        d[flip] *= -1
-        d = style.curvature * d + (1 - style.curvature) * last
-        d /= np.maximum(np.hypot(d[:, 0], d[:, 1]), 1e-12)[:, None]
-        nxt = pos + radius * d
-        inside = (nxt[:, 0] >= 0) & (nxt[:, 0] <= w - 1) & (nxt[:, 1] >= 0) & (nxt[:, 1] <= h - 1)
-        ni = np.clip(np.rint(nxt[:, 1]).astype(np.int64), 0, h - 1)
-        nj = np.clip(np.rint(nxt[:, 0]).astype(np.int64), 0, w - 1)
-        inside &= (labels[ni, nj] == label) & (room[label, ni, nj] >= fit)
-        active &= inside
-        pos = np.where(active[:, None], nxt, pos)
-        last = np.where(active[:, None], d, last)
-        has_last |= active
-        pts[i] = pos
-        count += active
-    return pts, count
+    #: picture pixel the mode works at (finer input is resampled to it)
+    pixel = 0.5e-3
+    #: sigma of the blur of the target (linear light): the picture's grain off, its edges on
+    target_blur = 0.75e-3
+    #: sigma of the blur of the pots' shares (see :func:`_smoothed`)
+    share_blur = 0.75e-3
+    wide = False
+    #: a pot is painted only where the picture's own mix gives it at least this share
+    needed = 1e-3
+    #: shortest stroke laid
+    min_stroke = 2e-3
+    #: where the layers above leave less than this bare, nothing more is painted
+    hidden = 0.003
+    wide_solid = 0.97
+    wide_loss = 0.02
+    wide_margin = 3e-3
+    wide_band = 2e-3
+    detail = True
+    detail_sigma = 1e-3
+    detail_widths = (1e-3, 2e-3)
+    detail_threshold = 5.0
+    detail_length = 20e-3
+    stroke_cost = 8e-3
+    edge_blur = 1e-3
+    edge_low = 0.04
+    edge_high = 0.08
+    #: lines of the widest press stand this many widths apart (overlapping, no seams)
+    wide_overlap = 0.9
+    #: distance between the lines of a screen
+    pitch = 3e-3
+    #: a line from this coverage on is painted solid
+    solid = 0.9
+    #: squared coverage error per sample a stroke is worth (Potts penalty)
+    segment_cost = 0.1
+    #: share of a line's coverage error passed to the next line
+    carry = 0.5
+    #: longest segment of a screen line
+    max_segment = 60e-3
+    #: sample spacing along a screen line
+    step = 0.5e-3
 
 
-def _wrong_share(line: FArray, canvas: IArray, want: int) -> float:
-    """Share of the stroke's centre line (sampled every pixel) where the canvas does not
-    yet show colour rank ``want`` or darker: what painting the stroke would still fix."""
-    seg = np.diff(line, axis=0)
-    n = max(2, int(np.ceil(np.sum(np.hypot(seg[:, 0], seg[:, 1])))) + 1)
-    t = np.linspace(0.0, len(line) - 1.0, n)
-    i = np.minimum(t.astype(np.int64), len(line) - 2)
-    p = line[i] + (t - i)[:, None] * (line[i + 1] - line[i])
-    h, w = canvas.shape
-    u = np.clip(np.rint(p[:, 0]).astype(np.int64), 0, w - 1)
-    v = np.clip(np.rint(p[:, 1]).astype(np.int64), 0, h - 1)
-    return float(np.mean(canvas[v, u] < want))
-
-
-def _paint_level(canvas: IArray, lines: list[tuple[int, FArray]], radius: float) -> IArray:
-    """The canvas after painting ``lines`` (rank, (u, v) points) with round footprints of
-    the given radius, as the brush paints them; a pixel keeps the darkest rank on it."""
-    out = canvas.copy()
-    for rank, line in lines:
-        # lines are in pixel-centre coordinates; the sweep puts pixel edges at integers
-        hit = sweep_pixels(out.shape, line + 0.5, max(radius, MIN_RADIUS_PX))
-        out[hit] = np.maximum(out[hit], rank)
-    return out
-
-
-def _working_copy(picture: Picture, params: ModeParams, finest: float) -> Picture:
-    """The picture resampled so that a pixel is about a quarter of the finest brush on
-    the canvas (finer detail than that cannot be painted; a 1024 px photo on A4 has
-    0.27 mm pixels, 7 per 2 mm brush), never upsampled."""
+def _working_copy(picture: Picture, params: ModeParams) -> Picture:
+    """The picture resampled so that a pixel is about :attr:`PaintStyle.pixel` on the
+    canvas, never upsampled."""
     scale = place(picture.box, params).scale  # canvas metres per picture pixel
-    factor = scale / (0.25 * finest)
+    factor = scale / PaintStyle.pixel
     if factor >= 0.8:
         return picture
     h, w = picture.shape
@@ -206,93 +115,268 @@ def _working_copy(picture: Picture, params: ModeParams, finest: float) -> Pictur
     return dataclasses.replace(copy, source_size=picture.source_size, path=picture.path)
 
 
-def _widths(params: ModeParams) -> tuple[float, ...]:
+def finest_width(params: ModeParams) -> float:
+    """The narrowest mark the mode paints [m]: ``width``, else the brush's narrowest.
+
+    Raises:
+        ModeError: a width the brush cannot paint, or one too wide for the screen pitch.
+    """
     spec = params.brush_spec
-    given = params.option("widths", None)
-    if given is None:
-        finest = PAINT_WIDTH if params.width is None else params.width
-        return spec.ladder(spec.check(finest, "paint width"))
-    widths = tuple(sorted((float(x) for x in given), reverse=True))
-    if not widths:
-        raise ModeError("paint widths must not be empty")
-    return tuple(spec.check(x, "paint width") for x in widths)
+    finest = spec.min_width if params.width is None else params.width
+    spec.check(finest, "paint width")
+    if finest >= PaintStyle.pitch:
+        raise ModeError(
+            f"paint width {finest * 1e3:.2f} mm must be narrower than the screen pitch "
+            f"({PaintStyle.pitch * 1e3:.1f} mm)"
+        )
+    return finest
+
+
+def _target(picture: Picture, scale: float) -> FArray:
+    """The picture blurred by :attr:`PaintStyle.target_blur` in linear light, sRGB."""
+    sigma = PaintStyle.target_blur / scale
+    lin = ndimage.gaussian_filter(to_linear(np.asarray(picture.rgb)), (sigma, sigma, 0))
+    return to_srgb(lin)
+
+
+def _angles(lightness: FArray, base: float) -> FArray:
+    """Screen angle of each pot [rad, canvas frame]: the darkest at ``base``, the next at
+    +90 deg, then +45 and +135 deg (crossing screens far apart in angle beat at short
+    periods), then in between."""
+    turns = (0.0, 90.0, 45.0, 135.0, 22.5, 112.5, 67.5, 157.5)
+    out = np.empty(len(lightness))
+    for n, k in enumerate(np.argsort(lightness, kind="stable")):
+        out[k] = base + math.radians(turns[n % len(turns)])
+    return out
+
+
+def _wide_fill(
+    solid: NDArray[np.bool_], angle: float, width: float, style: type[PaintStyle], scale: float
+) -> list[tuple[FArray, float]]:
+    """Segments of the widest press (``width`` px) over the layer's large solid areas:
+    centre lines where a footprint fits inside the area painted solid."""
+    solid = ndimage.binary_opening(solid, iterations=2)
+    if not solid.any():
+        return []
+    room = ndimage.distance_transform_edt(solid)
+    inner = (room >= 0.5 * width + style.wide_margin / scale).astype(np.float64)
+    if not inner.any():
+        return []
+    screen = Screen(
+        angle=angle,
+        pitch=style.wide_overlap * width,
+        min_width=width,
+        solid=0.5,
+        solid_width=width,
+        segment_cost=style.segment_cost,
+        carry=0.0,
+        min_length=width,
+        max_length=style.max_segment / scale,
+        caps=False,
+    )
+    return [(uv, w) for uv, w in screen_segments(inner, screen, style.step / scale) if w > 0]
+
+
+def _outside(cover: FArray, segments: list[tuple[FArray, float]], overlap: float) -> FArray:
+    """``cover`` with zero where the ``segments`` paint, except a band ``overlap`` px wide
+    along their edge (the next screen's lines run into it, leaving no seam)."""
+    h, w = cover.shape
+    painted = np.zeros((h, w), dtype=bool)
+    for uv, width in segments:
+        rows, cols = sweep_pixels((h, w), uv + 0.5, 0.5 * width)
+        painted[rows, cols] = True
+    core = ndimage.distance_transform_edt(painted) > overlap
+    return np.where(core, 0.0, cover)
+
+
+def _ends(segments: Segments) -> tuple[FArray, FArray, FArray]:
+    """Start points, end points (N, 2) and widths (N,) of straight segments."""
+    a = np.array([uv[0] for uv, _ in segments]).reshape(-1, 2)
+    b = np.array([uv[-1] for uv, _ in segments]).reshape(-1, 2)
+    return a, b, np.array([w for _, w in segments], dtype=np.float64)
+
+
+def _coverage(segments: list[tuple[FArray, float]], shape: tuple[int, int], pitch: float) -> FArray:
+    """The share of the paper the ``segments`` cover, averaged over a screen pitch (the
+    scale at which a screen's coverage means anything), at every pixel."""
+    k = 2  # subpixels a pixel side
+    painted = np.zeros((shape[0] * k, shape[1] * k, 1), dtype=np.float32)
+    if segments:
+        a, b, widths = _ends(segments)
+        paint_segments(
+            painted, (a + 0.5) * k, (b + 0.5) * k, 0.5 * widths * k, np.ones((len(widths), 1))
+        )
+    mean = painted[..., 0].reshape(shape[0], k, shape[1], k).mean(axis=(1, 3))
+    return np.asarray(ndimage.gaussian_filter(mean, 0.5 * pitch), dtype=np.float64)
+
+
+def _plan_layers(
+    target_lin: FArray,
+    palette_rgb: FArray,
+    order: list[int],
+    angles: FArray,
+    finest: float,
+    widest: float,
+    scale: float,
+) -> list[Segments]:
+    r"""Each pot's segments (indexed like ``order``), planned from the top layer down.
+
+    With :math:`f` the share of the paper the layers above leave bare and :math:`s` the
+    light they show, both as painted (their strokes' footprints averaged over a screen
+    pitch, the scale at which a screen's coverage means anything), the layers still to plan
+    must show, through that bare paper,
+
+    .. math::
+        x = \frac{t - s}{f}
+
+    (t the target, linear light). The top one of them covers the share its pot has in the
+    mix of :math:`x` over the pots left (:func:`strokes.mixing.mixture_map`), so each
+    layer makes up for what those above got wrong: where they cover more than planned,
+    the layers below aim lighter, and the other way round, as error diffusion passes a
+    pixel's error on. A pot is painted only where the picture's own mix uses it (no
+    yellow and blue where a red screen's edge came out a little short of red) and only
+    where at least :attr:`PaintStyle.hidden` of the paper is still bare."""
+    style = PaintStyle
+    shape = target_lin.shape[:2]
+    pot_lin = to_linear(palette_rgb)
+    pitch = style.pitch / scale
+    x = np.clip(target_lin, 0.0, 1.0)
+    free = np.ones(shape)  # share of the paper the layers above leave bare (smoothed)
+    seen = np.zeros(shape + (3,))  # light the layers above show (smoothed)
+    out: list[Segments] = [[] for _ in order]
+    needed = _smoothed(mixture_map(to_srgb(x), palette_rgb), scale)
+    for layer in range(len(order) - 1, -1, -1):
+        k = order[layer]
+        rest = [0, *order[: layer + 1]]
+        part = _smoothed(mixture_map(to_srgb(x), palette_rgb[rest]), scale)
+        # nothing shows where the layers above cover all; and a pot is painted only where
+        # the picture's own mix has it: the layers below adjust to those above, they do
+        # not bring in pots the colour does not need
+        shown = (free > style.hidden) & (needed[..., k] > style.needed)
+        cover = np.where(shown, np.clip(part[..., -1], 0.0, 1.0), 0.0)
+        segments: Segments = []
+        if float(cover.max()) > 0.0:
+            angle = -float(angles[k - 1])  # canvas y up, picture v down
+            if style.wide:
+                # solid where the layer covers all, or nearly all of what is left bare
+                solid = (cover >= style.wide_solid) | (free * (1.0 - cover) <= style.wide_loss)
+                solid &= cover > 0.5
+                segments = _wide_fill(solid, angle, widest / scale, style, scale)
+                if segments:
+                    cover = _outside(np.where(solid, 1.0, cover), segments, style.wide_band / scale)
+            screen = Screen(
+                angle=angle,
+                pitch=pitch,
+                min_width=finest / scale,
+                solid=style.solid,
+                segment_cost=style.segment_cost,
+                carry=style.carry,
+                min_length=finest / scale,
+                max_length=style.max_segment / scale,
+                spill=0.4 * finest / scale,
+            )
+            segments += screen_segments(cover, screen, style.step / scale)
+        out[layer] = segments
+        actual = _coverage(segments, shape, pitch)
+        seen = seen + (free * actual)[..., None] * pot_lin[k]
+        free = free * (1.0 - actual)
+        x = np.clip((target_lin - seen) / np.maximum(free, 1e-3)[..., None], 0.0, 1.0)
+    return out
+
+
+def _smoothed(shares: FArray, scale: float) -> FArray:
+    """Shares (H, W, K) blurred by :attr:`PaintStyle.share_blur`: where the mix switches
+    between pots (two exact mixes of nearly the same colour), neighbours blend the two
+    instead of switching texture from one pixel to the next (still a mix, of the blurred
+    colour: the mix is linear in the shares)."""
+    sigma = PaintStyle.share_blur / scale
+    return np.asarray(ndimage.gaussian_filter(shares, (sigma, sigma, 0))) if sigma > 0 else shares
+
+
+def _edge_candidates(source: FArray, scale: float, widths: list[float]) -> list[Candidate]:
+    """Strokes along the picture's strong edges, on their dark side: Canny edges of the
+    CIELAB lightness at :attr:`PaintStyle.edge_blur`, traced, cut into pieces at most
+    :attr:`PaintStyle.detail_length` long, each moved half its width to the darker side."""
+    style = PaintStyle
+    lightness = to_lab(source)[..., 0] / 100.0
+    sigma = style.edge_blur / scale
+    edges = feature.canny(
+        lightness, sigma=sigma, low_threshold=style.edge_low, high_threshold=style.edge_high
+    )
+    gv = ndimage.gaussian_filter(lightness, sigma, order=(1, 0))
+    gu = ndimage.gaussian_filter(lightness, sigma, order=(0, 1))
+    h, w = lightness.shape
+    piece = style.detail_length / scale
+    out: list[Candidate] = []
+    for line in trace_skeleton(edges, spur_length=2.0):
+        if len(line) < 3:
+            continue
+        pts = resample(smooth(line, 2), 1.0)
+        count = max(1, int(math.ceil((len(pts) - 1) / piece)))
+        for idx in np.array_split(np.arange(len(pts)), count):
+            if len(idx) < 3:
+                continue
+            q = pts[idx]
+            iu = np.clip(np.rint(q[:, 0]).astype(np.int64), 0, w - 1)
+            iv = np.clip(np.rint(q[:, 1]).astype(np.int64), 0, h - 1)
+            g = np.column_stack([gu[iv, iu], gv[iv, iu]])
+            g /= np.maximum(np.hypot(g[:, 0], g[:, 1]), 1e-12)[:, None]
+            length = float(np.sum(np.hypot(*np.diff(q, axis=0).T))) * scale
+            cost = 1e3 * (length + style.stroke_cost)
+            for width in widths:
+                uv = q - g * (0.5 * width)
+                uv[:, 0] = np.clip(uv[:, 0], -0.5, w - 0.5)
+                uv[:, 1] = np.clip(uv[:, 1], -0.5, h - 0.5)
+                out.append(Candidate(uv, width, cost))
+    return out
 
 
 def run(picture: Picture, params: ModeParams) -> list[Stroke]:
     """Colour strokes in the palette's pots, in canvas metres."""
-    widths = _widths(params)
-    picture = _working_copy(picture, params, widths[-1])
+    finest = finest_width(params)
+    picture = _working_copy(picture, params)
     placement = place(picture.box, params)
-    style = PaintStyle
+    scale = placement.scale
     source = np.asarray(picture.rgb, dtype=np.float64)
     pots = choose_pots(source, params.palette, params.colors)
-    labels = posterize(source, pots)
     colours = [PAPER, *pots]
-    lab = to_lab(hex_to_rgb(colours))
-    # paint order light -> dark; rank 0 is the paper, never painted
-    by_light = [0] + sorted(range(1, len(colours)), key=lambda k: -lab[k, 0])
-    rank = np.empty(len(colours), dtype=np.int64)
-    rank[by_light] = np.arange(len(colours))
-    colour_of_rank = np.array(by_light)
-    dist = delta_e(lab[:, None, :], lab[None, :, :])  # (K+1, K+1) CIEDE2000 table
-    target_rank = rank[labels]
-    # room[k]: distance to the nearest pixel colour k must not cover (lighter or paper)
-    room = np.stack(
-        [
-            ndimage.distance_transform_edt(target_rank >= rank[k]).astype(np.float32)
-            if k
-            else np.zeros(labels.shape, np.float32)
-            for k in range(len(colours))
-        ]
-    )
-    lum_src = (source @ np.array([0.299, 0.587, 0.114])).astype(np.float32)
-    canvas = np.zeros(labels.shape, dtype=np.int64)  # rank map, 0 = paper
-    theta = -params.angle
-    default_dir = np.array([math.cos(theta), math.sin(theta)])
-    made: list[tuple[int, float, FArray]] = []  # (palette index, width [m], points (u, v))
-    for level, width in enumerate(widths):
-        error = dist[labels, colour_of_rank[canvas]]
-        if error.mean() < style.stop_error or len(made) >= style.max_strokes:
-            break
-        radius = max(0.75, 0.5 * placement.length_to_source(width))
-        fit = (0.5 if level == len(widths) - 1 else 1.0) * radius
-        error[np.take_along_axis(room, labels[None], 0)[0] < fit] = 0.0
-        starts = _starts(error, max(1, int(round(radius))), style.error_threshold)
-        starts = starts[error[starts[:, 0], starts[:, 1]] > 0]
-        if len(starts) == 0:
-            continue
-        # worst first, so the budget goes where the error is
-        starts = starts[np.argsort(-error[starts[:, 0], starts[:, 1]], kind="stable")]
-        starts = starts[: style.max_strokes - len(made)]
-        lum = ndimage.gaussian_filter(lum_src, sigma=style.blur_factor * radius, truncate=3.0)
-        field = _tangents(lum, radius)
-        pts, count = _grow(
-            starts, labels, room, rank, canvas, field, radius, fit, default_dir, style
-        )
-        index = labels[starts[:, 0], starts[:, 1]]
-        kept: list[tuple[int, FArray]] = []
-        for k in range(len(starts)):
-            line = pts[: count[k], k]
-            want = int(rank[index[k]])
-            if count[k] >= 2 and _wrong_share(line, canvas, want) >= style.min_gain:
-                kept.append((want, line))
-                made.append((int(index[k]), width, line))
-        canvas = _paint_level(canvas, kept, radius)
-        log.debug(
-            "paint: width %.1f mm, %d of %d strokes, mean error %.2f -> %.2f",
-            width * 1e3,
-            len(kept),
-            len(starts),
-            float(error.mean()),
-            float(dist[labels, colour_of_rank[canvas]].mean()),
-        )
-    if not made:
+    palette_rgb = hex_to_rgb(colours)
+    lightness = to_lab(palette_rgb)[:, 0]
+    target_lin = to_linear(_target(picture, scale))
+    order = sorted(range(1, len(colours)), key=lambda k: -lightness[k])  # light under dark
+    angles = _angles(lightness[1:], params.angle)
+    widest = params.brush_spec.max_width
+    layers = _plan_layers(target_lin, palette_rgb, order, angles, finest, widest, scale)
+    pot_lin = to_linear(palette_rgb[order])
+    out: list[Stroke] = []
+    for layer, (k, segments) in enumerate(zip(order, layers, strict=True)):
+        for uv, width in segments:
+            out.append(Stroke(placement.to_canvas(uv), width * scale, colours[k], layer))
+    if PaintStyle.detail:
+        ds = PaintStyle.detail_sigma / scale
+        canvas = CanvasModel(ndimage.gaussian_filter(to_linear(source), (ds, ds, 0)), ds)
+        for colour, segments in zip(pot_lin, layers, strict=True):
+            if segments:
+                a, b, widths = _ends(segments)
+                canvas.paint_segments(a, b, widths, np.tile(colour, (len(widths), 1)))
+        canvas.refresh()
+        widths = [w / scale for w in PaintStyle.detail_widths if params.brush_spec.can_paint(w)]
+        cands = _edge_candidates(source, scale, widths or [finest / scale])
+        laid = place_greedily(canvas, cands, pot_lin, PaintStyle.detail_threshold)
+        # over every screen; the topmost screen's own pot joins that screen's layer
+        top = max((n for n, segments in enumerate(layers) if segments), default=-1)
+        for cand, j in laid:
+            layer = j if j == top else len(order) + j
+            uv = placement.to_canvas(cand.uv)
+            out.append(Stroke(uv, cand.width * scale, colours[order[j]], layer))
+        log.debug("paint: %d detail strokes of %d candidates", len(laid), len(cands))
+    # a stroke shorter than this is a dot the clean-up drops (GeometryOptions.min_length)
+    out = [s for s in out if s.length >= PaintStyle.min_stroke]
+    if not out:
         raise NothingToDrawError("nothing to paint (picture is paper-white)", picture.path)
-    used = sorted({int(rank[i]) for i, _, _ in made})
-    layer_of = {r: n for n, r in enumerate(used)}  # consecutive layers, light to dark
-    strokes = [
-        Stroke(placement.to_canvas(smooth(line, 1)), width, colours[i], layer_of[int(rank[i])])
-        for i, width, line in made
-    ]
-    strokes.sort(key=lambda s: (s.layer, -s.width))
-    return strokes
+    used = sorted({s.layer for s in out})
+    renumber = {old: new for new, old in enumerate(used)}
+    out = [dataclasses.replace(s, layer=renumber[s.layer]) for s in out]
+    out.sort(key=lambda s: (s.layer, -s.width))  # painting order: layers up, wide first
+    log.debug("paint: %d strokes, layers %s", len(out), [colours[k] for k in order])
+    return out

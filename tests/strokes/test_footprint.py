@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from strokes.footprint import sweep_pixels
+from strokes.footprint import paint_segments, sweep_pixels
 
 
 @pytest.mark.parametrize("seed", range(4))
@@ -36,3 +36,22 @@ def test_sweep_paints_a_disc(compiled: bool) -> None:
         if (j + 0.5 - 5.0) ** 2 + (i + 0.5 - 5.0) ** 2 <= 4.0
     }
     assert got == want and len(want) == 12
+
+
+@pytest.mark.parametrize("seed", range(3))
+def test_painted_segments_cover_the_pixels_of_the_sweep(seed: int) -> None:
+    """Many straight strokes painted at once cover, each, the pixels the sweep of the
+    same two-point polyline covers; later strokes paint over earlier ones."""
+    rng = np.random.default_rng(seed)
+    shape = (int(rng.integers(20, 90)), int(rng.integers(20, 90)))
+    n = 40
+    a = rng.uniform(-10, max(shape) + 10, (n, 2))
+    b = a + rng.normal(0, 12, (n, 2)) * rng.choice([1.0, 0.05], (n, 1))
+    radius = rng.uniform(0.5, 5, n)
+    got = np.zeros(shape + (1,))
+    paint_segments(got, a, b, radius, np.arange(1, n + 1, dtype=float)[:, None])
+    want = np.zeros(shape)
+    for k in range(n):
+        rows, cols = sweep_pixels(shape, np.array([a[k], b[k]]), radius[k])
+        want[rows, cols] = k + 1
+    assert np.array_equal(got[..., 0], want)

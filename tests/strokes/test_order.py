@@ -74,15 +74,28 @@ def test_order_properties(
     assert ordered.size == drawing.size
 
 
-def test_order_groups_colour_and_width_within_a_layer() -> None:
+def test_order_groups_colour_within_a_layer() -> None:
     drawing = _random_drawing(1, 80, layers=1)
     mixed = drawing.with_strokes(
         s if i % 2 else Stroke(s.points, 3e-3, "#0000ff", 0) for i, s in enumerate(drawing)
     )
     ordered, report = strokes.order(mixed)
-    runs = [(s.color, s.width) for s in ordered]
+    runs = [s.color for s in ordered]
     changes = sum(a != b for a, b in zip(runs[:-1], runs[1:], strict=True))
-    assert changes == report.groups - 1
+    assert changes == report.groups - 1 == 1
+
+
+def test_order_does_not_group_widths() -> None:
+    """A width is a press depth, not a brush: strokes of one colour in alternating widths
+    along a row are painted in one sweep (grouping by width made two sweeps, the second
+    back over the whole row)."""
+    row = tuple(
+        Stroke([[0.01 + 0.01 * i, 0.05], [0.015 + 0.01 * i, 0.05]], (1e-3, 2e-3)[i % 2])
+        for i in range(20)
+    )
+    ordered, report = strokes.order(Drawing(0.3, 0.1, row))
+    assert report.groups == 1
+    assert report.travel_after == pytest.approx(19 * 0.005, rel=1e-6)
 
 
 def test_order_improves_a_lot_on_a_shuffled_grid() -> None:
