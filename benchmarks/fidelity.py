@@ -39,15 +39,33 @@ from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
-from PIL import Image, ImageDraw
-from scipy import ndimage
+from PIL import Image, ImageDraw, ImageFont
 from skimage import data as skdata
-from skimage import feature, transform
-from skimage.metrics import structural_similarity
+from skimage import transform
 
 import strokes
+from benchmarks.likeness import (
+    CANVAS,
+    MARGIN,
+    PX_PER_M,
+    SUPERSAMPLE,
+    area,
+    edge_f1,
+    rendered,
+    tone_scores,
+)
+from benchmarks.painting import (
+    BUDGET_CASES,
+    PAINT_CASES,
+    budget_curve,
+    paint_line,
+    paint_markdown,
+    plot_budget,
+    run_paint_case,
+)
+from strokes.canvas import to_linear, to_srgb
 from strokes.geometry import direction_changes, fit_placement
-from strokes.palette import DEFAULT_POTS, delta_e, hex_to_rgb, posterize, posterized_rgb, to_lab
+from strokes.palette import DEFAULT_POTS, hex_to_rgb, posterize, posterized_rgb, to_lab
 from strokes.picture import read_picture
 from strokes.render import place_picture, render
 from strokes.types import Drawing, Stroke
@@ -55,66 +73,7 @@ from strokes.types import Drawing, Stroke
 __all__ = ["tone_scores", "main", "CASES"]
 
 RESULTS = Path(__file__).resolve().parent / "results"
-#: comparison resolution: 0.5 mm pixels
-PX_PER_M = 2000.0
-#: blur before comparing [m]
-BLUR = 2e-3
-MARGIN = 10e-3
-CANVAS = (0.297, 0.210)
 FArray = NDArray[np.float64]
-
-
-def _area(picture: strokes.Picture) -> tuple[slice, slice]:
-    placement = fit_placement(picture.box, CANVAS, MARGIN)
-    h, w = picture.shape
-    x0 = int(round(placement.origin[0] * PX_PER_M))
-    top = int(round((CANVAS[1] - placement.origin[1] - h * placement.scale) * PX_PER_M))
-    cols = int(round(w * placement.scale * PX_PER_M))
-    rows = int(round(h * placement.scale * PX_PER_M))
-    return slice(top, top + rows), slice(x0, x0 + cols)
-
-
-def tone_scores(painted: FArray, reference: FArray) -> tuple[float, float]:
-    """(grey SSIM, mean CIEDE2000) of two (H, W, 3) images in [0, 1] after the 2 mm blur."""
-    sigma = BLUR * PX_PER_M
-    a = ndimage.gaussian_filter(painted, sigma=(sigma, sigma, 0))
-    b = ndimage.gaussian_filter(reference, sigma=(sigma, sigma, 0))
-    weights = np.array([0.299, 0.587, 0.114])
-    ssim = structural_similarity(a @ weights, b @ weights, data_range=1.0)
-    de = float(np.mean(delta_e(to_lab(a), to_lab(b))))
-    return float(ssim), de
-
-
-#: edges within this distance of each other match [m]
-EDGE_TOLERANCE = 1e-3
-
-
-def edge_f1(painted: FArray, reference: FArray) -> float:
-    r"""F1 of the visible edges: Canny at :math:`\sigma` = 2 mm on the grey of both images;
-    a painting edge is right when a picture edge lies within 1 mm (precision), a picture
-    edge is found when a painting edge does (recall). Any mode (lines, hatching, paint)
-    is judged by the edges a viewer sees, not by its strokes' centre lines."""
-    weights = np.array([0.299, 0.587, 0.114])
-    sigma = BLUR * PX_PER_M
-    a = feature.canny(painted @ weights, sigma=sigma)
-    b = feature.canny(reference @ weights, sigma=sigma)
-    if not a.any() or not b.any():
-        return float(a.any() == b.any())
-    tol = EDGE_TOLERANCE * PX_PER_M
-    precision = float(np.mean(ndimage.distance_transform_edt(~b)[a] <= tol))
-    recall = float(np.mean(ndimage.distance_transform_edt(~a)[b] <= tol))
-    return 0.0 if precision + recall == 0 else 2 * precision * recall / (precision + recall)
-
-
-#: paintings are rasterised this many times finer, then averaged down to 0.5 mm pixels, so
-#: edge pixels carry their covered fraction (both renderers sweep the exact footprint,
-#: :func:`strokes.footprint.sweep_pixels`; at 0.5 mm a 2 mm line is only 4 pixels)
-SUPERSAMPLE = 4
-
-
-def _rendered(drawing: Drawing) -> FArray:
-    """The painting of the strokes (brush footprints), at 0.5 mm pixels."""
-    return np.asarray(render(drawing, PX_PER_M, supersample=SUPERSAMPLE), dtype=np.float64) / 255
 
 
 @dataclass(frozen=True)
@@ -161,10 +120,8 @@ def _ramp(folder: Path) -> Path:
     return path
 
 
-#: the paint cases are strokes-only: thousands of strokes take many minutes to plan
+#: the grey and line cases (the paint cases are :data:`benchmarks.painting.PAINT_CASES`)
 CASES = (
-    Case("astronaut paint", _sample("astronaut"), "paint", {}),
-    Case("coffee paint", _sample("coffee"), "paint", {}),
     Case("camera hatch", _sample("camera"), "hatch", {}, planned=True),
     Case("horse hatch", _sample("horse"), "hatch", {}, planned=True),
     Case("ramp hatch", _ramp, "hatch", {}, planned=True),
@@ -179,45 +136,68 @@ CASES = (
 )
 
 
-#: a contact sheet row: label, placed input, drawing, last panel (or None), and whether
-#: that panel is the planned trajectory's painting (else ``hatched``'s, at equal length)
-Row = tuple[str, FArray, Drawing, FArray | None, bool]
+#: a contact sheet row: its caption and its panels ((H, W, 3) images in [0, 1], up to 4)
+Row = tuple[str, list[FArray]]
+
+
+#: the box each contact sheet panel is fitted into [px]
+PANEL = (390, 290)
+
+
+def _image(panel: FArray) -> Image.Image:
+    """A panel fitted into :data:`PANEL`, averaged down in linear light (the canvas model:
+    a pixel shows the mix of the marks in it, as the eye would see them)."""
+    h, w = panel.shape[:2]
+    scale = min(PANEL[0] / w, PANEL[1] / h)
+    shape = (max(1, round(h * scale)), max(1, round(w * scale)), 3)
+    light = transform.resize(to_linear(panel), shape, anti_aliasing=scale < 1)
+    return Image.fromarray((to_srgb(light) * 255 + 0.5).astype(np.uint8))
+
+
+def _strokes_rows(
+    name: str, placed: FArray, drawing: Drawing, last: FArray | None, planned: bool
+) -> Row:
+    """input | strokes (thin lines) | painted from the strokes | ``last`` (the planned
+    trajectory's painting, or ``hatched``'s at equal length)."""
+    thin = Drawing(
+        drawing.width,
+        drawing.height,
+        tuple(Stroke(s.points, 0.3e-3, s.color, s.layer) for s in drawing.strokes),
+    )
+    panels = [placed, np.asarray(render(thin, PX_PER_M), float) / 255, rendered(drawing)]
+    if last is not None:
+        panels.append(last)
+    label = name + ("   (not planned)" if last is None and planned else "")
+    return label, panels
 
 
 def _contact(rows: list[Row], path: Path) -> None:
-    """One row per case: input | strokes (thin lines) | painted from the strokes (brush
-    footprints) | painted from the planned trajectory (blank when not planned); for hatch
-    cases one more row held to ``hatched``'s length: input | strokes | painted |
-    ``hatched``'s painting."""
+    """One row per case, its caption above it: grey and line cases input | strokes | painted
+    from the strokes | painted from the planned trajectory (or ``hatched``'s painting at
+    equal length); paint cases, the picture's area only, input | posterised | today's
+    paint mode | new paint mode."""
+    font = ImageFont.load_default(size=13)
+    gap, top = 10, 40
     tiles = []
-    for name, placed, drawing, planned, is_plan in rows:
-        thin = Drawing(
-            drawing.width,
-            drawing.height,
-            tuple(Stroke(s.points, 0.3e-3, s.color, s.layer) for s in drawing.strokes),
-        )
-        panels = [
-            Image.fromarray((np.clip(placed, 0, 1) * 255).astype(np.uint8)),
-            render(thin, PX_PER_M),
-            render(drawing, PX_PER_M),
-        ]
-        if planned is not None:
-            panels.append(Image.fromarray((np.clip(planned, 0, 1) * 255).astype(np.uint8)))
-        w, h = panels[0].size
-        row = Image.new("RGB", (4 * w + 30, h + 24), "white")
+    for label, panels in rows:
+        row = Image.new("RGB", (4 * (PANEL[0] + gap), PANEL[1] + top), "white")
         for i, panel in enumerate(panels):
-            row.paste(panel.resize((w, h)), (i * (w + 10), 24))
-        label = name + ("" if planned is not None or not is_plan else "   (not planned)")
-        ImageDraw.Draw(row).text((4, 4), label, fill="black")
+            image = _image(panel)
+            row.paste(image, (i * (PANEL[0] + gap), top + (PANEL[1] - image.height) // 2))
+        words, lines = label.split(" "), [""]
+        for word in words:  # two lines at most
+            if font.getlength(lines[-1] + " " + word) > row.width - 8 and len(lines) < 2:
+                lines.append("")
+            lines[-1] = (lines[-1] + " " + word).strip()
+        ImageDraw.Draw(row).multiline_text((4, 3), "\n".join(lines), fill="black", font=font)
         tiles.append(row)
     sheet = Image.new("RGB", (tiles[0].width, sum(t.height for t in tiles)), "white")
     y = 0
     for t in tiles:
         sheet.paste(t, (0, y))
         y += t.height
-    sheet.thumbnail((1600, 6000))
-    # 64 colours are plenty for pots, paper and photos at this size, and keep the file small
-    sheet.quantize(64).save(path, optimize=True)
+    # 128 colours: pots, paper and their optical mixes, and a small file
+    sheet.quantize(128).save(path, optimize=True)
 
 
 def planned_painting(
@@ -260,12 +240,12 @@ def run_case(case: Case, folder: Path) -> tuple[dict[str, Any], list[Row]]:
     the case's contact sheet rows."""
     source = case.picture(folder)
     picture = read_picture(source)
-    rows, cols = _area(picture)
+    rows, cols = area(picture)
     placed = place_picture(picture, CANVAS, MARGIN, PX_PER_M)
     t0 = time.perf_counter()
     drawing = strokes.load(source, case.mode, canvas=CANVAS, margin=MARGIN, **case.options)
     seconds = time.perf_counter() - t0
-    painted = _rendered(drawing)
+    painted = rendered(drawing)
     ssim, de = tone_scores(painted[rows, cols], placed[rows, cols])
     edges = edge_f1(painted[rows, cols], placed[rows, cols])
     pots = DEFAULT_POTS if case.mode == "paint" else ("#000000",)
@@ -296,14 +276,14 @@ def run_case(case: Case, folder: Path) -> tuple[dict[str, Any], list[Row]]:
         )
     peer = _hatched(source, drawing) if case.mode == "hatch" else None
     if peer is not None:
-        p_ssim, p_de = tone_scores(_rendered(peer)[rows, cols], placed[rows, cols])
+        p_ssim, p_de = tone_scores(rendered(peer)[rows, cols], placed[rows, cols])
         result.update(hatched_ssim=p_ssim, hatched_de=p_de, hatched_length_m=peer.paint_length())
         # equal length the other way round: paintplan held to hatched's line length (its
         # one-family spacing, no cross-hatch overlap; see strokes.modes.hatch's budget)
         options = {**case.options, "spacing": 2e-3}
         options["options"] = {**options.get("options", {}), "length": peer.paint_length()}
         budget = strokes.load(source, case.mode, canvas=CANVAS, margin=MARGIN, **options)
-        b_ssim, b_de = tone_scores(_rendered(budget)[rows, cols], placed[rows, cols])
+        b_ssim, b_de = tone_scores(rendered(budget)[rows, cols], placed[rows, cols])
         result.update(
             at_hatched_length_ssim=b_ssim,
             at_hatched_length_de=b_de,
@@ -314,17 +294,8 @@ def run_case(case: Case, folder: Path) -> tuple[dict[str, Any], list[Row]]:
             f" paintplan (3rd, {b_ssim:.3f} / {b_de:.2f})"
             f" | hatched (4th, {p_ssim:.3f} / {p_de:.2f})"
         )
-        extra.append((label, placed, budget, _rendered(peer), False))
-    if case.mode == "paint":
-        poster_hatch = _posterised_hatched(placed, (rows, cols), folder)
-        if poster_hatch is not None:
-            h_ssim, h_de = tone_scores(_rendered(poster_hatch)[rows, cols], placed[rows, cols])
-            result.update(
-                posterised_hatched_ssim=h_ssim,
-                posterised_hatched_de=h_de,
-                posterised_hatched_length_m=poster_hatch.paint_length(),
-            )
-    return result, [(case.name, placed, drawing, image, True), *extra]
+        extra.append(_strokes_rows(label, placed, budget, rendered(peer), False))
+    return result, [_strokes_rows(case.name, placed, drawing, image, True), *extra]
 
 
 def _patch_hatched() -> Any:
@@ -508,7 +479,11 @@ def timing(side: int = 1024, repeats: int = 3) -> dict[str, float]:
 
 
 def _markdown(
-    results: list[dict[str, Any]], smooth: list[dict[str, Any]], timed: dict[str, float]
+    results: list[dict[str, Any]],
+    smooth: list[dict[str, Any]],
+    timed: dict[str, float],
+    paint: list[dict[str, Any]],
+    curve: list[dict[str, Any]],
 ) -> str:
     def f(r: dict[str, Any], key: str, fmt: str = ".3f") -> str:
         return format(r[key], fmt) if key in r else "-"
@@ -516,24 +491,24 @@ def _markdown(
     lines = [
         "# Fidelity: the painting vs the input",
         "",
-        "`python -m benchmarks.fidelity`; 0.5 mm pixels, grey SSIM after a 2 mm Gaussian "
-        "blur, mean CIEDE2000 of the blurred colours; edge F1: Canny edges (sigma 2 mm) of "
-        "the painting vs of the picture, matched within 1 mm. *strokes*: painting rendered "
-        "from the strokes (`strokes.render`); *trajectory*: painting rendered from the timed "
-        "trajectory the planner exports on the default cell "
-        "(`planner.view.preview.painted_image`, as in preview.png), for the cases planned "
-        "(paint cases: strokes only, thousands of strokes take many minutes to plan). "
-        "Reference: the picture posterised to the pots (+ paper) in CIELAB. `hatched` 0.2.0 "
-        "at the same 2 mm line, pitch chosen for the nearest line length; posterised+hatched:"
-        " the posterised picture with each pot's region hatched by `hatched` (2 mm line, 2 mm"
-        " pitch).",
+        "`python -m benchmarks.fidelity`; 0.5 mm pixels, both images seen at the viewing "
+        "scale (a 2 mm Gaussian blur in linear light, `strokes.canvas.viewed`: the canvas "
+        "model), then grey SSIM, mean CIEDE2000, and edge F1 (Canny edges of the two viewed "
+        "greys, matched within 1 mm). *strokes*: painting rendered from the strokes "
+        "(`strokes.render`); *trajectory*: painting rendered from the timed trajectory the "
+        "planner exports on the default cell (`planner.view.preview.painted_image`, as in "
+        "preview.png), for the cases planned. Reference: the picture posterised to the pots "
+        "(+ paper) in CIELAB. `hatched` 0.2.0 at the same 2 mm line, pitch chosen for the "
+        "nearest line length.",
+        "",
+        *paint_markdown(paint, curve),
+        "## Grey and line modes",
         "",
         "| case | strokes SSIM | strokes dE | strokes edge F1 | trajectory SSIM |"
         " trajectory dE | trajectory edge F1 |"
         " posterised SSIM | posterised dE | hatched SSIM | hatched dE |"
-        " posterised+hatched SSIM | posterised+hatched dE | length m | hatched length m |"
-        " strokes | s |",
-        "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|",
+        " length m | hatched length m | strokes | s |",
+        "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|",
     ]
     for r in results:
         lines.append(
@@ -542,7 +517,6 @@ def _markdown(
             f"{f(r, 'trajectory_edge_f1')} | {f(r, 'reference_ssim')} | "
             f"{f(r, 'reference_de', '.2f')} | {f(r, 'hatched_ssim')} | "
             f"{f(r, 'hatched_de', '.2f')} | "
-            f"{f(r, 'posterised_hatched_ssim')} | {f(r, 'posterised_hatched_de', '.2f')} | "
             f"{f(r, 'paint_length_m', '.1f')} | {f(r, 'hatched_length_m', '.1f')} | "
             f"{r['strokes']} | {f(r, 'seconds', '.2f')} |"
         )
@@ -612,7 +586,6 @@ def _line(r: dict[str, Any]) -> str:
         ("trajectory", "trajectory"),
         ("reference", "posterised"),
         ("hatched", "hatched"),
-        ("posterised_hatched", "posterised+hatched"),
         ("at_hatched_length", "@ hatched length"),
     ):
         if f"{key}_ssim" in r:
@@ -627,6 +600,14 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--out", default=str(RESULTS), help="results folder")
     parser.add_argument("--case", action="append", help="only these cases")
     parser.add_argument("--no-timing", action="store_true", help="skip the 1024 px timing")
+    parser.add_argument(
+        "--cycle",
+        action="store_true",
+        help="plan the paint cases (both modes) for their cycle times (slow: minutes a case)",
+    )
+    parser.add_argument(
+        "--no-budget", action="store_true", help="skip the quality-per-budget curve"
+    )
     args = parser.parse_args(argv)
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
@@ -640,6 +621,19 @@ def main(argv: list[str] | None = None) -> int:
             results.append(result)
             sheet += rows
             print(_line(result), flush=True)
+        paint = []
+        for paint_case in PAINT_CASES:
+            if args.case and paint_case.name not in args.case:
+                continue
+            figures, row = run_paint_case(paint_case, Path(tmp), args.cycle, _posterised_hatched)
+            paint.append(figures)
+            sheet.append(row)
+            print(paint_line(figures), flush=True)
+        curve: list[dict[str, Any]] = []
+        if not args.no_budget:
+            chosen = tuple(c for c in PAINT_CASES if c.name in BUDGET_CASES)
+            curve = budget_curve(chosen, Path(tmp))
+            plot_budget(curve, out / "fidelity_budget.png")
         smooth = [outline_smoothness(name, Path(tmp)) for name in ("horse",)]
     for r in smooth:
         print(
@@ -650,10 +644,15 @@ def main(argv: list[str] | None = None) -> int:
     timed = {} if args.no_timing else timing()
     for mode, sec in timed.items():
         print(f"1024 px photo -> strokes, {mode}: {sec:.2f} s (median of 3)")
-    (out / "fidelity.json").write_text(
-        json.dumps({"tone": results, "outline": smooth, "seconds_1024px": timed}, indent=1)
-    )
-    (out / "fidelity.md").write_text(_markdown(results, smooth, timed))
+    report = {
+        "tone": results,
+        "paint": paint,
+        "budget": curve,
+        "outline": smooth,
+        "seconds_1024px": timed,
+    }
+    (out / "fidelity.json").write_text(json.dumps(report, indent=1))
+    (out / "fidelity.md").write_text(_markdown(results, smooth, timed, paint, curve))
     _contact(sheet, out / "fidelity.png")
     return 0
 

@@ -49,7 +49,14 @@ from strokes.errors import ModeError, NothingToDrawError
 from strokes.footprint import MIN_RADIUS_PX, sweep_pixels
 from strokes.geometry import smooth
 from strokes.modes.base import ModeParams, place
-from strokes.palette import PAPER, choose_pots, delta_e, hex_to_rgb, posterize, to_lab
+from strokes.palette import (
+    PAPER,
+    choose_posterising_pots,
+    delta_e,
+    hex_to_rgb,
+    posterize,
+    to_lab,
+)
 from strokes.picture import Picture, picture_from_array
 from strokes.types import Stroke
 
@@ -225,7 +232,7 @@ def run(picture: Picture, params: ModeParams) -> list[Stroke]:
     placement = place(picture.box, params)
     style = PaintStyle
     source = np.asarray(picture.rgb, dtype=np.float64)
-    pots = choose_pots(source, params.palette, params.colors)
+    pots = choose_posterising_pots(source, params.palette, params.colors)
     labels = posterize(source, pots)
     colours = [PAPER, *pots]
     lab = to_lab(hex_to_rgb(colours))

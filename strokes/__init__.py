@@ -10,7 +10,7 @@ Knows nothing of robots. Canvas frame: origin bottom-left, x right, y up, metres
 
 from __future__ import annotations
 
-from . import geometry, io, modes, palette, units
+from . import canvas, geometry, io, mixing, modes, palette, units
 from .api import A4_LANDSCAPE, default_mode, load, metric_for, vectorize
 from .brush import DEFAULT_BRUSH, BrushSpec
 from .errors import (
@@ -24,9 +24,10 @@ from .errors import (
 )
 from .geometry import GeometryOptions
 from .io import read_strokes_json, write_strokes_json
+from .mixing import suggest_pots
 from .modes import MODES, ModeParams
 from .order import OrderReport, order
-from .palette import DEFAULT_POTS, PAPER, posterize, suggest_pots
+from .palette import DEFAULT_POTS, PAPER, posterize
 from .picture import Picture, picture_from_array, read_picture
 from .render import Similarity, place_picture, render, render_png, save_png, similarity
 from .svg import SvgDocument, read_svg
@@ -39,6 +40,8 @@ __all__ = [
     "DEFAULT_POTS",
     "PAPER",
     "palette",
+    "canvas",
+    "mixing",
     "posterize",
     "suggest_pots",
     "FORMAT",

@@ -28,7 +28,7 @@ from __future__ import annotations
 
 import heapq
 import math
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 
 import numpy as np
@@ -210,11 +210,13 @@ class Footprint:
 @dataclass(frozen=True)
 class Candidate:
     """A stroke that may be painted: centre line (N, 2) [px], width [px], cost (its
-    painting time in any unit the threshold shares: length plus a per-stroke part)."""
+    painting time in any unit the threshold shares: length plus a per-stroke part), and
+    which of the colours it may be painted in (all when None)."""
 
     uv: FArray
     width: float
     cost: float
+    allowed: NDArray[np.bool_] | None = None
 
 
 def place_greedily(
@@ -231,11 +233,17 @@ def place_greedily(
     Returns (candidate, colour index) in the order laid; ``canvas`` is updated."""
     heap: list[tuple[float, int]] = []
     prints: dict[int, Footprint] = {}
+
+    def gains(i: int, fn: Callable[[Footprint, FArray], FArray]) -> FArray:
+        g = fn(prints[i], colours)
+        allowed = candidates[i].allowed
+        return g if allowed is None else np.where(allowed, g, -np.inf)
+
     for i, cand in enumerate(candidates):
         prints[i] = canvas.footprint(cand.uv, cand.width)
-        if float(np.max(canvas.bound(prints[i], colours))) <= threshold * cand.cost:
+        if float(np.max(gains(i, canvas.bound))) <= threshold * cand.cost:
             continue  # cannot pay for itself
-        g = float(np.max(canvas.gains(prints[i], colours))) / cand.cost
+        g = float(np.max(gains(i, canvas.gains))) / cand.cost
         if g > threshold:
             heap.append((-g, i))
     heapq.heapify(heap)
@@ -243,9 +251,9 @@ def place_greedily(
     while heap and (budget is None or len(out) < budget):
         _, i = heapq.heappop(heap)
         cand = candidates[i]
-        gains = canvas.gains(prints[i], colours)
-        best = int(np.argmax(gains))
-        g = float(gains[best]) / cand.cost
+        found = gains(i, canvas.gains)
+        best = int(np.argmax(found))
+        g = float(found[best]) / cand.cost
         if g <= threshold:
             continue
         if heap and g < -heap[0][0]:

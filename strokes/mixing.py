@@ -27,14 +27,36 @@ texture is the least visible, and a light colour is mixed from light pots and th
 from __future__ import annotations
 
 import itertools
+from collections.abc import Sequence
 
 import numpy as np
 from numpy.typing import NDArray
+from scipy import optimize
 
-from .canvas import to_linear, to_srgb
-from .palette import to_lab
+from .canvas import mix, to_linear, to_srgb
+from .errors import ModeError
+from .palette import (
+    PAPER,
+    cluster_colours,
+    delta_e,
+    hex_to_rgb,
+    rgb_to_hex,
+    sample_pixels,
+    to_lab,
+)
+from .types import normalize_color
 
-__all__ = ["mixtures", "mixture_map", "layer_coverages", "lab_jacobian", "EXACT", "MAX_POTS"]
+__all__ = [
+    "mixtures",
+    "mixture_map",
+    "layer_coverages",
+    "lab_jacobian",
+    "mix_error",
+    "choose_pots",
+    "suggest_pots",
+    "EXACT",
+    "MAX_POTS",
+]
 
 FArray = NDArray[np.float64]
 
@@ -42,7 +64,6 @@ FArray = NDArray[np.float64]
 #: equally good (0.5 dE apart)
 EXACT = 2.0
 POT_COST = 0.03
-VARIANCE = "lum"
 #: most pots mixed at one place (besides the paper)
 MAX_POTS = 3
 #: luminance weights of linear sRGB (Rec. 709)
@@ -74,22 +95,34 @@ def _faces(count: int, max_pots: int) -> list[tuple[int, ...]]:
     return out
 
 
+class _Targets:
+    """Colours to mix (sRGB (N, 3)) with what every solve for them needs: linear light,
+    CIELAB, and the first-order CIELAB metric :math:`W = J^T J` at each."""
+
+    def __init__(self, rgb: FArray) -> None:
+        self.rgb = np.asarray(rgb, dtype=np.float64).reshape(-1, 3)
+        self.linear = to_linear(self.rgb)
+        self.lab = to_lab(self.rgb)
+        jac = lab_jacobian(self.linear)
+        self.weight = np.einsum("nki,nkj->nij", jac, jac)
+
+
 def mixtures(rgb: FArray, colours: FArray, max_pots: int = MAX_POTS) -> FArray:
     """Area shares (N, K) of the K palette ``colours`` (sRGB (K, 3), paper first) whose
     optical mix looks most like each of the (N, 3) sRGB ``rgb``; rows sum to 1.
 
     See the module docstring for the rule. ``max_pots``: most pots with a share > 0.
     """
-    target = to_linear(np.asarray(rgb, dtype=np.float64).reshape(-1, 3))
+    return _mixtures(_Targets(rgb), colours, max_pots)
+
+
+def _mixtures(targets: _Targets, colours: FArray, max_pots: int = MAX_POTS) -> FArray:
+    target = targets.linear
     prim = to_linear(np.asarray(colours, dtype=np.float64).reshape(-1, 3))
     n, k = len(target), len(prim)
-    jac = lab_jacobian(target)
-    weight = np.einsum("nki,nkj->nij", jac, jac)
+    weight = targets.weight
     lum, lum_t = prim @ _Y, target @ _Y
-    if VARIANCE == "lab":
-        spread = np.sum((to_lab(colours)[None, :, :] - to_lab(rgb)[:, None, :]) ** 2, axis=2) / 1e4
-    else:
-        spread = (lum[None, :] - lum_t[:, None]) ** 2
+    spread = (lum[None, :] - lum_t[:, None]) ** 2
     best = np.full(n, np.inf)
     errors, variances, shares = [], [], []
     for face in _faces(k, max_pots):
@@ -101,7 +134,10 @@ def mixtures(rgb: FArray, colours: FArray, max_pots: int = MAX_POTS) -> FArray:
             d = (prim[list(face[1:])] - prim[face[0]]).T  # (3, s - 1)
             h = np.einsum("ij,nik,kl->njl", d, weight, d)
             g = np.einsum("ij,nik,nk->nj", d, weight, base)
-            h += 1e-12 * np.eye(len(face) - 1)
+            # a ridge keeps faces of (nearly) collinear colours solvable; their solutions
+            # are judged by the error they really leave like any other
+            size = np.trace(h, axis1=1, axis2=2)[:, None, None] / (len(face) - 1)
+            h += (1e-9 * size + 1e-12) * np.eye(len(face) - 1)
             z = -np.linalg.solve(h, g[..., None])[..., 0]
             a[:, face[0]] = 1.0 - z.sum(axis=1)
             a[:, list(face[1:])] = z
@@ -154,3 +190,109 @@ def layer_coverages(shares: FArray, order: list[int]) -> FArray:
         out[n] = np.clip(c, 0.0, 1.0)
         free = free * (1.0 - out[n])
     return out
+
+
+def mix_error(rgb: FArray | _Targets, colours: FArray) -> FArray:
+    """CIEDE2000 between each of the (N, 3) sRGB ``rgb`` and the optical mix of the palette
+    ``colours`` (K, 3, paper first) that looks most like it (:func:`mixtures`): (N,)."""
+    targets = rgb if isinstance(rgb, _Targets) else _Targets(rgb)
+    mixed = mix(_mixtures(targets, colours), colours)
+    return np.asarray(delta_e(to_lab(mixed), targets.lab))
+
+
+def choose_pots(rgb: FArray, pots: Sequence[str], k: int, samples: int = 2000) -> tuple[str, ...]:
+    """The ``k`` of ``pots`` whose optical mixes with the paper paint the picture best,
+    in the order given: greedy forward selection on a pixel sample, each step adding the
+    pot that lowers the mean :func:`mix_error` most.
+
+    Raises:
+        ModeError: ``k`` below 1.
+    """
+    if k < 1:
+        raise ModeError(f"colors must be at least 1, got {k}")
+    pots = tuple(normalize_color(p) for p in pots)
+    if k >= len(pots):
+        return pots
+    pixels = _Targets(sample_pixels(rgb, samples, 0))
+    chosen: list[int] = []
+    for _ in range(k):
+        errors = {
+            j: float(np.mean(mix_error(pixels, hex_to_rgb([PAPER, *(pots[i] for i in chosen), p]))))
+            for j, p in enumerate(pots)
+            if j not in chosen
+        }
+        chosen.append(min(errors, key=lambda j: errors[j]))
+    return tuple(pots[j] for j in sorted(chosen))
+
+
+def _swapped(pixels: _Targets, candidates: Sequence[str], pots: Sequence[str]) -> tuple[str, ...]:
+    """``pots`` improved by swapping one for a candidate while that lowers the mean
+    :func:`mix_error` (at most two passes)."""
+    best = list(pots)
+
+    def error(chosen: Sequence[str]) -> float:
+        return float(np.mean(mix_error(pixels, hex_to_rgb([PAPER, *chosen]))))
+
+    score = error(best)
+    for _ in range(2):
+        improved = False
+        for i in range(len(best)):
+            for c in candidates:
+                if c in best:
+                    continue
+                trial = [*best[:i], c, *best[i + 1 :]]
+                e = error(trial)
+                if e < score - 1e-6:
+                    best, score, improved = trial, e, True
+        if not improved:
+            break
+    return tuple(best)
+
+
+#: candidate pots besides the picture's own main colours: black and the corners of the
+#: sRGB cube (saturated primaries and secondaries), the usual corners of a mixing gamut
+_CORNERS = ("#000000", "#ff0000", "#00ff00", "#0000ff", "#ffff00", "#ff00ff", "#00ffff")
+
+
+def suggest_pots(
+    rgb: FArray, k: int, seed: int = 0, samples: int = 800, evaluations: int = 250
+) -> tuple[str, ...]:
+    """``k`` pot colours whose optical mixes with the paper paint the picture best,
+    darkest first. The best pots to mix from are not the most frequent colours but the
+    corners of the colours' spread (a picture of purples is best mixed from a red and a
+    blue): from the picture's 2k main colours (:func:`strokes.palette.cluster_colours`),
+    black and the saturated corners of the sRGB cube, the k that mix best (:func:`choose_pots`,
+    then swaps) are moved by Powell's method to
+    lower the mean :func:`mix_error` of a pixel sample further (at most ``evaluations``
+    mixes of the sample).
+
+    Raises:
+        ModeError: ``k`` below 1.
+    """
+    if k < 1:
+        raise ModeError(f"the number of pots must be at least 1, got {k}")
+    sample = sample_pixels(rgb, samples, seed)
+    pixels = _Targets(sample)
+    candidates = tuple(dict.fromkeys((*_CORNERS, *cluster_colours(rgb, 2 * k, seed))))
+    start = _swapped(pixels, candidates, choose_pots(sample, candidates, k))
+    x0 = hex_to_rgb(start).ravel()
+
+    def cost(x: FArray) -> float:
+        return float(np.mean(mix_error(pixels, np.vstack([hex_to_rgb([PAPER]), x.reshape(-1, 3)]))))
+
+    found = optimize.minimize(
+        cost,
+        x0,
+        method="Powell",
+        bounds=[(0.0, 1.0)] * len(x0),
+        options={"maxfev": evaluations, "xtol": 1e-3, "ftol": 1e-3},
+    )
+    best = found.x if found.fun < cost(x0) else x0
+    colours = np.clip(best.reshape(-1, 3), 0.0, 1.0)
+    order = np.argsort(to_lab(colours)[:, 0], kind="stable")
+    out: list[str] = []
+    for i in order:
+        h = rgb_to_hex(colours[i])
+        if h not in out:
+            out.append(h)
+    return tuple(out)

@@ -7,10 +7,12 @@ paper (white, never painted); labels 1.. are the pots in the order given.
 
 - :func:`posterize` maps every pixel to its nearest palette colour (the reference a
   painter with these pots could reach).
-- :func:`choose_pots` picks the K pots of a larger set that posterise a picture best
-  (greedy: each step adds the pot that lowers the mean CIEDE2000 most).
-- :func:`suggest_pots` proposes K new pot colours for a picture: k-means in CIELAB over the
-  pixels that are not near the paper.
+- :func:`choose_posterising_pots` picks the K pots of a larger set that posterise a picture
+  best (greedy: each step adds the pot that lowers the mean CIEDE2000 most).
+- :func:`cluster_colours` finds the K main colours of a picture: k-means in CIELAB over
+  the pixels that are not near the paper.
+
+Pots chosen or proposed for painting with optical mixing: :mod:`strokes.mixing`.
 """
 
 from __future__ import annotations
@@ -35,10 +37,11 @@ __all__ = [
     "delta_e",
     "nearest",
     "posterize",
-    "choose_pots",
-    "suggest_pots",
+    "choose_posterising_pots",
+    "cluster_colours",
     "parse_palette",
     "posterized_rgb",
+    "sample_pixels",
 ]
 
 FArray = NDArray[np.float64]
@@ -130,7 +133,8 @@ def posterized_rgb(rgb: FArray, pots: Sequence[str]) -> FArray:
     return hex_to_rgb([PAPER, *pots])[posterize(rgb, pots)]
 
 
-def _sample(rgb: FArray, samples: int, seed: int) -> FArray:
+def sample_pixels(rgb: FArray, samples: int, seed: int) -> FArray:
+    """At most ``samples`` pixels (N, 3) of an image, drawn without replacement."""
     pixels = np.asarray(rgb, dtype=np.float64).reshape(-1, 3)
     if len(pixels) > samples:
         rng = np.random.default_rng(seed)
@@ -138,7 +142,9 @@ def _sample(rgb: FArray, samples: int, seed: int) -> FArray:
     return pixels
 
 
-def choose_pots(rgb: FArray, pots: Sequence[str], k: int, samples: int = 20000) -> tuple[str, ...]:
+def choose_posterising_pots(
+    rgb: FArray, pots: Sequence[str], k: int, samples: int = 20000
+) -> tuple[str, ...]:
     """The ``k`` of ``pots`` that posterise the picture best, in the order given.
 
     Greedy forward selection on a pixel sample: start from the paper alone and add, each
@@ -149,7 +155,7 @@ def choose_pots(rgb: FArray, pots: Sequence[str], k: int, samples: int = 20000) 
     pots = tuple(normalize_color(p) for p in pots)
     if k >= len(pots):
         return pots
-    lab = to_lab(_sample(rgb, samples, 0))
+    lab = to_lab(sample_pixels(rgb, samples, 0))
     pal = _palette_lab(pots)
     dist = np.stack([delta_e(lab, p[None, :]) for p in pal], axis=1)  # (N, 1 + P)
     best = dist[:, 0].copy()
@@ -165,14 +171,14 @@ def choose_pots(rgb: FArray, pots: Sequence[str], k: int, samples: int = 20000) 
     return tuple(pots[j] for j in sorted(chosen))
 
 
-def suggest_pots(
+def cluster_colours(
     rgb: FArray, k: int, seed: int = 0, samples: int = 20000, paper_distance: float = 8.0
 ) -> tuple[str, ...]:
     """``k`` pot colours for the picture, darkest first: k-means (k-means++ seeding) in
     CIELAB over the pixels farther than ``paper_distance`` (CIEDE2000) from the paper."""
     if k < 1:
         raise ModeError(f"the number of pots must be at least 1, got {k}")
-    lab = to_lab(_sample(rgb, samples, seed))
+    lab = to_lab(sample_pixels(rgb, samples, seed))
     far = delta_e(lab, _palette_lab(())[0][None, :]) > paper_distance
     ink = lab[far] if np.count_nonzero(far) >= k else lab
     distinct = np.unique(np.round(ink, 1), axis=0)

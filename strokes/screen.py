@@ -193,6 +193,7 @@ def _kernel() -> Callable[..., FArray]:
     def segment_lines(want, inside, cmin, solid, cost, min_len, max_len, carry):  # type: ignore[no-untyped-def]
         n, t_count = want.shape
         out = np.zeros((n, t_count))
+        mean = np.zeros(t_count)
         error = np.zeros(t_count)
         best = np.empty(t_count + 1)
         arg = np.zeros(t_count + 1, np.int64)
@@ -221,11 +222,15 @@ def _kernel() -> Callable[..., FArray]:
                 c, _ = snap(s1[t] - s1[a], s2[t] - s2[a], t - a, cmin, solid)
                 for j in range(a, t):
                     out[i, j] = c if inside[i, j] else 0.0
+                    mean[j] = (s1[t] - s1[a]) / (t - a)
                 t = a
             for t in range(t_count):
                 if inside[i, t]:
-                    e = want[i, t] + error[t] - out[i, t]
-                    error[t] = carry * min(max(e, -1.0), 1.0)
+                    # the segment's snapping (to 0, the narrowest line or solid) is a bias
+                    # in one direction: all of it goes on; the ripple inside, a share
+                    x = max(want[i, t] + error[t], 0.0)
+                    e = (mean[t] - out[i, t]) + carry * (x - mean[t])
+                    error[t] = min(max(e, -1.0), 1.0)
                 else:
                     error[t] = 0.0
         return out

@@ -19,9 +19,10 @@ import numpy as np
 from strokes.api import default_mode, load
 from strokes.errors import StrokesError
 from strokes.io import atomic_write_bytes, write_strokes_json
+from strokes.mixing import suggest_pots
 from strokes.modes import MODES
 from strokes.order import order
-from strokes.palette import DEFAULT_POTS, parse_palette, suggest_pots
+from strokes.palette import DEFAULT_POTS, parse_palette
 from strokes.picture import read_picture
 from strokes.render import render_png
 from strokes.units import parse_angle, parse_canvas, parse_length
@@ -176,7 +177,10 @@ def _suggest(path: str, k: int) -> int:
     picture = read_picture(path)
     colours = suggest_pots(np.asarray(picture.rgb), k)
     bases = [p.base for p in default_cell().pots if p.color != "rinse"]
-    lines = [f"# {len(colours)} pot colours for {path} (k-means in CIELAB; paper left white)"]
+    lines = [
+        f"# {len(colours)} pot colours for {path} (the pots that mix it best with the white "
+        "paper, as the paint mode mixes them)"
+    ]
     for i, colour in enumerate(colours):
         lines += ["[[pots]]", f'color = "{colour}"']
         if i < len(bases):

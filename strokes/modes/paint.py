@@ -26,6 +26,7 @@ from __future__ import annotations
 import dataclasses
 import logging
 import math
+from dataclasses import dataclass
 
 import numpy as np
 from numpy.typing import NDArray
@@ -37,9 +38,9 @@ from ..canvas import to_linear, to_srgb
 from ..detail import Candidate, CanvasModel, place_greedily
 from ..errors import ModeError, NothingToDrawError
 from ..footprint import paint_segments, sweep_pixels
-from ..geometry import resample, smooth
-from ..mixing import mixture_map
-from ..palette import PAPER, choose_pots, hex_to_rgb, to_lab
+from ..geometry import Placement, resample, smooth
+from ..mixing import choose_pots, mixture_map
+from ..palette import PAPER, hex_to_rgb, to_lab
 from ..picture import Picture, picture_from_array
 from ..screen import Screen, screen_segments
 from ..trace import trace_skeleton
@@ -64,26 +65,35 @@ class PaintStyle:
     target_blur = 0.75e-3
     #: sigma of the blur of the pots' shares (see :func:`_smoothed`)
     share_blur = 0.75e-3
-    wide = False
+    #: large areas a layer paints solid get the widest press ...
+    wide = True
     #: a pot is painted only where the picture's own mix gives it at least this share
     needed = 1e-3
     #: shortest stroke laid
     min_stroke = 2e-3
     #: where the layers above leave less than this bare, nothing more is painted
     hidden = 0.003
-    wide_solid = 0.97
-    wide_loss = 0.02
+    #: ... where it covers at least this share
+    wide_solid = 0.99
+    #: ... this far inside the area (and the picture's border), the rest left to the screen
     wide_margin = 3e-3
+    #: the screen's lines run this far into the widest press's strokes (no seam)
     wide_band = 2e-3
     detail = True
     detail_sigma = 1e-3
     detail_widths = (1e-3, 2e-3)
     detail_threshold = 5.0
+    #: a detail stroke's pot has at least this share of the mix somewhere along it
+    detail_needed = 0.05
     detail_length = 20e-3
     stroke_cost = 8e-3
     edge_blur = 1e-3
     edge_low = 0.04
     edge_high = 0.08
+    #: the coarsest painting a stroke budget may ask for (:func:`grain`)
+    coarsest = 64.0
+    #: under a stroke budget the screens take at most this share of it
+    screen_share = 0.9
     #: lines of the widest press stand this many widths apart (overlapping, no seams)
     wide_overlap = 0.9
     #: distance between the lines of a screen
@@ -95,17 +105,40 @@ class PaintStyle:
     #: share of a line's coverage error passed to the next line
     carry = 0.5
     #: longest segment of a screen line
-    max_segment = 60e-3
+    max_segment = 120e-3
     #: sample spacing along a screen line
     step = 0.5e-3
 
 
+@dataclass(frozen=True)
+class Grain:
+    """How coarse a painting is: the knobs a stroke budget turns (:func:`grain`)."""
+
+    pitch: float  #: screen pitch [m]
+    segment_cost: float  #: Potts penalty of a screen segment
+    max_segment: float  #: longest screen segment [m]
+
+
+def grain(coarseness: float, widest: float) -> Grain:
+    r"""The knobs at ``coarseness`` g >= 1 (1: the default painting): segments cost
+    :math:`g^2` times as much, lines stand :math:`\sqrt g` times farther apart (no wider
+    than the widest press allows for a solid line) and may run g times as long."""
+    g = max(1.0, float(coarseness))
+    pitch = min(PaintStyle.pitch * math.sqrt(g), widest / 1.05)
+    return Grain(
+        pitch=max(pitch, PaintStyle.pitch),
+        segment_cost=PaintStyle.segment_cost * g * g,
+        max_segment=min(PaintStyle.max_segment * g, 0.25),
+    )
+
+
 def _working_copy(picture: Picture, params: ModeParams) -> Picture:
     """The picture resampled so that a pixel is about :attr:`PaintStyle.pixel` on the
-    canvas, never upsampled."""
+    canvas: finer pictures are averaged down (the brush paints no finer), coarser ones
+    resampled up (the canvas model needs pixels finer than the narrowest mark)."""
     scale = place(picture.box, params).scale  # canvas metres per picture pixel
     factor = scale / PaintStyle.pixel
-    if factor >= 0.8:
+    if 0.8 <= factor <= 1.25:
         return picture
     h, w = picture.shape
     size = (max(8, int(round(w * factor))), max(8, int(round(h * factor))))
@@ -158,7 +191,8 @@ def _wide_fill(
     solid = ndimage.binary_opening(solid, iterations=2)
     if not solid.any():
         return []
-    room = ndimage.distance_transform_edt(solid)
+    # the picture's border counts as an edge: the screen's lines paint along it
+    room = ndimage.distance_transform_edt(np.pad(solid, 1))[1:-1, 1:-1]
     inner = (room >= 0.5 * width + style.wide_margin / scale).astype(np.float64)
     if not inner.any():
         return []
@@ -218,6 +252,8 @@ def _plan_layers(
     finest: float,
     widest: float,
     scale: float,
+    knobs: Grain,
+    needed: FArray,
 ) -> list[Segments]:
     r"""Each pot's segments (indexed like ``order``), planned from the top layer down.
 
@@ -239,12 +275,11 @@ def _plan_layers(
     style = PaintStyle
     shape = target_lin.shape[:2]
     pot_lin = to_linear(palette_rgb)
-    pitch = style.pitch / scale
+    pitch = knobs.pitch / scale
     x = np.clip(target_lin, 0.0, 1.0)
     free = np.ones(shape)  # share of the paper the layers above leave bare (smoothed)
     seen = np.zeros(shape + (3,))  # light the layers above show (smoothed)
     out: list[Segments] = [[] for _ in order]
-    needed = _smoothed(mixture_map(to_srgb(x), palette_rgb), scale)
     for layer in range(len(order) - 1, -1, -1):
         k = order[layer]
         rest = [0, *order[: layer + 1]]
@@ -258,9 +293,7 @@ def _plan_layers(
         if float(cover.max()) > 0.0:
             angle = -float(angles[k - 1])  # canvas y up, picture v down
             if style.wide:
-                # solid where the layer covers all, or nearly all of what is left bare
-                solid = (cover >= style.wide_solid) | (free * (1.0 - cover) <= style.wide_loss)
-                solid &= cover > 0.5
+                solid = cover >= style.wide_solid
                 segments = _wide_fill(solid, angle, widest / scale, style, scale)
                 if segments:
                     cover = _outside(np.where(solid, 1.0, cover), segments, style.wide_band / scale)
@@ -269,10 +302,10 @@ def _plan_layers(
                 pitch=pitch,
                 min_width=finest / scale,
                 solid=style.solid,
-                segment_cost=style.segment_cost,
+                segment_cost=knobs.segment_cost,
                 carry=style.carry,
                 min_length=finest / scale,
-                max_length=style.max_segment / scale,
+                max_length=knobs.max_segment / scale,
                 spill=0.4 * finest / scale,
             )
             segments += screen_segments(cover, screen, style.step / scale)
@@ -293,10 +326,13 @@ def _smoothed(shares: FArray, scale: float) -> FArray:
     return np.asarray(ndimage.gaussian_filter(shares, (sigma, sigma, 0))) if sigma > 0 else shares
 
 
-def _edge_candidates(source: FArray, scale: float, widths: list[float]) -> list[Candidate]:
+def _edge_candidates(
+    source: FArray, scale: float, widths: list[float], needed: NDArray[np.bool_]
+) -> list[Candidate]:
     """Strokes along the picture's strong edges, on their dark side: Canny edges of the
     CIELAB lightness at :attr:`PaintStyle.edge_blur`, traced, cut into pieces at most
-    :attr:`PaintStyle.detail_length` long, each moved half its width to the darker side."""
+    :attr:`PaintStyle.detail_length` long, each moved half its width to the darker side,
+    in the pots the picture's mix uses along it (``needed`` (H, W, K))."""
     style = PaintStyle
     lightness = to_lab(source)[..., 0] / 100.0
     sigma = style.edge_blur / scale
@@ -327,56 +363,171 @@ def _edge_candidates(source: FArray, scale: float, widths: list[float]) -> list[
                 uv = q - g * (0.5 * width)
                 uv[:, 0] = np.clip(uv[:, 0], -0.5, w - 0.5)
                 uv[:, 1] = np.clip(uv[:, 1], -0.5, h - 0.5)
-                out.append(Candidate(uv, width, cost))
+                ju = np.clip(np.rint(uv[:, 0]).astype(np.int64), 0, w - 1)
+                jv = np.clip(np.rint(uv[:, 1]).astype(np.int64), 0, h - 1)
+                out.append(Candidate(uv, width, cost, needed[jv, ju].any(axis=0)))
     return out
 
 
-def run(picture: Picture, params: ModeParams) -> list[Stroke]:
-    """Colour strokes in the palette's pots, in canvas metres."""
+@dataclass(frozen=True)
+class _Setup:
+    """What every painting of one picture shares (see :func:`run`)."""
+
+    placement: Placement
+    source: FArray  # the working picture, sRGB (H, W, 3)
+    target_lin: FArray  # the target, linear light
+    colours: list[str]  # the paper, then the pots
+    palette_rgb: FArray
+    order: list[int]  # palette indices, painted first to last
+    angles: FArray
+    finest: float
+    widest: float
+    can_paint: tuple[float, ...]  # detail widths the brush paints [m]
+    needed: FArray  # the shares of the target's own mix (H, W, K), smoothed
+
+
+def _setup(picture: Picture, params: ModeParams) -> _Setup:
     finest = finest_width(params)
     picture = _working_copy(picture, params)
     placement = place(picture.box, params)
-    scale = placement.scale
     source = np.asarray(picture.rgb, dtype=np.float64)
     pots = choose_pots(source, params.palette, params.colors)
     colours = [PAPER, *pots]
     palette_rgb = hex_to_rgb(colours)
     lightness = to_lab(palette_rgb)[:, 0]
-    target_lin = to_linear(_target(picture, scale))
-    order = sorted(range(1, len(colours)), key=lambda k: -lightness[k])  # light under dark
-    angles = _angles(lightness[1:], params.angle)
-    widest = params.brush_spec.max_width
-    layers = _plan_layers(target_lin, palette_rgb, order, angles, finest, widest, scale)
-    pot_lin = to_linear(palette_rgb[order])
+    detail = tuple(w for w in PaintStyle.detail_widths if params.brush_spec.can_paint(w))
+    target = _target(picture, placement.scale)
+    return _Setup(
+        placement=placement,
+        source=source,
+        target_lin=to_linear(target),
+        colours=colours,
+        palette_rgb=palette_rgb,
+        order=sorted(range(1, len(colours)), key=lambda k: -lightness[k]),  # light under dark
+        angles=_angles(lightness[1:], params.angle),
+        finest=finest,
+        widest=params.brush_spec.max_width,
+        can_paint=detail or (finest,),
+        needed=_smoothed(mixture_map(target, palette_rgb), placement.scale),
+    )
+
+
+def _screens(setup: _Setup, knobs: Grain) -> tuple[list[Segments], list[Stroke]]:
+    """The pots' screens at ``knobs``: their segments (by layer) and their strokes."""
+    scale = setup.placement.scale
+    order = setup.order
+    layers = _plan_layers(
+        setup.target_lin,
+        setup.palette_rgb,
+        order,
+        setup.angles,
+        setup.finest,
+        setup.widest,
+        scale,
+        knobs,
+        setup.needed,
+    )
     out: list[Stroke] = []
     for layer, (k, segments) in enumerate(zip(order, layers, strict=True)):
         for uv, width in segments:
-            out.append(Stroke(placement.to_canvas(uv), width * scale, colours[k], layer))
-    if PaintStyle.detail:
-        ds = PaintStyle.detail_sigma / scale
-        canvas = CanvasModel(ndimage.gaussian_filter(to_linear(source), (ds, ds, 0)), ds)
-        for colour, segments in zip(pot_lin, layers, strict=True):
-            if segments:
-                a, b, widths = _ends(segments)
-                canvas.paint_segments(a, b, widths, np.tile(colour, (len(widths), 1)))
-        canvas.refresh()
-        widths = [w / scale for w in PaintStyle.detail_widths if params.brush_spec.can_paint(w)]
-        cands = _edge_candidates(source, scale, widths or [finest / scale])
-        laid = place_greedily(canvas, cands, pot_lin, PaintStyle.detail_threshold)
-        # over every screen; the topmost screen's own pot joins that screen's layer
-        top = max((n for n, segments in enumerate(layers) if segments), default=-1)
-        for cand, j in laid:
-            layer = j if j == top else len(order) + j
-            uv = placement.to_canvas(cand.uv)
-            out.append(Stroke(uv, cand.width * scale, colours[order[j]], layer))
-        log.debug("paint: %d detail strokes of %d candidates", len(laid), len(cands))
-    # a stroke shorter than this is a dot the clean-up drops (GeometryOptions.min_length)
-    out = [s for s in out if s.length >= PaintStyle.min_stroke]
+            uv_c = setup.placement.to_canvas(uv)
+            out.append(Stroke(uv_c, width * scale, setup.colours[k], layer))
+    return layers, [s for s in out if s.length >= PaintStyle.min_stroke]
+
+
+def _detail(setup: _Setup, layers: list[Segments], budget: int | None) -> list[Stroke]:
+    """Detail strokes laid against the canvas the screens paint (:mod:`strokes.detail`),
+    over every screen; the topmost screen's own pot joins that screen's layer."""
+    scale = setup.placement.scale
+    order = setup.order
+    pot_lin = to_linear(setup.palette_rgb[order])
+    sigma = PaintStyle.detail_sigma / scale
+    seen = ndimage.gaussian_filter(to_linear(setup.source), (sigma, sigma, 0))
+    canvas = CanvasModel(seen, sigma)
+    for colour, segments in zip(pot_lin, layers, strict=True):
+        if segments:
+            a, b, widths = _ends(segments)
+            canvas.paint_segments(a, b, widths, np.tile(colour, (len(widths), 1)))
+    canvas.refresh()
+    widths = [w / scale for w in setup.can_paint]
+    needed = setup.needed[..., order] > PaintStyle.detail_needed
+    cands = _edge_candidates(setup.source, scale, widths, needed)
+    laid = place_greedily(canvas, cands, pot_lin, PaintStyle.detail_threshold, budget)
+    top = max((n for n, segments in enumerate(layers) if segments), default=-1)
+    out = []
+    for cand, j in laid:
+        layer = j if j == top else len(order) + j
+        uv = setup.placement.to_canvas(cand.uv)
+        out.append(Stroke(uv, cand.width * scale, setup.colours[order[j]], layer))
+    log.debug("paint: %d detail strokes of %d candidates", len(laid), len(cands))
+    return [s for s in out if s.length >= PaintStyle.min_stroke]
+
+
+def _budget(params: ModeParams) -> int | None:
+    """The ``strokes`` option: most strokes the painting may have, or None.
+
+    Raises:
+        ModeError: not a whole number of at least 1.
+    """
+    value = params.option("strokes", None)
+    if value is None:
+        return None
+    if isinstance(value, bool) or not isinstance(value, int | float) or value != int(value):
+        raise ModeError(f"paint budget must be a whole number of strokes, got {value!r}")
+    if value < 1:
+        raise ModeError(f"paint budget must be at least 1 stroke, got {value}")
+    return int(value)
+
+
+def run(picture: Picture, params: ModeParams) -> list[Stroke]:
+    """Colour strokes in the palette's pots, in canvas metres (see the module docstring).
+
+    The mode option ``strokes`` holds the painting to at most that many strokes: the
+    default painting when it fits, else the least coarse (:func:`grain`) that does, found
+    by bisection on the coarseness.
+
+    Raises:
+        ModeError: a bad width or budget, or a budget below the coarsest painting's strokes.
+        NothingToDrawError: nothing to paint (a paper-white picture).
+    """
+    budget = _budget(params)
+    setup = _setup(picture, params)
+    layers, out = _screens(setup, grain(1.0, setup.widest))
+    if budget is not None and len(out) > PaintStyle.screen_share * budget:
+        layers, out = _within(setup, budget)
+    room = None if budget is None else budget - len(out)
+    if PaintStyle.detail and (room is None or room > 0):
+        out += _detail(setup, layers, room)
     if not out:
         raise NothingToDrawError("nothing to paint (picture is paper-white)", picture.path)
     used = sorted({s.layer for s in out})
     renumber = {old: new for new, old in enumerate(used)}
     out = [dataclasses.replace(s, layer=renumber[s.layer]) for s in out]
     out.sort(key=lambda s: (s.layer, -s.width))  # painting order: layers up, wide first
-    log.debug("paint: %d strokes, layers %s", len(out), [colours[k] for k in order])
     return out
+
+
+def _within(setup: _Setup, budget: int) -> tuple[list[Segments], list[Stroke]]:
+    """The least coarse screens (bisection on the coarseness, log scale, to 5 %) of at
+    most :attr:`PaintStyle.screen_share` of ``budget`` strokes, leaving the rest to
+    detail strokes.
+
+    Raises:
+        ModeError: the coarsest screens have more strokes than that.
+    """
+    screens = max(1, int(PaintStyle.screen_share * budget))
+    lo, hi = 1.0, PaintStyle.coarsest
+    best = _screens(setup, grain(hi, setup.widest))
+    if len(best[1]) > screens:
+        raise ModeError(
+            f"paint budget {budget} strokes is too small: the coarsest painting of this "
+            f"picture has {len(best[1])} strokes without detail"
+        )
+    while hi / lo > 1.05:
+        mid = math.sqrt(lo * hi)
+        trial = _screens(setup, grain(mid, setup.widest))
+        if len(trial[1]) <= screens:
+            hi, best = mid, trial
+        else:
+            lo = mid
+    return best

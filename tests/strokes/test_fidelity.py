@@ -15,15 +15,15 @@ import strokes
 from strokes.brush import DEFAULT_BRUSH, BrushSpec
 from strokes.errors import ModeError, NothingToDrawError
 from strokes.geometry import GeometryOptions, corners, direction_changes, fit_curve, fit_placement
+from strokes.canvas import to_linear
+from strokes.mixing import choose_pots, suggest_pots
 from strokes.modes.base import ModeParams
 from strokes.modes.hatch import HALF_TONE_BAND, PAPER_DARKNESS, SOLID_TONE
 from strokes.palette import (
     DEFAULT_POTS,
-    choose_pots,
     delta_e,
     parse_palette,
     posterize,
-    suggest_pots,
     to_lab,
 )
 from strokes.render import render
@@ -184,7 +184,8 @@ def test_textured_grey_steps_are_painted_at_their_mean_tone() -> None:
     height, width = img.shape
     d = strokes.vectorize(img, "hatch", ModeParams(), GeometryOptions(max_length=None))
     k = 2000.0
-    painted = 1.0 - np.asarray(render(d, k, supersample=2))[:, :, 0] / 255.0
+    # black ink on white, averaged in linear light: the light left is 1 - coverage
+    painted = 1.0 - to_linear(np.asarray(render(d, k, supersample=2))[:, :, 0] / 255.0)
     placement = fit_placement((-0.5, -0.5, width - 0.5, height - 0.5), d.size, 0.01)
     x0 = placement.origin[0] * k
     step = width / 8 * placement.scale * k

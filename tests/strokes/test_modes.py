@@ -150,7 +150,9 @@ def test_paint_two_colours_gives_two_layers() -> None:
     rgb[:, 80:] = [0.1, 0.1, 0.8]
     params = ModeParams(colors=2, width=2e-3, palette=("#e61a1a", "#1a1acc", "#ffbf00"))
     d = strokes.vectorize(rgb, "paint", params, GeometryOptions())
-    assert d.layers == (0, 1)
+    # a layer a colour: the two screens, then detail strokes over them
+    colours = [{s.color for s in d if s.layer == layer} for layer in d.layers]
+    assert all(len(c) == 1 for c in colours) and len(d.layers) <= 4
     assert set(d.palette) == {"#e61a1a", "#1a1acc"}
     red = [s for s in d if s.color == "#e61a1a"]
     blue = [s for s in d if s.color == "#1a1acc"]
@@ -158,13 +160,13 @@ def test_paint_two_colours_gives_two_layers() -> None:
     # strokes stay on their colour's side (within a brush radius)
     assert all(s.points[:, 0].max() < mid + s.width / 2 + 1e-3 for s in red)
     assert all(s.points[:, 0].min() > mid - s.width / 2 - 1e-3 for s in blue)
-    # several brush widths, coarse first within each layer
+    # coarse first within each layer; the widest press fills the flat regions, the
+    # finest line the edges; every width is one the brush paints
     for layer in d.layers:
         widths = [s.width for s in d if s.layer == layer]
         assert widths == sorted(widths, reverse=True)
-    # the widest press fills flat regions; only widths of the brush's ladder are used
     assert max(s.width for s in d) == DEFAULT_BRUSH.max_width
-    assert {s.width for s in d} <= set(DEFAULT_BRUSH.ladder(2e-3))
+    assert all(DEFAULT_BRUSH.can_paint(s.width) for s in d)
     # the rendering looks like the picture
     assert strokes.similarity(d, rgb, metric="tone").score > 0.8
 

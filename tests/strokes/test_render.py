@@ -7,6 +7,7 @@ from PIL import Image
 
 import strokes
 from strokes import Drawing, Stroke
+from strokes.canvas import to_linear
 
 
 def test_render_footprint_and_y_up() -> None:
@@ -72,7 +73,7 @@ def test_render_paints_the_stroke_width_at_any_angle(angle: float) -> None:
     half = 0.03 * np.array([math.cos(a), math.sin(a)])
     d = Drawing(0.1, 0.08, (Stroke(np.array([centre - half, centre + half]), 0.002),))
     image = np.asarray(strokes.render(d, px_per_m=2000, supersample=4), dtype=float)
-    ink = 1.0 - image[:, :, 0] / 255
+    ink = 1.0 - to_linear(image[:, :, 0] / 255)  # averaged in linear light: 1 - coverage
     assert _capsule_width(ink, 0.06 * 2000) / 2000 == pytest.approx(0.002, rel=0.02)
 
 
