@@ -196,8 +196,8 @@ def _contact(rows: list[Row], path: Path) -> None:
     for t in tiles:
         sheet.paste(t, (0, y))
         y += t.height
-    # 128 colours: pots, paper and their optical mixes, and a small file
-    sheet.quantize(128).save(path, optimize=True)
+    # 256 colours, dithered: pots, paper, their optical mixes and photos, in a small file
+    sheet.quantize(256).save(path, optimize=True)
 
 
 def planned_painting(

@@ -53,10 +53,15 @@ class StrokeOptions:
     colors: int = 4
     max_length: float | None = 0.25
     palette: tuple[str, ...] | None = None  #: pots to paint with (None: all of the cell's)
+    budget: int | None = None  #: paint mode: at most this many strokes (None: no limit)
 
     def __post_init__(self) -> None:
         if self.colors < 1:
             raise SettingsError(f"colors must be at least 1, got {self.colors}")
+        if self.budget is not None and self.budget < 1:
+            raise SettingsError(f"budget must be at least 1 stroke, got {self.budget}")
+        if self.budget is not None and self.mode != "paint":
+            raise SettingsError("a stroke budget is for paint mode only (--mode paint)")
         width = DEFAULT_WIDTH if self.width is None else self.width
         if self.spacing is not None and self.spacing < MIN_SPACING_RATIO * width:
             raise SettingsError(

@@ -129,6 +129,7 @@ def load_drawing(
         max_length=opts.max_length,
         palette=stroke_palette(cell, opts.palette) or strokes.DEFAULT_POTS,
         brush=strokes.BrushSpec(b.tip_width, b.width_at_depth(b.max_depth)),
+        options=None if opts.budget is None else {"strokes": opts.budget},
     )
     ordered, report = strokes.order(drawing)
     log.info("ordering: pen-up travel %.3f m -> %.3f m", report.travel_before, report.travel_after)

@@ -249,7 +249,7 @@ def _segment_kernel() -> Callable[..., None]:
     import numba as nb
 
     @nb.njit(cache=True, nogil=True)
-    def kernel(canvas, a, b, radius, values):  # type: ignore[no-untyped-def]
+    def kernel(canvas, a, b, radius, values):
         h, w = canvas.shape[0], canvas.shape[1]
         for k in range(a.shape[0]):
             a0, a1, b0, b1, r = a[k, 0], a[k, 1], b[k, 0], b[k, 1], radius[k]
@@ -277,7 +277,7 @@ def _segment_kernel() -> Callable[..., None]:
                         for c in range(canvas.shape[2]):
                             canvas[i, j, c] = values[k, c]
 
-    return kernel  # type: ignore[no-any-return]
+    return kernel
 
 
 def downsample(canvas: NDArray[np.uint8], factor: int) -> NDArray[np.uint8]:

@@ -190,7 +190,7 @@ def _kernel() -> Callable[..., FArray]:
         return c, s2 - 2.0 * c * s1 + n * c * c
 
     @nb.njit(cache=True, nogil=True)
-    def segment_lines(want, inside, cmin, solid, cost, min_len, max_len, carry):  # type: ignore[no-untyped-def]
+    def segment_lines(want, inside, cmin, solid, cost, min_len, max_len, carry):
         n, t_count = want.shape
         out = np.zeros((n, t_count))
         mean = np.zeros(t_count)
@@ -235,4 +235,4 @@ def _kernel() -> Callable[..., FArray]:
                     error[t] = 0.0
         return out
 
-    return segment_lines  # type: ignore[no-any-return]
+    return segment_lines

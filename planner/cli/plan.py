@@ -58,6 +58,13 @@ def add_job_options(p: argparse.ArgumentParser) -> None:
     )
     p.add_argument("--colors", type=int, default=4, metavar="K", help="paint colours (paint mode)")
     p.add_argument(
+        "--budget",
+        type=int,
+        default=None,
+        metavar="N",
+        help="paint mode: at most N strokes (coarser screens, fewer detail strokes)",
+    )
+    p.add_argument(
         "--palette",
         default=None,
         metavar="COLOURS",
@@ -126,6 +133,7 @@ def job_from_args(args: argparse.Namespace, input_path: Path | None, out: Path) 
         angle=parse_angle(args.angle),
         colors=args.colors,
         palette=parse_palette(args.palette) if getattr(args, "palette", None) else None,
+        budget=getattr(args, "budget", None),
     )
     settings = PlanSettings(
         tracking_tolerance=parse_length(args.tolerance),

@@ -70,12 +70,20 @@ def add_parser(subparsers: argparse._SubParsersAction) -> None:  # type: ignore[
     p.add_argument("--margin", default="10mm", help="free border on each side (default 10mm)")
     p.add_argument("--colors", type=int, default=4, metavar="K", help="paint colours (default 4)")
     p.add_argument(
+        "--budget",
+        type=int,
+        default=None,
+        metavar="N",
+        help="paint mode: at most N strokes (coarser screens, fewer detail strokes)",
+    )
+    p.add_argument(
         "--spacing", default=None, help="hatch spacing at full darkness (default 2x width)"
     )
     p.add_argument(
         "--width",
         default=None,
-        help="brush width (default 2mm; svg: its own; paint: finest of 4w, 2w, w, default 4mm)",
+        help="brush width (default 2mm; svg: its own; paint: the narrowest mark, default the "
+        "brush's tip)",
     )
     p.add_argument("--angle", default="45deg", help="hatch angle (default 45deg)")
     p.add_argument("--step", default="1mm", help="resampling step along strokes (default 1mm)")
@@ -119,6 +127,8 @@ def run(args: argparse.Namespace) -> int:
         if preview is not None and not preview.parent.is_dir():
             return _error(f"preview folder does not exist: {preview.parent}")
         mode = args.mode or default_mode(args.input)
+        if args.budget is not None and mode != "paint":
+            return _error("--budget is for paint mode only (--mode paint)")
         drawing = load(
             args.input,
             mode,
@@ -133,6 +143,7 @@ def run(args: argparse.Namespace) -> int:
             step=step,
             max_length=max_length,
             palette=palette,
+            options=None if args.budget is None else {"strokes": args.budget},
         )
         t1 = time.perf_counter()
         if not args.no_order:

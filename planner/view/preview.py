@@ -4,7 +4,10 @@ The painted panel is rendered from the trajectory itself: at every sample whose 
 is at or below the canvas surface, the tip position (FK, canvas frame) and press depth give
 a footprint of width ``brush.width_at_depth(depth)``, swept from sample to sample (the
 same exact sweep as :func:`strokes.render`), in the colour of the pot the brush was
-dipped in.
+dipped in, on subpixels averaged in linear light. That and the last panel, a painting in
+several pots seen at the viewing scale, are the canvas model of :mod:`strokes.canvas`
+(opaque paint, marks too fine to resolve mixing their light), the one the paint mode aims
+with and the fidelity benchmark judges by.
 """
 
 from __future__ import annotations
@@ -23,6 +26,8 @@ from strokes.io import atomic_write_bytes
 from strokes.types import Drawing
 
 PX_PER_M = 2000.0  # 0.5 mm per pixel
+#: subpixels a side of the painted panel's pixels (a 1 mm mark is 2 pixels wide)
+PREVIEW_SUPERSAMPLE = 2
 #: Fewest samples for which the painted panel is swept by the compiled kernel
 #: (``strokes.footprint.sweep_pixels(compiled=True)``: the same pixels; ~0.3 s to start numba
 #: in a process where it did not run yet, ~2 s saved on 300k samples).
@@ -135,9 +140,16 @@ def preview_image(
         )
         panels.append(("input", Image.fromarray((np.clip(placed, 0, 1) * 255).astype(np.uint8))))
     panels.append(("strokes", strokes.render(drawing, PX_PER_M)))
-    panels.append(
-        ("painted (from the trajectory)", painted_image(trajectory, drawing, cell, brush))
+    painted = painted_image(
+        trajectory, drawing, cell, brush, PX_PER_M, supersample=PREVIEW_SUPERSAMPLE
     )
+    panels.append(("painted (from the trajectory)", painted))
+    if len({s.color for s in drawing.strokes}) > 1:
+        from strokes.canvas import VIEW_SIGMA, viewed
+
+        seen = viewed(np.asarray(painted, dtype=np.float64) / 255.0, VIEW_SIGMA * PX_PER_M)
+        image = Image.fromarray((seen * 255 + 0.5).astype(np.uint8))
+        panels.append(("painted, seen from afar (pots mix in the eye)", image))
     return side_by_side(panels)
 
 

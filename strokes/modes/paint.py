@@ -81,7 +81,6 @@ class PaintStyle:
     wide_band = 2e-3
     detail = True
     detail_sigma = 1e-3
-    detail_widths = (1e-3, 2e-3)
     detail_threshold = 5.0
     #: a detail stroke's pot has at least this share of the mix somewhere along it
     detail_needed = 0.05
@@ -119,14 +118,31 @@ class Grain:
     max_segment: float  #: longest screen segment [m]
 
 
-def grain(coarseness: float, widest: float) -> Grain:
-    r"""The knobs at ``coarseness`` g >= 1 (1: the default painting): segments cost
-    :math:`g^2` times as much, lines stand :math:`\sqrt g` times farther apart (no wider
-    than the widest press allows for a solid line) and may run g times as long."""
+def screen_pitch(finest: float, widest: float) -> float:
+    """The screens' pitch [m] for the narrowest mark ``finest`` and the widest press
+    ``widest``: :attr:`PaintStyle.pitch`, or 2.5 narrowest marks if that is more (the
+    narrowest line then covers at most 40 %, the tones below it left to line spacing), at
+    most what a solid line of the widest press covers.
+
+    Raises:
+        ModeError: the narrowest mark is too wide for a screen of that pitch.
+    """
+    pitch = min(max(PaintStyle.pitch, 2.5 * finest), widest / 1.05)
+    if finest > 0.95 * pitch:
+        raise ModeError(
+            f"paint width {finest * 1e3:.2f} mm is too wide for a screen of the brush's "
+            f"widest press ({widest * 1e3:.2f} mm): at most {0.95 * pitch * 1e3:.2f} mm"
+        )
+    return pitch
+
+
+def grain(coarseness: float, pitch: float, widest: float) -> Grain:
+    r"""The knobs at ``coarseness`` g >= 1 (1: the default painting at screen ``pitch``):
+    segments cost :math:`g^2` times as much, lines stand :math:`\sqrt g` times farther apart
+    (no wider than the widest press allows for a solid line) and may run g times as long."""
     g = max(1.0, float(coarseness))
-    pitch = min(PaintStyle.pitch * math.sqrt(g), widest / 1.05)
     return Grain(
-        pitch=max(pitch, PaintStyle.pitch),
+        pitch=max(min(pitch * math.sqrt(g), widest / 1.05), pitch),
         segment_cost=PaintStyle.segment_cost * g * g,
         max_segment=min(PaintStyle.max_segment * g, 0.25),
     )
@@ -152,16 +168,13 @@ def finest_width(params: ModeParams) -> float:
     """The narrowest mark the mode paints [m]: ``width``, else the brush's narrowest.
 
     Raises:
-        ModeError: a width the brush cannot paint, or one too wide for the screen pitch.
+        ModeError: a width the brush cannot paint, or one too wide for a screen
+            (:func:`screen_pitch`).
     """
     spec = params.brush_spec
     finest = spec.min_width if params.width is None else params.width
     spec.check(finest, "paint width")
-    if finest >= PaintStyle.pitch:
-        raise ModeError(
-            f"paint width {finest * 1e3:.2f} mm must be narrower than the screen pitch "
-            f"({PaintStyle.pitch * 1e3:.1f} mm)"
-        )
+    screen_pitch(finest, spec.max_width)
     return finest
 
 
@@ -382,6 +395,7 @@ class _Setup:
     angles: FArray
     finest: float
     widest: float
+    pitch: float  # the default screen pitch [m]
     can_paint: tuple[float, ...]  # detail widths the brush paints [m]
     needed: FArray  # the shares of the target's own mix (H, W, K), smoothed
 
@@ -395,7 +409,7 @@ def _setup(picture: Picture, params: ModeParams) -> _Setup:
     colours = [PAPER, *pots]
     palette_rgb = hex_to_rgb(colours)
     lightness = to_lab(palette_rgb)[:, 0]
-    detail = tuple(w for w in PaintStyle.detail_widths if params.brush_spec.can_paint(w))
+    detail = tuple(w for w in (finest, 2 * finest) if params.brush_spec.can_paint(w))
     target = _target(picture, placement.scale)
     return _Setup(
         placement=placement,
@@ -407,6 +421,7 @@ def _setup(picture: Picture, params: ModeParams) -> _Setup:
         angles=_angles(lightness[1:], params.angle),
         finest=finest,
         widest=params.brush_spec.max_width,
+        pitch=screen_pitch(finest, params.brush_spec.max_width),
         can_paint=detail or (finest,),
         needed=_smoothed(mixture_map(target, palette_rgb), placement.scale),
     )
@@ -446,12 +461,11 @@ def _detail(setup: _Setup, layers: list[Segments], budget: int | None) -> list[S
     canvas = CanvasModel(seen, sigma)
     for colour, segments in zip(pot_lin, layers, strict=True):
         if segments:
-            a, b, widths = _ends(segments)
-            canvas.paint_segments(a, b, widths, np.tile(colour, (len(widths), 1)))
+            a, b, marks = _ends(segments)
+            canvas.paint_segments(a, b, marks, np.tile(colour, (len(marks), 1)))
     canvas.refresh()
-    widths = [w / scale for w in setup.can_paint]
     needed = setup.needed[..., order] > PaintStyle.detail_needed
-    cands = _edge_candidates(setup.source, scale, widths, needed)
+    cands = _edge_candidates(setup.source, scale, [w / scale for w in setup.can_paint], needed)
     laid = place_greedily(canvas, cands, pot_lin, PaintStyle.detail_threshold, budget)
     top = max((n for n, segments in enumerate(layers) if segments), default=-1)
     out = []
@@ -492,7 +506,7 @@ def run(picture: Picture, params: ModeParams) -> list[Stroke]:
     """
     budget = _budget(params)
     setup = _setup(picture, params)
-    layers, out = _screens(setup, grain(1.0, setup.widest))
+    layers, out = _screens(setup, grain(1.0, setup.pitch, setup.widest))
     if budget is not None and len(out) > PaintStyle.screen_share * budget:
         layers, out = _within(setup, budget)
     room = None if budget is None else budget - len(out)
@@ -517,7 +531,7 @@ def _within(setup: _Setup, budget: int) -> tuple[list[Segments], list[Stroke]]:
     """
     screens = max(1, int(PaintStyle.screen_share * budget))
     lo, hi = 1.0, PaintStyle.coarsest
-    best = _screens(setup, grain(hi, setup.widest))
+    best = _screens(setup, grain(hi, setup.pitch, setup.widest))
     if len(best[1]) > screens:
         raise ModeError(
             f"paint budget {budget} strokes is too small: the coarsest painting of this "
@@ -525,7 +539,7 @@ def _within(setup: _Setup, budget: int) -> tuple[list[Segments], list[Stroke]]:
         )
     while hi / lo > 1.05:
         mid = math.sqrt(lo * hi)
-        trial = _screens(setup, grain(mid, setup.widest))
+        trial = _screens(setup, grain(mid, setup.pitch, setup.widest))
         if len(trial[1]) <= screens:
             hi, best = mid, trial
         else:

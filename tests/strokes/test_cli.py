@@ -172,8 +172,24 @@ def test_missing_output_folder(
 
 @pytest.mark.parametrize(
     "extra",
-    [["--width", "9mm"], ["--palette", "#12345"], ["--palette", ""], ["--colors", "0"]],
-    ids=["width-beyond-brush", "bad-colour", "empty-palette", "no-colours"],
+    [
+        ["--width", "9mm"],
+        ["--width", "6.8mm"],
+        ["--palette", "#12345"],
+        ["--palette", ""],
+        ["--colors", "0"],
+        ["--budget", "0"],
+        ["--budget", "2"],
+    ],
+    ids=[
+        "width-beyond-brush",
+        "width-beyond-screen",
+        "bad-colour",
+        "empty-palette",
+        "no-colours",
+        "no-budget",
+        "budget-below-coarsest",
+    ],
 )
 def test_options_the_brush_or_palette_cannot_do_are_one_line_exit_2(
     extra: list[str], thick_line: Path, tmp_path: Path, capsys: pytest.CaptureFixture[str]
@@ -183,6 +199,20 @@ def test_options_the_brush_or_palette_cannot_do_are_one_line_exit_2(
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and err[0].startswith("paintplan: error:")
     assert not out.exists()
+
+
+def test_a_stroke_budget_is_for_paint_mode_only(
+    thick_line: Path, tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    out = tmp_path / "s.json"
+    assert run_cli(["strokes", str(thick_line), "-o", str(out), "--mode", "hatch",
+                    "--budget", "50"]) == 2  # fmt: skip
+    err = capsys.readouterr().err.strip().splitlines()
+    assert err == ["paintplan: error: --budget is for paint mode only (--mode paint)"]
+    assert not out.exists()
+    assert run_cli(["strokes", str(thick_line), "-o", str(out), "--mode", "paint",
+                    "--budget", "40"]) == 0  # fmt: skip
+    assert 1 <= len(json.loads(out.read_text())["strokes"]) <= 40
 
 
 def test_palette_restricts_the_pots(thick_line: Path, tmp_path: Path) -> None:

@@ -13,9 +13,9 @@ from scipy import ndimage
 
 import strokes
 from strokes.brush import DEFAULT_BRUSH, BrushSpec
+from strokes.canvas import to_linear
 from strokes.errors import ModeError, NothingToDrawError
 from strokes.geometry import GeometryOptions, corners, direction_changes, fit_curve, fit_placement
-from strokes.canvas import to_linear
 from strokes.mixing import choose_pots, suggest_pots
 from strokes.modes.base import ModeParams
 from strokes.modes.hatch import HALF_TONE_BAND, PAPER_DARKNESS, SOLID_TONE

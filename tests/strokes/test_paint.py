@@ -304,3 +304,21 @@ def test_layers_go_light_under_dark_one_pot_a_layer() -> None:
     firsts = list(dict.fromkeys(next(iter(colours[layer])) for layer in d.layers))
     lightness = [float(to_lab(hex_to_rgb([c]))[0, 0]) for c in firsts]
     assert lightness == sorted(lightness, reverse=True) and len(firsts) >= 3
+
+
+def test_suggested_pots_mix_the_picture_better_than_its_main_colours() -> None:
+    """A picture mixed in the eye from a red, a blue and the paper: its two main colours
+    (k-means) are purples in between; the suggested pots are the corners they mix from,
+    and mix the picture within a small error."""
+    from strokes.mixing import mix_error, suggest_pots
+    from strokes.palette import cluster_colours
+
+    rng = np.random.default_rng(0)
+    shares = rng.dirichlet([1.0, 1.0, 1.0], size=(40, 40))
+    rgb = mix(shares, np.array([[1.0, 1.0, 1.0], [0.85, 0.1, 0.1], [0.1, 0.2, 0.8]]))
+    suggested = suggest_pots(rgb, 2)
+    main = cluster_colours(rgb, 2)
+    pixels = rgb.reshape(-1, 3)[::5]
+    err_s = float(np.mean(mix_error(pixels, hex_to_rgb([PAPER, *suggested]))))
+    err_m = float(np.mean(mix_error(pixels, hex_to_rgb([PAPER, *main]))))
+    assert err_s < 2.0 < 2 * err_s < err_m
