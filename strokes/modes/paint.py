@@ -345,7 +345,9 @@ def _edge_candidates(
     """Strokes along the picture's strong edges, on their dark side: Canny edges of the
     CIELAB lightness at :attr:`PaintStyle.edge_blur`, traced, cut into pieces at most
     :attr:`PaintStyle.detail_length` long, each moved half its width to the darker side,
-    in the pots the picture's mix uses along it (``needed`` (H, W, K))."""
+    in the pots the picture's mix uses along it (``needed`` (H, W, K)). Centre lines stay
+    far enough inside the picture's rectangle that no mark reaches past it by more than
+    0.4 of the narrowest width (``widths`` [px], the narrowest first), as the screens'."""
     style = PaintStyle
     lightness = to_lab(source)[..., 0] / 100.0
     sigma = style.edge_blur / scale
@@ -356,6 +358,7 @@ def _edge_candidates(
     gu = ndimage.gaussian_filter(lightness, sigma, order=(0, 1))
     h, w = lightness.shape
     piece = style.detail_length / scale
+    spill = 0.4 * min(widths)
     out: list[Candidate] = []
     for line in trace_skeleton(edges, spur_length=2.0):
         if len(line) < 3:
@@ -374,8 +377,9 @@ def _edge_candidates(
             cost = 1e3 * (length + style.stroke_cost)
             for width in widths:
                 uv = q - g * (0.5 * width)
-                uv[:, 0] = np.clip(uv[:, 0], -0.5, w - 0.5)
-                uv[:, 1] = np.clip(uv[:, 1], -0.5, h - 0.5)
+                inset = max(0.0, 0.5 * width - spill)
+                uv[:, 0] = np.clip(uv[:, 0], -0.5 + inset, w - 0.5 - inset)
+                uv[:, 1] = np.clip(uv[:, 1], -0.5 + inset, h - 0.5 - inset)
                 ju = np.clip(np.rint(uv[:, 0]).astype(np.int64), 0, w - 1)
                 jv = np.clip(np.rint(uv[:, 1]).astype(np.int64), 0, h - 1)
                 out.append(Candidate(uv, width, cost, needed[jv, ju].any(axis=0)))

@@ -322,3 +322,21 @@ def test_suggested_pots_mix_the_picture_better_than_its_main_colours() -> None:
     err_s = float(np.mean(mix_error(pixels, hex_to_rgb([PAPER, *suggested]))))
     err_m = float(np.mean(mix_error(pixels, hex_to_rgb([PAPER, *main]))))
     assert err_s < 2.0 < 2 * err_s < err_m
+
+
+def test_detail_strokes_along_an_edge_to_the_border_stay_inside_it() -> None:
+    """An edge running across the picture into its border: the detail candidates along it,
+    of every width, reach past the picture's rectangle by at most 0.4 of the narrowest."""
+    from strokes.modes.paint import _edge_candidates
+
+    source = np.ones((60, 80, 3))
+    source[30:] = 0.05
+    widths = [2.0, 8.0]  # px
+    cands = _edge_candidates(source, 0.5e-3, widths, np.ones((60, 80, 2), dtype=bool))
+    assert {c.width for c in cands} == set(widths)
+    spill = 0.0
+    for c in cands:
+        lo = (c.uv - 0.5 * c.width).min(axis=0) - (-0.5)
+        hi = np.array([79.5, 59.5]) - (c.uv + 0.5 * c.width).max(axis=0)
+        spill = max(spill, -float(min(lo.min(), hi.min())))
+    assert 0.0 < spill <= 0.4 * min(widths) + 1e-9, spill
