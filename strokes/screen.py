@@ -19,7 +19,8 @@ coverage: its mean, snapped to what the brush paints (0; :math:`c_{min} = w_{min
 narrowest mark; or solid, a width a little over the pitch, from ``solid``). The error
 left on a line, :math:`d_t - v_t`, is passed on to the next line (error diffusion across
 lines, weight ``carry``), so a tone below :math:`c_{min}` becomes a line every other pitch
-and a mean is kept over neighbouring lines.
+and a mean is kept over neighbouring lines; or, with ``dash``, scattered dashes of
+:math:`c_{min}` on every line (:func:`_dashed`), which show no stripes at the viewing scale.
 
 Segments end half their width short of where their tone ends (the round cap covers the
 rest), and a segment's centre line keeps :math:`\max(0, w/2 - s)` inside the picture's
@@ -63,6 +64,8 @@ class Screen:
         spill: how far a mark may reach past the picture's rectangle [px].
         caps: shorten free segment ends by half their width (False: the coverage field
             already marks where centre lines may go).
+        dash: length of a dash [px] for tones below the narrowest line (see
+            :func:`_dashed`); 0: those tones are carried to the next line.
     """
 
     angle: float
@@ -76,6 +79,7 @@ class Screen:
     max_length: float = 120.0
     spill: float = 0.0
     caps: bool = True
+    dash: float = 0.0
 
     @property
     def widest(self) -> float:
@@ -119,6 +123,8 @@ def screen_segments(coverage: FArray, screen: Screen, step: float = 1.0) -> list
         np.asarray(coverage, np.float64), [v.ravel(), u.ravel()], order=1, mode="nearest"
     ).reshape(u.shape)
     want = np.where(inside, np.clip(want, 0.0, 1.0), 0.0)
+    if screen.dash > 0:
+        want = _dashed(want, screen, step)
     levels = _kernel()(
         want,
         inside,
@@ -130,6 +136,40 @@ def screen_segments(coverage: FArray, screen: Screen, step: float = 1.0) -> list
         screen.carry,
     )
     return _segments(u, v, levels, screen, step, shape)
+
+
+#: the phase step from one line's dashes to the next's (the golden ratio's fraction: no
+#: two nearby lines' dashes line up, so they form no stripes across the lines)
+_PHASE_STEP = 0.5 * (math.sqrt(5.0) - 1.0)
+#: the lowest tone laid as dashes, a share of c_min
+_DASH_FLOOR = 0.1
+
+
+def _dashed(want: FArray, screen: Screen, step: float) -> FArray:
+    r"""``want`` (lines, samples ``step`` px apart) with the tones below the narrowest
+    line's coverage :math:`c_{min}` (and from a tenth of it) laid as dashes of it: at duty
+    :math:`q = k d / c_{min} < 1` a line is on where
+    :math:`\operatorname{frac}(\Phi_t + i \phi) < q`, with
+    :math:`\Phi_t = \sum_{t' \le t} q_{t'} / D` (D: the dash in samples), so dashes are
+    D samples long and stand D / q apart, and line i's dashes are shifted by the golden
+    ratio's fraction :math:`\phi` from line i-1's. :math:`k` is the share of a dash's D
+    samples its mark misses (its centre line is :math:`D - 1 - 2c` samples, c the caps,
+    plus two round caps): the mean coverage is kept. A low tone so becomes scattered
+    dashes on every line instead of a whole line every few pitches (stripes at the
+    viewing scale)."""
+    width = screen.min_width
+    cmin = width / screen.pitch
+    dash = screen.dash / step
+    cap = int(round(0.5 * width / step)) if screen.caps else 0
+    mark = max(dash - 1 - 2 * cap, 0.0) * step * width + 0.25 * math.pi * width * width
+    gain = dash * step * width / mark
+    # above c_min / k a line is on or off, below a tenth of c_min a speck would show: both
+    # as before, the error carried to the next line
+    low = (want * gain < cmin) & (want * gain >= _DASH_FLOOR * cmin)
+    duty = np.where(low, want * gain / cmin, 1.0)
+    phase = np.cumsum(duty, axis=1) / dash + (np.arange(want.shape[0]) * _PHASE_STEP)[:, None]
+    on = np.mod(phase, 1.0) < duty
+    return np.where(low, np.where(on, cmin, 0.0), want)
 
 
 def _segments(

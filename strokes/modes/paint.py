@@ -13,7 +13,8 @@ pitch finer than the eye resolves mix optically (:mod:`strokes.canvas`). The mod
    45 deg on from it, each layer's coverage from the shares and the layers over it
    (:func:`strokes.mixing.layer_coverages`); the lines' width carries the tone, their
    pitch (:attr:`PaintStyle.pitch`) is fixed below the viewing scale, so no stripes show;
-   tone the brush's narrowest mark cannot reach is carried to the next line;
+   tone below the brush's narrowest line is laid as short dashes scattered over every
+   line (:attr:`PaintStyle.dash`), not as a line every few pitches (stripes);
 4. leaves the paper where no pot is wanted: a white picture paints nothing.
 
 Every width is one the brush paints: from its narrowest mark (``width``, default the
@@ -107,6 +108,11 @@ class PaintStyle:
     max_segment = 120e-3
     #: sample spacing along a screen line
     step = 0.5e-3
+    #: tones below the narrowest line are laid as dashes this long (:mod:`strokes.screen`;
+    #: 0: carried to the next line), a little over the shortest stroke plus its caps
+    dash = 5e-3
+    #: ... where the picture's own mix gives the pot at least this share
+    dash_needed = 0.025
 
 
 @dataclass(frozen=True)
@@ -302,6 +308,10 @@ def _plan_layers(
         # not bring in pots the colour does not need
         shown = (free > style.hidden) & (needed[..., k] > style.needed)
         cover = np.where(shown, np.clip(part[..., -1], 0.0, 1.0), 0.0)
+        # tones below the narrowest line become dashes only where the picture's own mix
+        # has the pot at least a little (not for a layer's error made up by a stray pot)
+        stray = (needed[..., k] < style.dash_needed) & (cover < finest / knobs.pitch)
+        cover = np.where(stray, 0.0, cover)
         segments: Segments = []
         if float(cover.max()) > 0.0:
             angle = -float(angles[k - 1])  # canvas y up, picture v down
@@ -320,6 +330,7 @@ def _plan_layers(
                 min_length=finest / scale,
                 max_length=knobs.max_segment / scale,
                 spill=0.4 * finest / scale,
+                dash=style.dash / scale if style.dash else 0.0,
             )
             segments += screen_segments(cover, screen, style.step / scale)
         out[layer] = segments

@@ -3,6 +3,7 @@ model, the mixing solve, the line screens, the detail strokes and the paint mode
 
 from __future__ import annotations
 
+import dataclasses
 import math
 
 import numpy as np
@@ -114,6 +115,39 @@ def test_a_screen_covers_its_coverage(share: float) -> None:
     assert abs(middle - share) < 0.03, middle
     widths = {round(w, 6) for _, w in segs}
     assert min(widths) >= 2.0 - 1e-9  # never narrower than the brush paints
+
+
+def _screen_canvas(share: float, screen: Screen) -> np.ndarray:
+    """A flat field of coverage ``share`` (240 x 320 px) painted by ``screen``, at 2
+    subpixels a pixel side."""
+    segs = screen_segments(np.full((240, 320), share), screen, step=1.0)
+    canvas = np.zeros((480, 640, 1))
+    a = np.array([uv[0] for uv, _ in segs])
+    b = np.array([uv[-1] for uv, _ in segs])
+    w = np.array([w for _, w in segs])
+    paint_segments(canvas, (a + 0.5) * 2, (b + 0.5) * 2, 0.5 * w * 2, np.ones((len(w), 1)))
+    return canvas[..., 0]
+
+
+@pytest.mark.parametrize("share", [0.05, 0.12, 0.2])
+def test_a_tone_below_the_narrowest_line_shows_no_stripes(share: float) -> None:
+    """Pixels of 0.5 mm: a 3 mm pitch, 1 mm narrowest line (c_min 1/3). A flat tone below
+    c_min, laid as 5 mm dashes, covers its share within 0.01, and seen at the viewing
+    scale (2 mm) and averaged along the lines it is flat within 0.01 (no stripes); the
+    same screen without dashes paints a line every few pitches: stripes of 0.02 or more."""
+    from scipy import ndimage
+
+    angle = -30.0
+    screen = Screen(angle=math.radians(angle), pitch=6.0, min_width=2.0, solid=0.9)
+
+    def stripes(canvas: np.ndarray) -> float:
+        seen = ndimage.gaussian_filter(canvas, 8.0)  # 2 mm in 0.25 mm subpixels
+        along = ndimage.rotate(seen, angle, reshape=False, order=1)[140:340, 170:470]
+        return float(along.mean(axis=1).std())  # the profile across the lines
+
+    dashed = _screen_canvas(share, dataclasses.replace(screen, dash=10.0))
+    assert abs(dashed[120:360, 160:480].mean() - share) < 0.01
+    assert stripes(dashed) < 0.01 < 0.02 < stripes(_screen_canvas(share, screen))
 
 
 def test_no_screen_mark_leaves_the_picture_by_more_than_its_spill() -> None:
