@@ -3,7 +3,8 @@
 The controller uses the robot model given; the plant is that model with its masses scaled
 (:func:`scaled_plant`, model mismatch), integrated at a fixed step with the torque held over
 the step (zero-order hold, as a digital controller does). :func:`simulate` reports the
-joint and TCP tracking errors.
+joint and TCP tracking errors; :func:`stroke_error` measures how far the simulated brush
+paints from the strokes, the verdict ``paintplan simulate`` gives.
 """
 
 from __future__ import annotations
@@ -18,9 +19,11 @@ from scipy.interpolate import BPoly
 
 from planner.errors import SettingsError
 from planner.types import Trajectory
+from robot.cell import Cell
 from robot.model import RobotModel
+from strokes.types import Drawing
 
-__all__ = ["SimReport", "SimSettings", "scaled_plant", "simulate"]
+__all__ = ["SimReport", "SimSettings", "StrokeError", "scaled_plant", "simulate", "stroke_error"]
 
 logger = logging.getLogger(__name__)
 
@@ -271,3 +274,59 @@ def _report(
         100 * report.saturated_fraction,
     )
     return report
+
+
+@dataclass(frozen=True)
+class StrokeError:
+    """The simulated brush against the plan, on the samples that paint (``stroke >= 0``).
+
+    Attributes:
+        max_distance: largest in-plane distance [m] of the simulated TCP (canvas x, y) to the
+            polyline of the stroke the sample paints (0 when nothing is painted).
+        index: the sample where it is largest (-1 when nothing is painted).
+        stroke: its stroke (-1 when nothing is painted).
+        max_depth_error: largest ``|z_sim - z_plan|`` [m] of the TCP along the canvas normal
+            (the press depth, hence the mark's width ``w = tip + slope * depth``, is off by
+            that much).
+        depth_index: the sample where it is largest (-1 when nothing is painted).
+    """
+
+    max_distance: float
+    index: int
+    stroke: int
+    max_depth_error: float = 0.0
+    depth_index: int = -1
+
+
+def _canvas_tcp(q: np.ndarray, cell: Cell) -> np.ndarray:
+    """TCP positions (N, 3) in the canvas frame of joint samples ``q`` (N, 6)."""
+    from robot.kinematics import fk_batch
+
+    base_T_tcp = fk_batch(q)[5] @ cell.brush.flange_T_tcp
+    canvas_T_base = np.linalg.inv(cell.base_T_canvas)
+    out: np.ndarray = base_T_tcp[:, :3, 3] @ canvas_T_base[:3, :3].T + canvas_T_base[:3, 3]
+    return out
+
+
+def stroke_error(report: SimReport, traj: Trajectory, drawing: Drawing, cell: Cell) -> StrokeError:
+    """:class:`StrokeError` of the simulated joints ``report.q`` at the samples of ``traj``
+    that paint: ``max_k min_{x in stroke_k} |p_xy(q_sim,k) - x|`` and
+    ``max_k |p_z(q_sim,k) - p_z(q_k)|``, with ``p`` the TCP in the canvas frame (DH forward
+    kinematics, the cell's brush and canvas)."""
+    from planner.check.geometry import point_polyline_distance
+
+    label = np.asarray(traj.stroke).astype(int)
+    painting = np.flatnonzero(label >= 0)
+    if not len(painting):
+        return StrokeError(0.0, -1, -1)
+    sim = _canvas_tcp(report.q[painting], cell)
+    depth = np.abs(sim[:, 2] - _canvas_tcp(np.asarray(traj.q)[painting], cell)[:, 2])
+    dist = np.zeros(len(painting))
+    for k in np.unique(label[painting]):
+        at = label[painting] == k
+        poly = np.asarray(drawing.strokes[int(k)].points, float).reshape(-1, 2)
+        dist[at] = point_polyline_distance(sim[at, :2], poly)
+    i, j = int(np.argmax(dist)), int(np.argmax(depth))
+    return StrokeError(
+        float(dist[i]), int(painting[i]), int(label[painting[i]]), float(depth[j]), int(painting[j])
+    )

@@ -20,8 +20,10 @@ Modules:
   sources the checker trusts (the named robot model and cell preset);
 * :mod:`.rapid`, :mod:`.program`: the exported RAPID program read back from its files and
   checked against the samples (targets through FK onto the strokes, confdata, sizes);
+* :mod:`.shipped`: ``trajectory.npz``, ``egm.mod`` and ``replay.html`` against the samples;
 * :mod:`.validate`: :func:`validate` runs them all; :func:`validate_plan` for a
-  :class:`~planner.types.JointPlan`, :func:`validate_files` for a written plan folder.
+  :class:`~planner.types.JointPlan`, :func:`check_folder` (and its report,
+  :func:`validate_files`) for a written plan folder.
 
 To add a check: write one function in :mod:`.checks` (its docstring states the inequality
 and the violation kind it reports), call it from :func:`validate`, and add a planted-fault
@@ -31,7 +33,13 @@ test in ``tests/planner/check``.
 from planner.check.limits import JointLimits
 from planner.check.report import ValidationReport, ValidationSettings, Violation
 from planner.check.scene import Shape, ValidationScene
-from planner.check.validate import validate, validate_files, validate_plan
+from planner.check.validate import (
+    CheckedFolder,
+    check_folder,
+    validate,
+    validate_files,
+    validate_plan,
+)
 
 __all__ = [
     "JointLimits",
@@ -40,6 +48,8 @@ __all__ = [
     "ValidationSettings",
     "Violation",
     "ValidationReport",
+    "CheckedFolder",
+    "check_folder",
     "validate",
     "validate_plan",
     "validate_files",

@@ -16,7 +16,9 @@ import os
 import time
 from collections.abc import Sequence
 from concurrent.futures import Future, ProcessPoolExecutor
+from dataclasses import dataclass
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
@@ -29,11 +31,12 @@ from planner.check.program import check_program
 from planner.check.reader import read_plan, read_skipped, read_strokes, read_trajectory
 from planner.check.report import Collector, ValidationReport, ValidationSettings, Violation
 from planner.check.scene import ValidationScene
+from planner.check.shipped import check_shipped
 from planner.errors import PlanFormatError
 from planner.types import JointPlan, SkippedPart, Trajectory
 from strokes.types import Drawing, Stroke
 
-__all__ = ["validate", "validate_plan", "validate_files"]
+__all__ = ["CheckedFolder", "check_folder", "validate", "validate_plan", "validate_files"]
 
 log = logging.getLogger(__name__)
 
@@ -189,18 +192,34 @@ def validate_plan(
     return validate(trajectory, plan.drawing, scene, settings, skipped=plan.skipped)
 
 
-def validate_files(
-    plan_dir: str | os.PathLike[str], settings: ValidationSettings | None = None
-) -> ValidationReport:
-    """Validate a plan folder from its ``plan.json`` and ``trajectory.csv``, trusting neither.
+@dataclass(frozen=True)
+class CheckedFolder:
+    """A plan folder checked from its files: the report, plan.json as read, the CSV's
+    trajectory (what the checks ran on) and ``trajectory.npz``'s arrays (checked equal to
+    it; None when unreadable), the arrays ``paintplan stream`` sends."""
 
-    The limits come from the robot model plan.json names, the scene from the cell preset it
-    names (a custom cell's from the file, noted), and every copy in plan.json that disagrees
-    is a violation (:mod:`planner.check.audit`). ``settings`` (the caller's tolerances) are
-    used as given; without them each tolerance is the stricter of the default and plan.json's.
+    report: ValidationReport
+    plan: dict[str, Any]
+    trajectory: Trajectory
+    npz: Trajectory | None
+
+
+def check_folder(
+    plan_dir: str | os.PathLike[str], settings: ValidationSettings | None = None
+) -> CheckedFolder:
+    """Validate a plan folder from its files, trusting none of them.
+
+    The samples of ``trajectory.csv`` go through every check; the limits come from the
+    robot model plan.json names, the scene from the cell preset it names (a custom cell's
+    from the file, noted), and every copy in plan.json that disagrees is a violation
+    (:mod:`planner.check.audit`). Every other file a controller or a tool reads is checked
+    against those samples: the RAPID program (:mod:`planner.check.program`),
+    ``trajectory.npz``, ``egm.mod`` and ``replay.html`` (:mod:`planner.check.shipped`).
+    ``settings`` (the caller's tolerances) are used as given; without them each tolerance
+    is the stricter of the default and plan.json's.
 
     Raises:
-        PlanFormatError: a file is missing or malformed.
+        PlanFormatError: plan.json or trajectory.csv is missing or malformed.
     """
     d = Path(plan_dir)
     if not d.is_dir():
@@ -222,9 +241,18 @@ def validate_files(
         trajectory.stroke,
         audit.settings.tracking_tolerance,
     )
+    shipped = check_shipped(d, trajectory, audit.scene)
+    report.violations += shipped.violations
     report.notes = audit.notes
     report.tolerances = audit.tolerances
-    return report
+    return CheckedFolder(report, plan, trajectory, shipped.npz)
+
+
+def validate_files(
+    plan_dir: str | os.PathLike[str], settings: ValidationSettings | None = None
+) -> ValidationReport:
+    """The report of :func:`check_folder`."""
+    return check_folder(plan_dir, settings).report
 
 
 def _as_polylines(strokes: Drawing | Sequence[Stroke] | Sequence[np.ndarray]) -> list[np.ndarray]:

@@ -1,7 +1,9 @@
 """What every command shares: exit codes, the wording of errors, the progress bar.
 
 Exit codes (README "Exit codes"): 0 a complete, valid plan; 1 the plan failed validation;
-2 bad input; 3 a valid plan with unpaintable parts; 4 an internal error (a bug).
+2 bad input; 3 a valid plan with unpaintable parts; 4 an internal error (a bug); 5 the
+stream to the controller failed (``stream``); 130 stopped with Ctrl-C. The checking
+commands (``check``, ``simulate``) exit 1 when their verdict is negative.
 """
 
 from __future__ import annotations
@@ -14,6 +16,8 @@ from planner.errors import OutputExistsError, describe
 from planner.job import Progress, Status
 
 EXIT_OK, EXIT_INVALID, EXIT_BAD_INPUT, EXIT_INCOMPLETE, EXIT_INTERNAL = 0, 1, 2, 3, 4
+#: ``stream``: the stream to the controller failed (no controller, lost link, bad message).
+EXIT_STREAM = 5
 
 EXIT_BY_STATUS = {
     Status.COMPLETE: EXIT_OK,

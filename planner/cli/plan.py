@@ -197,7 +197,7 @@ def _plan(args: argparse.Namespace) -> int:
 
 def _render(args: argparse.Namespace) -> int:
     from planner.io.export import cell_from_plan, drawing_from_plan, read_plan_folder
-    from planner.settings import BrushModel
+    from planner.io.plan import brush_model_from_plan
     from planner.view.plots import plot_joints
     from planner.view.preview import write_preview
 
@@ -205,7 +205,7 @@ def _render(args: argparse.Namespace) -> int:
     doc, trajectory = read_plan_folder(plan_dir)
     drawing = drawing_from_plan(doc)
     cell = cell_from_plan(doc)
-    brush = BrushModel(**doc.get("settings", {}).get("plan", {}).get("brush", {}))
+    brush = brush_model_from_plan(doc)
     write_preview(plan_dir / "preview.png", trajectory, drawing, cell, brush)
     plot_joints(trajectory, plan_dir / "joints.png")
     print(f"wrote {plan_dir / 'preview.png'} and {plan_dir / 'joints.png'}")

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import math
 import sys
 
 import numpy as np
@@ -26,18 +27,33 @@ def add_parser(subparsers: argparse._SubParsersAction[argparse.ArgumentParser]) 
     info.add_argument("--json", action="store_true", help="print JSON")
     info.set_defaults(func=_info)
 
-    f = sub.add_parser("fk", help="TCP pose in the base frame for joint angles Q1..Q6")
+    f = sub.add_parser(
+        "fk",
+        help="pose of the TCP (or flange) in the base frame for joint angles Q1..Q6",
+        description="Forward kinematics: the position [mm] and the orientation as an ABB "
+        "quaternion q1..q4 = w, x, y, z (a RAPID robtarget's order, w >= 0) of the TCP (the "
+        "brush tip of the cell's brush) or the flange, in the robot's base frame. --json adds "
+        "the 4x4 base_T_frame in metres.",
+    )
     f.add_argument(
         "q", nargs=6, type=float, metavar="Q", help="joint angles [rad, or deg with --deg]"
     )
     f.add_argument("--deg", action="store_true", help="joint angles in degrees")
     f.add_argument("--frame", default="tcp", choices=["tcp", "flange"], help="frame (default tcp)")
-    f.add_argument("--json", action="store_true", help='print {"matrix": [[...4x4...]]}')
+    f.add_argument(
+        "--json",
+        action="store_true",
+        help='print {"frame", "reference": "base", "position_mm", "quaternion_wxyz", '
+        '"matrix" (4x4 base_T_frame, metres)}',
+    )
     _add_cell_args(f)
     f.set_defaults(func=_fk)
 
-    i = sub.add_parser("ik", help="all joint solutions for a TCP pose X Y Z [m] QW QX QY QZ")
+    i = sub.add_parser(
+        "ik", help="all joint solutions for a pose X Y Z [m, or mm with --mm] QW QX QY QZ"
+    )
     i.add_argument("pose", nargs=7, type=float, metavar="V", help="X Y Z QW QX QY QZ")
+    i.add_argument("--mm", action="store_true", help="X Y Z in millimetres (as fk prints them)")
     i.add_argument(
         "--seed", nargs=6, type=float, metavar="Q", help="order by distance to this q [rad]"
     )
@@ -103,22 +119,68 @@ def _info(args: argparse.Namespace) -> int:
     return 0
 
 
+#: What ``--frame`` names, in words.
+FRAME_NAMES = {"tcp": "TCP (brush tip)", "flange": "flange (DH frame 6)"}
+
+
+def joint_angles(values: list[float], deg: bool) -> np.ndarray:
+    """``values`` as joint angles [rad] (degrees when ``deg``), finite and within each
+    axis's range.
+
+    Raises:
+        RobotError: a value is not finite, or an axis is out of its range (named).
+    """
+    q = np.deg2rad(values) if deg else np.asarray(values, float)
+    unit, scale = ("deg", 1.0) if deg else ("rad", math.pi / 180)
+    for k, (v, (lo, hi)) in enumerate(zip(q, irb120.POSITION_LIMITS, strict=True)):
+        shown = float(values[k])
+        if not math.isfinite(shown):
+            raise RobotError(f"axis {k + 1}: not a finite angle ({shown})")
+        if not lo - 1e-9 <= v <= hi + 1e-9:
+            a, b = math.degrees(lo) * scale, math.degrees(hi) * scale
+            raise RobotError(
+                f"axis {k + 1} at {shown:g} {unit} is outside its range {a:.4g} .. {b:.4g} {unit}"
+            )
+    return q
+
+
 def _fk(args: argparse.Namespace) -> int:
+    from planner.io.rapid_program import quaternions
+
+    q = joint_angles(args.q, args.deg)
     robot, _ = _robot(args)
-    q = np.deg2rad(args.q) if args.deg else np.array(args.q)
     T = fk(robot, q, args.frame)
+    position_mm = T[:3, 3] * 1e3
+    quat = quaternions(T[None, :3, :3])[0]  # ABB's order and sign: w, x, y, z, w >= 0
     if args.json:
-        print(json.dumps({"matrix": T.tolist()}))
+        doc = {
+            "frame": args.frame,
+            "reference": "base",
+            "position_mm": position_mm.tolist(),
+            "quaternion_wxyz": quat.tolist(),
+            "matrix": T.tolist(),
+        }
+        print(json.dumps(doc))
         return 0
-    np.set_printoptions(precision=6, suppress=True)
-    print(T)
-    print(f"manipulability {manipulability(robot, q):.6f}")
+    # (rounded first: -1e-17 prints 0, not -0)
+    xyz = " ".join(f"{v + 0.0:.3f}" for v in np.round(position_mm, 3))
+    wxyz = " ".join(f"{v + 0.0:.6f}" for v in np.round(quat, 6))
+    print(f"{FRAME_NAMES[args.frame]} in the base frame")
+    print(f"position [mm]    {xyz}")
+    print(f"quaternion       {wxyz}  (q1..q4 = w, x, y, z, as in a RAPID robtarget)")
+    print(f"manipulability   {manipulability(robot, q):.6f}")
+    frame = "" if args.frame == "tcp" else " --frame flange"
+    print(f"inverse:         paintplan robot ik --mm {xyz} {wxyz}{frame}")
     return 0
 
 
 def _ik(args: argparse.Namespace) -> int:
+    if not all(math.isfinite(v) for v in [*args.pose, *(args.seed or [])]):
+        raise RobotError("robot ik: every pose (and --seed) value must be a finite number")
     robot, _ = _robot(args)
     x, y, z, qw, qx, qy, qz = args.pose
+    if args.mm:
+        x, y, z = x * 1e-3, y * 1e-3, z * 1e-3
     norm = float(np.linalg.norm([qw, qx, qy, qz]))
     if not 0.999 < norm < 1.001:
         raise RobotError(f"quaternion must have unit norm, got |q| = {norm:.6f}")

@@ -1,60 +1,119 @@
-"""``paintplan stream PLAN_DIR --egm HOST:PORT``: run a plan on a controller through EGM."""
+"""``paintplan stream PLAN_DIR --egm HOST:PORT``: run a plan on a controller through EGM.
+
+The folder is checked first (:func:`planner.check.check_folder`, what ``paintplan check``
+runs) and the arrays of ``trajectory.npz`` that were checked are what is streamed; a folder
+that does not validate streams nothing.
+
+Exit codes: 0 every sample streamed; 1 the folder failed validation (nothing sent); 2 bad
+input (options, an unreadable folder, an address this PC cannot listen on); 5 the stream
+failed (no controller within ``--wait``, the link lost, a malformed or implausible message
+from the controller: the controller holds the arm); 130 stopped with Ctrl-C.
+"""
 
 from __future__ import annotations
 
 import argparse
+import math
 import sys
 from dataclasses import replace
 from pathlib import Path
 
+from planner.cli.common import EXIT_INVALID, EXIT_OK, EXIT_STREAM, error, warn
 from planner.errors import SettingsError
+
+#: Bounds of --wait and --timeout [s]: the controller's first message may take a day; a
+#: silence shorter than 10 ms is a few controller periods, longer than 10 s no longer a link.
+WAIT_RANGE = (0.001, 86_400.0)
+TIMEOUT_RANGE = (0.01, 10.0)
 
 
 def add_parser(subparsers: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
     p = subparsers.add_parser(
         "stream",
         help="stream a plan's timed joints to an IRC5 with Externally Guided Motion (UDP)",
-        description="Serve the plan's joint positions and speeds, one sample per EGM message "
-        "of the controller (run egm.mod's egm_run on the controller).",
+        description="Check the plan folder, then serve its joint positions and speeds, one "
+        "sample per EGM message of the controller (run egm.mod's egm_run on the controller). "
+        "Exit codes: 0 streamed, 1 the folder failed validation, 2 bad input, 5 the stream "
+        "failed, 130 Ctrl-C.",
     )
     p.add_argument("plan_dir", metavar="PLAN_DIR", help="folder written by `paintplan plan`")
     p.add_argument(
         "--egm", required=True, metavar="HOST:PORT", help="address to listen on (this PC's)"
     )
-    p.add_argument("--wait", type=float, default=60.0, help="seconds to wait for the controller")
-    p.add_argument("--timeout", type=float, default=0.5, help="silence [s] that ends the link")
+    p.add_argument(
+        "--wait",
+        default="60",
+        metavar="S",
+        help=f"seconds to wait for the controller ({WAIT_RANGE[0]:g} to {WAIT_RANGE[1]:g}, "
+        "default 60)",
+    )
+    p.add_argument(
+        "--timeout",
+        default="0.5",
+        metavar="S",
+        help=f"silence [s] that ends the link ({TIMEOUT_RANGE[0]:g} to {TIMEOUT_RANGE[1]:g}, "
+        "default 0.5)",
+    )
     p.set_defaults(func=run)
 
 
 def parse_address(text: str) -> tuple[str, int]:
     host, sep, port = text.rpartition(":")
     if not sep or not host or not port.isdigit() or not 0 <= int(port) <= 65535:
-        raise SettingsError(f"--egm: expected HOST:PORT, got {text!r}")
+        raise SettingsError(f"--egm: expected HOST:PORT (port 0 to 65535), got {text!r}")
     return host, int(port)
 
 
+def seconds(option: str, text: str, bounds: tuple[float, float]) -> float:
+    """``text`` as a time [s] within ``bounds``; raises SettingsError naming ``option``."""
+    lo, hi = bounds
+    try:
+        value = float(text)
+    except ValueError:
+        raise SettingsError(f"{option}: expected seconds, got {text!r}") from None
+    if not (math.isfinite(value) and lo <= value <= hi):
+        raise SettingsError(f"{option}: must be {lo:g} to {hi:g} s, got {text}")
+    return value
+
+
 def run(args: argparse.Namespace) -> int:
-    from planner.io.egm import StreamError, StreamStopped, stream
-    from planner.io.export import read_plan_json, read_trajectory_npz, segments_from_plan
+    from planner.check import check_folder
+    from planner.cli.check import format_report
+    from planner.io.egm import StreamAddressError, StreamError, StreamStopped, stream
+    from planner.io.plan import segments_from_plan
 
     address = parse_address(args.egm)
-    d = Path(args.plan_dir)
-    plan = read_plan_json(d / "plan.json")
-    samples = read_trajectory_npz(d / "trajectory.npz")
-    trajectory = replace(samples, segments=segments_from_plan(plan))
+    wait = seconds("--wait", args.wait, WAIT_RANGE)
+    timeout = seconds("--timeout", args.timeout, TIMEOUT_RANGE)
+    checked = check_folder(Path(args.plan_dir))
+    if not checked.report.ok or checked.npz is None:
+        if not args.quiet:
+            sys.stdout.write(format_report(checked.report, 5) + "\n")
+        first = "; ".join(str(v) for v in checked.report.violations[:2])
+        error(f"{args.plan_dir}: the plan folder does not validate, nothing streamed: {first}")
+        return EXIT_INVALID
+    trajectory = replace(checked.npz, segments=segments_from_plan(checked.plan))
     if not args.quiet:
         print(f"waiting for the controller on {address[0]}:{address[1]} ...", file=sys.stderr)
     try:
-        result = stream(trajectory, address, timeout=args.timeout, wait=args.wait)
+        result = stream(trajectory, address, timeout=timeout, wait=wait)
+    except StreamAddressError as exc:
+        raise SettingsError(f"--egm: {exc}") from None
     except StreamStopped as exc:
         print(f"paintplan: {exc}", file=sys.stderr)
         return 130
     except StreamError as exc:
-        print(f"paintplan: error: {exc}", file=sys.stderr)
-        return 1
+        error(f"stream failed: {exc}")
+        return EXIT_STREAM
+    if result.ignored or result.stale:
+        who = f" (first from {result.stranger[0]}:{result.stranger[1]})" if result.stranger else ""
+        warn(
+            f"{result.ignored} datagrams from other senders ignored{who}, "
+            f"{result.stale} repeated or late controller messages dropped"
+        )
     if not args.quiet:
         print(
             f"streamed {result.sent} samples ({trajectory.t[-1]:.2f} s) to "
             f"{result.controller[0]}:{result.controller[1]}, {result.skipped} skipped"
         )
-    return 0
+    return EXIT_OK

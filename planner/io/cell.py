@@ -6,6 +6,7 @@ the plan files; the replay page embeds the same dict.
 
 from __future__ import annotations
 
+import math
 from collections.abc import Mapping
 from dataclasses import fields
 from typing import Any
@@ -14,7 +15,11 @@ from planner.errors import PlanFormatError
 from robot.cell import Box, Canvas, Cell, Pot
 from robot.tool import Brush
 
-__all__ = ["cell_to_dict", "cell_from_dict", "cell_from_plan"]
+__all__ = ["CANVAS_SIDE_RANGE", "canvas_size", "cell_to_dict", "cell_from_dict", "cell_from_plan"]
+
+#: Canvas sides a plan.json may give [m]: at least 1 mm, at most 2 m (A0 is 0.84 x 1.19 m;
+#: the IRB120 reaches 0.58 m, so nothing larger is a canvas it paints).
+CANVAS_SIDE_RANGE = (1e-3, 2.0)
 
 
 def cell_to_dict(cell: Cell) -> dict[str, Any]:
@@ -44,8 +49,36 @@ def cell_to_dict(cell: Cell) -> dict[str, Any]:
     }
 
 
+def _num(v: Any) -> float:
+    """A finite JSON number (``NaN``/``Infinity`` literals and strings refused)."""
+    if isinstance(v, bool) or not isinstance(v, int | float) or not math.isfinite(v):
+        raise ValueError(f"expected a finite number, got {v!r}")
+    return float(v)
+
+
 def _vec3(v: Any) -> tuple[float, float, float]:
-    return (float(v[0]), float(v[1]), float(v[2]))
+    if len(v) != 3:
+        raise ValueError(f"expected 3 numbers, got {v!r}")
+    return (_num(v[0]), _num(v[1]), _num(v[2]))
+
+
+def canvas_size(width: Any, height: Any) -> tuple[float, float]:
+    """``(width, height)`` [m] of a plan's canvas, each within :data:`CANVAS_SIDE_RANGE`.
+
+    Raises:
+        PlanFormatError: not finite numbers, or out of the range.
+    """
+    lo, hi = CANVAS_SIDE_RANGE
+    try:
+        w, h = _num(width), _num(height)
+    except ValueError as exc:
+        raise PlanFormatError(f"plan.json: malformed canvas size: {exc}") from None
+    if not (lo <= w <= hi and lo <= h <= hi):
+        raise PlanFormatError(
+            f"plan.json: canvas {w:g} x {h:g} m is not a canvas the arm paints "
+            f"(each side {lo * 1e3:g} mm to {hi:g} m)"
+        )
+    return w, h
 
 
 def cell_from_dict(d: Mapping[str, Any], width: float, height: float) -> Cell:
@@ -54,27 +87,28 @@ def cell_from_dict(d: Mapping[str, Any], width: float, height: float) -> Cell:
     Raises:
         PlanFormatError: a key is missing or malformed.
     """
+    width, height = canvas_size(width, height)
     try:
         return Cell(
             name=str(d["name"]),
             canvas=Canvas(
-                width=float(width),
-                height=float(height),
+                width=width,
+                height=height,
                 origin=_vec3(d["canvas"]["origin"]),
                 rpy_deg=_vec3(d["canvas"]["rpy_deg"]),
-                board_thickness=float(d["canvas"]["board_thickness"]),
+                board_thickness=_num(d["canvas"]["board_thickness"]),
             ),
             table=Box("table", _vec3(d["table"]["center"]), _vec3(d["table"]["size"])),
             pots=tuple(
-                Pot(str(p["color"]), _vec3(p["base"]), float(p["radius"]), float(p["height"]))
+                Pot(str(p["color"]), _vec3(p["base"]), _num(p["radius"]), _num(p["height"]))
                 for p in d["pots"]
             ),
             obstacles=tuple(
                 Box(str(o["name"]), _vec3(o["center"]), _vec3(o["size"])) for o in d["obstacles"]
             ),
-            brush=Brush(**{f.name: float(d["brush"][f.name]) for f in fields(Brush)}),
-            payload_mass=float(d["payload_mass"]),
-            clearance=float(d["clearance"]),
+            brush=Brush(**{f.name: _num(d["brush"][f.name]) for f in fields(Brush)}),
+            payload_mass=_num(d["payload_mass"]),
+            clearance=_num(d["clearance"]),
         )
     except (KeyError, TypeError, ValueError, IndexError) as exc:
         raise PlanFormatError(f"plan.json: malformed cell: {exc!r}") from exc

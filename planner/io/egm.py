@@ -12,6 +12,12 @@ message, then answers every message with the next sample of the trajectory (join
 says more than one period has passed since the last one skips the missed samples, so the
 arm never lags behind the plan. It stops when the controller falls silent for ``timeout``
 (after the last sample: done; before: :class:`StreamError`).
+
+It trusts no datagram: the controller is the first sender of a well-formed ``EgmRobot``
+message (and its joint feedback, when sent, must find the arm at the plan's start); anyone
+else is ignored and counted; the controller's sequence numbers must advance, and its time
+stamps never run backwards or ahead of this PC's clock, else the stream stops with a
+:class:`StreamError` (the controller then holds the arm: ``EGM_STOP_HOLD``).
 """
 
 from __future__ import annotations
@@ -37,7 +43,9 @@ __all__ = [
     "EGM_MODULE",
     "StreamError",
     "StreamStopped",
+    "StreamAddressError",
     "StreamResult",
+    "robot_message",
     "file_descriptor",
     "egm_messages",
     "egm_module_text",
@@ -57,6 +65,10 @@ class StreamError(PlannerError):
 
 class StreamStopped(StreamError):
     """The user stopped the stream (Ctrl-C); the message says how far it got."""
+
+
+class StreamAddressError(StreamError):
+    """The address to listen on cannot be used (not this machine's, in use, no permission)."""
 
 
 # ---------------------------------------------------------------------------------------------
@@ -181,16 +193,31 @@ def write_egm_module(path: Path, trajectory: Trajectory) -> Path:
 # ---------------------------------------------------------------------------------------------
 # The streamer
 
+_MSGTYPE_DATA = 2
+_U32 = 1 << 32
+#: Joint feedback of the controller's first message this far from the plan's first sample
+#: [rad] means the arm is not at the start pose egm.mod moves it to: nothing is streamed.
+START_TOLERANCE = math.radians(1.0)
+#: How far the controller's clock may run ahead of this PC's since its first message [s]
+#: (the first message read late, scheduling jitter) plus a drift of :data:`CLOCK_DRIFT`.
+CLOCK_SLACK = 0.2
+CLOCK_DRIFT = 1e-3
+
 
 @dataclass(frozen=True)
 class StreamResult:
     """What a stream did: samples sent, samples skipped (the controller's clock ran ahead),
-    messages answered, and the controller's address."""
+    messages answered, the controller's address, and the datagrams not answered:
+    ``ignored`` from other senders or not EGM messages (``stranger``: the first such
+    sender), ``stale`` from the controller but older than one already answered."""
 
     sent: int
     skipped: int
     messages: int
     controller: tuple[str, int]
+    ignored: int = 0
+    stale: int = 0
+    stranger: tuple[str, int] | None = None
 
 
 def sensor_message(seqno: int, tm_ms: int, t: float, q: np.ndarray, qd: np.ndarray) -> bytes:
@@ -208,6 +235,110 @@ def sensor_message(seqno: int, tm_ms: int, t: float, q: np.ndarray, qd: np.ndarr
     return data
 
 
+def robot_message(data: bytes) -> Any:
+    """``data`` as an ``EgmRobot`` message with a header carrying ``seqno`` and ``tm`` (and,
+    if set, ``mtype`` DATA), else None: an empty datagram parses as an empty message, so
+    only the header tells an EGM message from noise."""
+    robot = egm_messages()["EgmRobot"]()
+    try:
+        robot.ParseFromString(data)
+    except Exception:  # protobuf's DecodeError and friends
+        return None
+    h = robot.header
+    if not (robot.HasField("header") and h.HasField("seqno") and h.HasField("tm")):
+        return None
+    if h.HasField("mtype") and h.mtype != _MSGTYPE_DATA:
+        return None
+    return robot
+
+
+class _Link:
+    """The controller's side as this PC sees it: who it is and what its messages may say.
+
+    Bound to the first sender of a well-formed ``EgmRobot`` message; after that, datagrams of
+    anyone else are ignored (counted), and the controller's own must be plausible:
+    ``seqno`` one more than the last (mod 2^32: a repeated or older one is stale and dropped,
+    a jump of more than ``max_jump`` is an error), ``tm`` [ms] never backwards and never
+    ahead of this PC's clock since the first message by more than :data:`CLOCK_SLACK` +
+    :data:`CLOCK_DRIFT` of it.
+    """
+
+    def __init__(self, max_jump: int, clock: Callable[[], float]) -> None:
+        self.max_jump = max_jump
+        self.clock = clock
+        self.peer: tuple[str, int] | None = None
+        self.seq = self.tm = 0
+        self.elapsed_ms = 0  # controller time since its first message [ms]
+        self.wall0 = 0.0
+        self.ignored = self.stale = 0
+        self.stranger: tuple[str, int] | None = None
+
+    def _ignore(self, peer: tuple[str, int]) -> None:
+        if self.stranger is None:
+            self.stranger = peer
+            log.warning("ignoring datagrams from %s:%d (not the controller)", *peer)
+        self.ignored += 1
+
+    def accept(self, data: bytes, peer: tuple[str, int]) -> Any:
+        """The ``EgmRobot`` message to answer, or None (ignored or stale).
+
+        Raises:
+            StreamError: the controller sent a malformed or implausible message.
+        """
+        robot = robot_message(data)
+        if self.peer is None:
+            if robot is None:
+                self._ignore(peer)
+                return None
+            self.peer, self.wall0 = peer, self.clock()
+            self.seq, self.tm = robot.header.seqno, robot.header.tm
+            return robot
+        if peer != self.peer:
+            self._ignore(peer)
+            return None
+        who = f"the controller {peer[0]}:{peer[1]}"
+        if robot is None:
+            what = "an empty datagram" if not data else f"a malformed message ({len(data)} bytes)"
+            raise StreamError(f"{who} sent {what}, not an EGM robot message")
+        seq, tm = robot.header.seqno, robot.header.tm
+        jump = (seq - self.seq) % _U32
+        if jump == 0 or jump >= _U32 // 2:
+            self.stale += 1
+            return None
+        if jump > self.max_jump:
+            raise StreamError(
+                f"{who} sent sequence number {seq} after {self.seq}: {jump} messages lost "
+                f"without a pause is not plausible (at most {self.max_jump})"
+            )
+        step = (tm - self.tm) % _U32
+        if step >= _U32 // 2:
+            raise StreamError(f"{who}'s time stamp went backwards: {tm} ms after {self.tm} ms")
+        wall = self.clock() - self.wall0
+        ahead = (self.elapsed_ms + step) * 1e-3 - wall
+        if ahead > CLOCK_SLACK + CLOCK_DRIFT * wall:
+            raise StreamError(
+                f"{who}'s time stamp {tm} ms runs {ahead:.3f} s ahead of this PC's clock "
+                f"({wall:.3f} s since its first message): not plausible, stopped"
+            )
+        self.seq, self.tm = seq, tm
+        self.elapsed_ms += step
+        return robot
+
+
+def _check_start(robot: Any, q0: np.ndarray) -> None:
+    """The controller's joint feedback (when it sends one) at the plan's first sample."""
+    fb = list(robot.feedBack.joints.joints) if robot.HasField("feedBack") else []
+    if len(fb) < 6:
+        return
+    off = np.abs(np.radians(np.asarray(fb[:6], float)) - q0)
+    j = int(np.argmax(off))
+    if not np.all(np.isfinite(off)) or off[j] > START_TOLERANCE:
+        raise StreamError(
+            f"the arm is not at the plan's start pose: axis {j + 1} at {fb[j]:.3f} deg, the "
+            f"plan starts at {math.degrees(q0[j]):.3f} deg (run egm_run of this plan's egm.mod)"
+        )
+
+
 def stream(
     trajectory: Trajectory,
     address: tuple[str, int],
@@ -219,6 +350,11 @@ def stream(
 ) -> StreamResult:
     """Serve ``trajectory`` to an EGM controller over UDP on ``address`` (bind address).
 
+    The first sender of a well-formed ``EgmRobot`` message is the controller; every other
+    datagram is ignored and counted, and the controller's own messages must be plausible
+    (:class:`_Link`). The controller's first message, when it carries joint feedback, must
+    find the arm at the first sample (:data:`START_TOLERANCE`).
+
     Args:
         timeout: silence [s] that ends the stream (an error before the last sample).
         wait: how long to wait for the controller's first message [s].
@@ -227,51 +363,72 @@ def stream(
         on_bound: called with the bound address once listening (tests use port 0).
 
     Raises:
-        StreamError: no controller within ``wait``, a lost link, or a malformed message.
+        StreamAddressError: ``address`` cannot be listened on.
+        StreamError: no controller within ``wait``, a lost link, or a malformed or
+            implausible message from the controller.
     """
+    for name, value in (("timeout", timeout), ("wait", wait), ("hold", hold)):
+        if not (math.isfinite(value) and value >= 0):
+            raise ValueError(f"{name} must be a finite time >= 0 [s], got {value!r}")
     t = np.asarray(trajectory.t, float)
     q, qd = np.asarray(trajectory.q, float), np.asarray(trajectory.qd, float)
     n = len(t)
     period = float(t[1] - t[0]) if n > 1 else 0.004
-    Robot = egm_messages()["EgmRobot"]
+    link = _Link(max_jump=int(2 * timeout / period) + 10, clock=time.monotonic)
     with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as sock:
-        sock.bind(address)
+        try:
+            sock.bind(address)
+        except (OSError, OverflowError) as exc:
+            reason = getattr(exc, "strerror", None) or str(exc)
+            raise StreamAddressError(
+                f"cannot listen on {address[0]}:{address[1]} ({reason})"
+            ) from None
         if on_bound is not None:
             on_bound(sock.getsockname())
-        sock.settimeout(wait)
-        k, skipped, messages, tm0 = -1, 0, 0, None
-        peer: tuple[str, int] = ("", 0)
+        k, skipped, messages = -1, 0, 0
         started = time.monotonic()
+        deadline = started + wait  # for the controller's first message
         done_at: float | None = None
+
+        def result() -> StreamResult:
+            assert link.peer is not None
+            return StreamResult(
+                n, skipped, messages, link.peer, link.ignored, link.stale, link.stranger
+            )
+
         while True:
+            # Until the controller speaks, strangers' datagrams do not extend the wait.
+            left = timeout if link.peer is not None else deadline - time.monotonic()
+            sock.settimeout(max(left, 1e-3))
             try:
                 data, peer = sock.recvfrom(65536)
             except KeyboardInterrupt:
                 at = f"after sample {k + 1} of {n} (t = {t[max(k, 0)]:.3f} s)"
                 raise StreamStopped(f"stream stopped by the user (Ctrl-C) {at}") from None
             except TimeoutError:
-                if k >= n - 1:
-                    return StreamResult(n, skipped, messages, peer)
-                if tm0 is None:
+                if link.peer is None:
+                    if time.monotonic() < deadline:
+                        continue
+                    heard = f" ({link.ignored} other datagrams ignored)" if link.ignored else ""
                     raise StreamError(
                         f"no EGM message from a controller on {address[0]}:{address[1]} "
-                        f"within {wait:g} s"
+                        f"within {wait:g} s{heard}"
                     ) from None
+                if k >= n - 1:
+                    return result()
                 raise StreamError(
                     f"lost the link to the controller: no message for {timeout:g} s after "
                     f"sample {k + 1} of {n} (t = {t[k]:.3f} s)"
                 ) from None
-            robot = Robot()
-            try:
-                robot.ParseFromString(data)
-            except Exception as exc:  # protobuf's DecodeError and friends
-                raise StreamError(f"malformed EGM message from {peer}: {exc}") from None
-            if tm0 is None:
-                tm0 = robot.header.tm
-                sock.settimeout(timeout)
+            first = link.peer is None
+            robot = link.accept(data, peer)
+            if robot is None:
+                continue
+            if first:
+                _check_start(robot, q[0])
                 log.info("controller %s:%d connected", *peer)
             # The controller's clock: samples due since its first message.
-            due = int(round((robot.header.tm - tm0) * 1e-3 / period))
+            due = int(round(link.elapsed_ms * 1e-3 / period))
             step = max(k + 1, min(due, n - 1)) if k < n - 1 else n - 1
             skipped += max(step - k - 1, 0)
             k = step
@@ -281,4 +438,4 @@ def stream(
             if k == n - 1:
                 done_at = time.monotonic() if done_at is None else done_at
                 if time.monotonic() - done_at >= hold:
-                    return StreamResult(n, skipped, messages, peer)
+                    return result()

@@ -9,6 +9,7 @@ the obstacles from the file alone.
 from __future__ import annotations
 
 import json
+import math
 import os
 from collections.abc import Mapping, Sequence
 from pathlib import Path
@@ -17,8 +18,9 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 
 from planner.errors import PlanFormatError
-from planner.io.cell import cell_to_dict
+from planner.io.cell import canvas_size, cell_to_dict
 from planner.io.jsonfile import dumps_plan, plain
+from planner.settings import BrushModel
 from planner.types import SegmentTiming, SkippedPart, Trajectory
 from robot import irb120
 from robot.cell import Cell
@@ -34,6 +36,7 @@ __all__ = [
     "read_plan_json",
     "strokes_from_plan",
     "drawing_from_plan",
+    "brush_model_from_plan",
     "skipped_from_plan",
     "segments_from_plan",
 ]
@@ -55,12 +58,47 @@ def strokes_from_plan(plan: Mapping[str, Any]) -> list[Stroke]:
 
 
 def drawing_from_plan(plan: Mapping[str, Any]) -> Drawing:
-    """The :class:`Drawing` of ``plan.json`` (canvas size and strokes)."""
+    """The :class:`Drawing` of ``plan.json`` (canvas size within
+    :data:`planner.io.cell.CANVAS_SIDE_RANGE`, and strokes)."""
     try:
-        w, h = float(plan["canvas"]["width"]), float(plan["canvas"]["height"])
-    except (KeyError, TypeError, ValueError) as exc:
+        w, h = canvas_size(plan["canvas"]["width"], plan["canvas"]["height"])
+    except (KeyError, TypeError) as exc:
         raise PlanFormatError(f"plan.json: malformed canvas: {exc!r}") from exc
     return Drawing(w, h, tuple(strokes_from_plan(plan)))
+
+
+#: The brush model a plan records (``settings.plan.brush``) and the bounds a reader accepts:
+#: key -> (lo, hi) [m, m/m, m].
+BRUSH_MODEL_RANGES = {"tip_width": (1e-5, 0.05), "slope": (0.0, 10.0), "max_depth": (0.0, 0.05)}
+
+
+def brush_model_from_plan(plan: Mapping[str, Any]) -> BrushModel:
+    """The :class:`BrushModel` of ``plan.json`` ``settings.plan.brush`` (the defaults when
+    absent): only its keys, finite and within :data:`BRUSH_MODEL_RANGES`.
+
+    Raises:
+        PlanFormatError: not an object, an unknown key, or a value out of its range.
+    """
+    brush: Any = plan
+    for key in ("settings", "plan", "brush"):
+        brush = brush.get(key, {}) if isinstance(brush, dict) else None
+    if not isinstance(brush, dict):
+        raise PlanFormatError("plan.json: settings.plan.brush must be an object")
+    unknown = sorted(set(brush) - set(BRUSH_MODEL_RANGES))
+    if unknown:
+        raise PlanFormatError(
+            f"plan.json: settings.plan.brush.{unknown[0]}: unknown key "
+            f"(allowed: {', '.join(BRUSH_MODEL_RANGES)})"
+        )
+    for key, value in brush.items():
+        lo, hi = BRUSH_MODEL_RANGES[key]
+        ok = isinstance(value, int | float) and not isinstance(value, bool)
+        if not (ok and math.isfinite(value) and lo <= value <= hi):
+            raise PlanFormatError(
+                f"plan.json: settings.plan.brush.{key}: must be a number from {lo:g} to "
+                f"{hi:g}, got {value!r}"
+            )
+    return BrushModel(**{k: float(v) for k, v in brush.items()})
 
 
 def skipped_from_plan(plan: Mapping[str, Any]) -> list[SkippedPart]:

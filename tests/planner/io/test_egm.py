@@ -165,3 +165,143 @@ def test_cli_reports_a_bad_address(capsys: pytest.CaptureFixture[str]) -> None:
     assert main(["stream", "nowhere", "--egm", "localhost"]) == 2
     assert "HOST:PORT" in capsys.readouterr().err
     assert math.isfinite(PERIOD)
+
+
+# ---------------------------------------------------------------------------------------------
+# The streamer trusts no datagram (issue 23, section 4): each test failed before the fix.
+
+
+def _robot_bytes(seqno: int, tm: int, joints: list[float] | None = None) -> bytes:
+    robot = egm_messages()["EgmRobot"]()
+    robot.header.seqno, robot.header.tm, robot.header.mtype = seqno, tm, 2
+    if joints is not None:
+        robot.feedBack.joints.joints.extend(joints)
+    data: bytes = robot.SerializeToString()
+    return data
+
+
+class _Peer:
+    """A UDP socket on the loopback that sends datagrams to the streamer and reads replies."""
+
+    def __init__(self, port: int) -> None:
+        self.port = port
+        self.sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+        self.sock.bind(("127.0.0.1", 0))
+        self.sock.settimeout(0.3)
+
+    def send(self, data: bytes) -> Any:
+        """Send ``data``; the EgmSensor reply, or None when none comes within 0.3 s."""
+        self.sock.sendto(data, ("127.0.0.1", self.port))
+        try:
+            reply = self.sock.recv(65536)
+        except TimeoutError:
+            return None
+        msg = egm_messages()["EgmSensor"]()
+        msg.ParseFromString(reply)
+        return msg
+
+    def close(self) -> None:
+        self.sock.close()
+
+
+@pytest.mark.parametrize(
+    ("tm", "says"),
+    [(0xFFFFFFF0, "time stamp"), (60_000, "ahead of this PC"), (0xFFFFFFF0 // 2, "time stamp")],
+    ids=["0xFFFFFFF0 (8 ms back, mod 2^32)", "a minute ahead", "24 days ahead"],
+)
+def test_an_implausible_time_stamp_stops_the_stream_instead_of_jumping_ahead(
+    tm: int, says: str
+) -> None:
+    tr = _trajectory(200)
+    th, box = _serve(tr, timeout=0.5, wait=5.0, hold=0.0)
+    ctl = _Peer(box["port"])
+    first = [ctl.send(_robot_bytes(i, 4 * i)) for i in range(3)]
+    late = ctl.send(_robot_bytes(3, tm))  # one message after the last
+    ctl.close()
+    th.join(5.0)
+    assert [m.planned.joints.joints[0] for m in first] == list(np.degrees(tr.q[:3, 0]))
+    assert late is None  # never answered (with the last sample, as before)
+    assert says in str(box["error"]), box
+
+
+def test_a_time_stamp_going_backwards_stops_the_stream() -> None:
+    th, box = _serve(_trajectory(100), timeout=0.5, wait=5.0)
+    ctl = _Peer(box["port"])
+    ctl.send(_robot_bytes(0, 1000))
+    ctl.send(_robot_bytes(1, 1004))
+    assert ctl.send(_robot_bytes(2, 500)) is None
+    ctl.close()
+    th.join(5.0)
+    assert "backwards" in str(box["error"])
+
+
+def test_other_senders_and_empty_datagrams_are_ignored() -> None:
+    tr = _trajectory(30)
+    th, box = _serve(tr, timeout=1.0, wait=5.0, hold=0.0)
+    stranger = _Peer(box["port"])
+    stranger.sock.settimeout(0.1)
+    assert stranger.send(b"") is None  # before the controller: not taken for it
+    ctl = _Peer(box["port"])
+    replies = [ctl.send(_robot_bytes(0, 0))]
+    assert stranger.send(b"") is None
+    assert stranger.send(_robot_bytes(50, 4)) is None  # a well-formed one: still not served
+    replies += [ctl.send(_robot_bytes(i, 4 * i)) for i in range(1, 30)]
+    ctl.close()
+    stranger.close()
+    th.join(5.0)
+    assert "error" not in box, box
+    got = [m.planned.joints.joints[0] for m in replies]
+    np.testing.assert_array_equal(got, np.degrees(tr.q[:, 0]))  # every sample, in order
+    res = box["result"]
+    assert (res.ignored, res.stale) == (3, 0) and res.stranger is not None
+    assert res.controller[1] != res.stranger[1]
+
+
+def test_repeated_sequence_numbers_are_dropped_and_a_wild_jump_stops() -> None:
+    tr = _trajectory(100)
+    th, box = _serve(tr, timeout=0.5, wait=5.0)
+    ctl = _Peer(box["port"])
+    ctl.send(_robot_bytes(10, 0))
+    ctl.send(_robot_bytes(11, 4))
+    assert ctl.send(_robot_bytes(11, 4)) is None  # a duplicate: no second answer
+    assert ctl.send(_robot_bytes(5, 8)) is None  # an old one
+    assert ctl.send(_robot_bytes(11 + 100_000, 8)) is None  # 100,000 lost in 4 ms
+    ctl.close()
+    th.join(5.0)
+    assert "sequence number" in str(box["error"])
+
+
+def test_an_empty_datagram_from_the_controller_stops_the_stream() -> None:
+    th, box = _serve(_trajectory(100), timeout=0.5, wait=5.0)
+    ctl = _Peer(box["port"])
+    ctl.send(_robot_bytes(0, 0))
+    assert ctl.send(b"") is None
+    ctl.close()
+    th.join(5.0)
+    assert "empty datagram" in str(box["error"])
+
+
+def test_a_controller_away_from_the_start_pose_gets_nothing() -> None:
+    tr = _trajectory(50)
+    th, box = _serve(tr, timeout=0.5, wait=5.0)
+    ctl = _Peer(box["port"])
+    off = np.degrees(tr.q[0]).tolist()
+    off[2] += 20.0
+    assert ctl.send(_robot_bytes(0, 0, off)) is None
+    ctl.close()
+    th.join(5.0)
+    assert "not at the plan's start pose: axis 3" in str(box["error"])
+
+
+def test_strangers_do_not_extend_the_wait_for_the_controller() -> None:
+    th, box = _serve(_trajectory(10), wait=0.4)
+    stranger = _Peer(box["port"])
+    stranger.sock.settimeout(0.05)
+    started = time.monotonic()
+    while th.is_alive() and time.monotonic() - started < 3.0:
+        stranger.send(b"x")
+    stranger.close()
+    th.join(5.0)
+    assert not th.is_alive()
+    message = str(box["error"])
+    assert "no EGM message from a controller" in message and "ignored" in message
