@@ -11,11 +11,13 @@ Plan folders are never half-written (see ``planner.io.export``).
 
 Statuses: ``ok`` (complete), ``incomplete``, ``invalid``, ``error`` (bad input: a
 :data:`planner.errors.BAD_INPUT` error) and ``crashed`` (anything else: a bug, with its
-traceback).
+traceback; on Dask also a worker that died). On Dask the inputs are read and the plan
+folders written by this process, the workers plan from the bytes (:mod:`planner.cluster`).
 """
 
 from __future__ import annotations
 
+import contextlib
 import json
 import logging
 import time
@@ -132,14 +134,53 @@ def run_batch(
     jobs: int = 1,
     scheduler: str | None = None,
     on_done: Callable[[dict[str, Any]], None] | None = None,
+    wait_workers: float = 60.0,
+    notify: Callable[[str], None] | None = None,
 ) -> dict[str, Any]:
     """Plan every item from ``template``; returns (and writes) the batch.json document.
 
     ``on_done(record)`` is called after each input (kept or planned): the progress interface.
+    With ``scheduler`` (a Dask address) the cluster is reached first
+    (:func:`planner.cluster.connect`: ``wait_workers`` [s] for a worker, ``notify(message)``
+    hears the waiting), so a cluster that cannot plan fails before anything is written;
+    inputs and outputs stay on this machine (:mod:`planner.cluster`). When the batch fails
+    before any input is recorded, the ``batch.json`` (and ``outdir``) it made are removed.
+
+    Raises:
+        planner.cluster.ClusterError: the cluster cannot plan.
     """
-    outdir.mkdir(parents=True, exist_ok=True)
-    doc: dict[str, Any] = {"format": BATCH_FORMAT, "inputs": {}}
-    path = outdir / "batch.json"
+    with contextlib.ExitStack() as stack:
+        client = None
+        if scheduler:
+            from planner.cluster import client_of
+
+            client = stack.enter_context(client_of(scheduler, wait_workers, notify))
+        made = [p for p in (outdir, *outdir.parents) if not p.exists()]
+        outdir.mkdir(parents=True, exist_ok=True)
+        path = outdir / "batch.json"
+        doc: dict[str, Any] = {"format": BATCH_FORMAT, "inputs": {}}
+        try:
+            _run(items, template, jobs, client, doc, path, on_done)
+        except BaseException:
+            if not doc["inputs"]:
+                path.unlink(missing_ok=True)
+                for folder in made:  # (innermost first) the folders this call made, if empty
+                    with contextlib.suppress(OSError):
+                        folder.rmdir()
+            raise
+    return doc
+
+
+def _run(
+    items: list[BatchItem],
+    template: PlanJob,
+    jobs: int,
+    client: Any,
+    doc: dict[str, Any],
+    path: Path,
+    on_done: Callable[[dict[str, Any]], None] | None,
+) -> None:
+    """:func:`run_batch`'s work: resume what is up to date, plan the rest, count."""
 
     def finish(rec: dict[str, Any]) -> None:
         doc["inputs"][rec["input"]] = rec
@@ -164,28 +205,21 @@ def run_batch(
                 }
             )
     write_json_atomic(path, doc)
-    for rec in _plan_all(todo, template, jobs, scheduler):
+    for rec in _plan_all(todo, template, jobs, client):
         finish(rec)
     counts: dict[str, int] = {}
     for rec in doc["inputs"].values():
         counts[rec["status"]] = counts.get(rec["status"], 0) + 1
     doc["counts"] = counts
     write_json_atomic(path, doc)
-    return doc
 
 
 def _plan_all(
-    todo: list[BatchItem], template: PlanJob, jobs: int, scheduler: str | None
+    todo: list[BatchItem], template: PlanJob, jobs: int, client: Any
 ) -> Iterable[dict[str, Any]]:
     """Records of ``todo`` as they finish: in this process, a process pool, or on Dask."""
-    if scheduler:
-        from dask.distributed import Client
-        from dask.distributed import as_completed as dask_completed
-
-        with Client(scheduler) as client:
-            futures = [client.submit(plan_one, item, template, pure=False) for item in todo]
-            for fut in dask_completed(futures):
-                yield fut.result()
+    if client is not None:
+        yield from _plan_on_dask(todo, template, client)
     elif jobs <= 1:
         for item in todo:
             yield plan_one(item, template)
@@ -194,3 +228,47 @@ def _plan_all(
             futs = [pool.submit(plan_one, item, template) for item in todo]
             for f in as_completed(futs):
                 yield f.result()
+
+
+def _failed(item: BatchItem, status: str, exc: BaseException) -> dict[str, Any]:
+    error = describe(exc) if status == "error" else f"{type(exc).__name__}: {describe(exc)}"
+    return {"input": item.input, "out": item.out, "status": status, "error": error}
+
+
+def _plan_on_dask(
+    todo: list[BatchItem], template: PlanJob, client: Any
+) -> Iterable[dict[str, Any]]:
+    """Each input's bytes to a worker (:func:`planner.cluster.plan_shipped`), its plan
+    folder's files back into its folder here; inputs that cannot be read or written here
+    are ``error`` records, a task whose worker died ``crashed``."""
+    from distributed import as_completed as dask_completed
+
+    from planner.cluster import plan_shipped, read_input, write_shipped
+    from planner.pipeline import check_output
+
+    futures = {}
+    for item in todo:
+        try:
+            data = read_input(Path(item.input))
+            check_output(Path(item.out), True)
+        except BAD_INPUT as exc:
+            yield _failed(item, "error", exc)
+            continue
+        [shipped] = client.scatter([data], hash=False)
+        futures[client.submit(plan_shipped, item, template, shipped, pure=False)] = item
+    for fut in dask_completed(list(futures)):
+        item = futures.pop(fut)
+        try:
+            result = fut.result()
+        except Exception as exc:  # KilledWorker (it died: memory?), a lost scheduler
+            yield _failed(item, "crashed", exc) | {"traceback": traceback.format_exc(limit=5)}
+            continue
+        finally:
+            fut.release()
+        record = result["record"]
+        if result["files"]:
+            try:
+                write_shipped(Path(item.out), result["files"])
+            except BAD_INPUT as exc:
+                record = _failed(item, "error", exc)
+        yield record

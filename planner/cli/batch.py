@@ -14,6 +14,7 @@ from typing import Any
 from planner.batch import BatchItem, items_for, run_batch
 from planner.cli.common import EXIT_BY_BATCH_STATUS, EXIT_OK
 from planner.cli.plan import add_job_options, job_from_args
+from planner.cli.stream import seconds
 from planner.errors import SettingsError
 
 
@@ -29,7 +30,16 @@ def add_parser(subparsers: argparse._SubParsersAction[argparse.ArgumentParser]) 
         "--jobs", type=int, default=1, metavar="N", help="local worker processes (default 1)"
     )
     p.add_argument(
-        "--scheduler", metavar="ADDRESS", help="run on this Dask scheduler (tcp://host:port)"
+        "--scheduler",
+        metavar="ADDRESS",
+        help="run on this Dask scheduler (tcp://host:port); the workers need paintplan "
+        "installed, not this machine's files (inputs go to them, plan folders come back)",
+    )
+    p.add_argument(
+        "--wait-workers",
+        default="60",
+        metavar="S",
+        help="seconds to wait for a Dask worker, 1 to 3600 (default 60)",
     )
     add_job_options(p)
     p.set_defaults(func=run)
@@ -41,6 +51,7 @@ def run(args: argparse.Namespace) -> int:
     outdir = Path(args.output)
     if outdir.exists() and not outdir.is_dir():
         raise SettingsError(f"{outdir}: exists and is not a folder")
+    wait_workers = seconds("--wait-workers", args.wait_workers, (1.0, 3600.0))
     template = job_from_args(args, None, outdir)
     items = items_for(args.inputs, outdir)
     from rich.console import Console
@@ -63,6 +74,8 @@ def run(args: argparse.Namespace) -> int:
             args.jobs,
             args.scheduler,
             on_done=lambda rec: progress.advance(task),
+            wait_workers=wait_workers,
+            notify=lambda message: console.print(f"paintplan: {message}", markup=False),
         )
     if not args.quiet:
         _print_table(doc, items, outdir)
