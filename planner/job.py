@@ -24,8 +24,9 @@ from robot.cell import Cell
 from strokes.modes import DEFAULT_WIDTH
 
 #: ``progress(stage, done, total)``: the library's progress interface. ``stage`` names the
-#: running stage ("strokes", "plan", "refine", "retime", "validate", "export"); ``total`` is
-#: None while the amount of work is unknown. Front ends draw it (the CLI: a rich bar).
+#: running stage ("strokes", "plan", "refine", "retime", "validate", "export"); each stage
+#: counts on its own: ``done`` of its ``total`` (None while the amount of work is unknown),
+#: and its last call has ``done == total``. Front ends draw it (the CLI: a bar a stage).
 Progress = Callable[[str, int, int | None], None]
 
 

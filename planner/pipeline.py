@@ -219,11 +219,13 @@ def _over_canvas(box: Box, cell: Cell, height: float = 0.3) -> tuple[float, ...]
 
 
 class _Stages:
-    """Times each stage into ``timings`` and tells ``progress`` when one starts."""
+    """Times each stage into ``timings`` and tells ``progress`` when one starts
+    (``done = 0``, ``total`` None) and ends (``done = total``: its count, or 1 of 1)."""
 
     def __init__(self, progress: Progress | None) -> None:
         self.progress = progress
         self.timings: dict[str, float] = {}
+        self.counts: dict[str, int] = {}
 
     def run(self, name: str, work: Callable[[], T], key: str | None = None) -> T:
         if self.progress is not None:
@@ -231,14 +233,26 @@ class _Stages:
         t = time.perf_counter()
         value = work()
         self.timings[key or name] = time.perf_counter() - t
+        self.end(name)
         return value
+
+    def end(self, name: str) -> None:
+        """Tell ``progress`` the stage is done (with its count, when it counted)."""
+        if self.progress is not None:
+            n = self.counts.get(name, 1)
+            self.progress(name, n, n)
 
     def counter(self, name: str) -> Callable[[int, int], None] | None:
         """A ``progress(done, total)`` for a stage that counts its items."""
         progress = self.progress
         if progress is None:
             return None
-        return lambda done, total: progress(name, done, total)
+
+        def count(done: int, total: int) -> None:
+            self.counts[name] = total
+            progress(name, done, total)
+
+        return count
 
 
 def run(job: PlanJob, progress: Progress | None = None) -> PlanResult:
@@ -365,6 +379,7 @@ def _validate_and_export(
     )
     if out is not None:
         stages.timings["export"] = time.perf_counter() - marks["validated"]
+        stages.end("export")
         log.info("stage %-9s %7.3f s (after validation)", "export", stages.timings["export"])
     return out, report
 

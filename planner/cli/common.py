@@ -11,6 +11,7 @@ from __future__ import annotations
 import sys
 from collections.abc import Iterator
 from contextlib import contextmanager
+from typing import Any
 
 from planner.errors import OutputExistsError, describe
 from planner.job import Progress, Status
@@ -63,26 +64,63 @@ def warn(message: str) -> None:
     print(f"paintplan: warning: {message}", file=sys.stderr)
 
 
+class StageBars:
+    """The library's progress callback drawn on a rich ``Progress``: one bar a stage with
+    that stage's own count (``done/total``; a stage of unknown size pulses, showing its
+    time), filled when the stage ends (its last call has ``done == total``, or the next
+    stage starts, or :meth:`close`)."""
+
+    def __init__(self, bar: Any) -> None:
+        self.bar = bar
+        self.tasks: dict[str, Any] = {}
+
+    def _finish(self, task: Any) -> None:
+        t = self.bar.tasks[task]
+        total = t.total if t.total is not None else 1.0
+        self.bar.update(task, total=total, completed=total)
+        self.bar.stop_task(task)  # its clock stops at the stage's own time
+
+    def __call__(self, stage: str, done: int, total: int | None) -> None:
+        task = self.tasks.get(stage)
+        if task is None:
+            self.close()
+            task = self.tasks[stage] = self.bar.add_task(STAGE_NAMES.get(stage, stage), total=total)
+        self.bar.update(task, completed=done, total=total)
+        if total is not None and done >= total:
+            self._finish(task)
+
+    def close(self) -> None:
+        """Fill every stage not yet ended."""
+        for task in self.tasks.values():
+            if not self.bar.tasks[task].finished:
+                self._finish(task)
+
+
 @contextmanager
 def progress_bar(quiet: bool) -> Iterator[Progress]:
-    """A rich progress bar on stderr (only on a terminal), driven by the library's callback."""
+    """A rich progress display on stderr (only on a terminal): :class:`StageBars`."""
     from rich.console import Console
-    from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn
+    from rich.progress import BarColumn, MofNCompleteColumn, Task, TextColumn, TimeElapsedColumn
+    from rich.progress import Progress as Bars
+    from rich.text import Text
+
+    class CountColumn(MofNCompleteColumn):
+        """``done/total`` of a stage that counts, nothing for one that does not."""
+
+        def render(self, task: Task) -> Text:
+            return Text("") if task.total is None else super().render(task)
 
     console = Console(stderr=True)
-    bar = Progress(
+    bar = Bars(
         TextColumn("[bold]{task.description}"),
         BarColumn(),
-        MofNCompleteColumn(),
+        CountColumn(),
         TimeElapsedColumn(),
         console=console,
         transient=True,
         disable=quiet or not console.is_terminal,
     )
+    stages = StageBars(bar)
     with bar:
-        task = bar.add_task("starting", total=None)
-
-        def update(stage: str, done: int, total: int | None) -> None:
-            bar.update(task, description=STAGE_NAMES.get(stage, stage), completed=done, total=total)
-
-        yield update
+        yield stages
+        stages.close()

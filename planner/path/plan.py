@@ -27,8 +27,9 @@ import multiprocessing
 import os
 import time
 from collections.abc import Callable, Sequence
-from concurrent.futures import Future, ProcessPoolExecutor
+from concurrent.futures import Future, ProcessPoolExecutor, wait
 from dataclasses import dataclass, field, replace
+from typing import Any
 
 import numpy as np
 
@@ -149,6 +150,14 @@ def workers_for(settings: PlanSettings, n_strokes: int) -> int:
 _RUN: tuple[Planner, list[_Stroke], list[tuple[str | None, float]], np.ndarray] | None = None
 
 
+#: Strokes each forked run has planned (shared memory, one slot a run, by the run's first
+#: stroke), so the parent's progress counts them while it waits; set only while a pool runs.
+_PLANNED: tuple[Any, dict[int, int]] | None = None
+
+#: Seconds between progress reports while the parent waits for a forked run.
+PROGRESS_INTERVAL = 0.25
+
+
 #: A stretch ``segments[start:end]`` of the plan already blended: (start, end, blended).
 _Block = tuple[int, int, list[PathSegment]]
 
@@ -176,6 +185,8 @@ def _plan_run(
     try:
         for k in range(lo, hi):
             records.append(planner._plan_stroke(st, k, strokes[k]))
+            if _PLANNED is not None:
+                _PLANNED[0][_PLANNED[1][lo]] = len(records)
         segs = [g for rec in records[own - lo :] for g in rec.segments]
         cuts = _lift_off_cuts(segs, 0)
         if cuts is not None:
@@ -611,15 +622,20 @@ class Planner:
         workers = workers_for(self.settings, n)
         self.joins = []
         self._blocks = []
-        done = 0
+        done = shown = 0
+
+        def tell(count: int) -> None:  # never backwards (the runs' strokes count early)
+            nonlocal shown
+            if progress is not None and count > shown:
+                shown = count
+                progress(min(count, n), n)
 
         def serial(stop: int) -> None:
             nonlocal done
             while done < stop:
                 self._plan_stroke(st, done, strokes[done])
                 done += 1
-                if progress is not None:
-                    progress(done, n)
+                tell(done)
 
         if workers == 1:
             serial(n)
@@ -642,9 +658,21 @@ class Planner:
             for i in range(1, workers)
             if cuts[i + 1] > cuts[i] > cuts[i - 1]
         ]
+        global _PLANNED
         _RUN = (self, strokes, paint_loads(strokes, self._full_load()), st.q.copy())
+        ctx = multiprocessing.get_context("fork")
+        planned = ctx.Array("i", len(runs), lock=False)
+        _PLANNED = (planned, {r[0]: i for i, r in enumerate(runs)})
+
+        def report_ahead() -> None:
+            """The parent's strokes plus those the runs planned past it (an estimate until
+            they join: a run that does not join is planned again here)."""
+            tell(done + sum(
+                max(0, min(first + planned[i], stop) - max(own, done))
+                for i, (first, own, stop) in enumerate(runs)
+            ))  # fmt: skip
+
         try:
-            ctx = multiprocessing.get_context("fork")
             with ProcessPoolExecutor(len(runs), mp_context=ctx) as pool:
                 futures: list[
                     Future[tuple[list[_Record], _Block | None, dict[str, float], int]]
@@ -652,6 +680,8 @@ class Planner:
                 for (first, own, stop), fut in zip(runs, futures, strict=True):
                     serial(own)
                     self._blend_ahead(st.segments)  # while the run finishes
+                    while not wait([fut], timeout=PROGRESS_INTERVAL).done:
+                        report_ahead()
                     records, tail, spent, steps = fut.result()
                     for key, value in spent.items():
                         self.timings[key] = self.timings.get(key, 0.0) + value
@@ -677,11 +707,10 @@ class Planner:
                         self.notes.extend(rec.notes)
                         st.q, st.paint_left, st.color = rec.q, rec.paint_left, rec.color
                         done += 1
-                        if progress is not None:
-                            progress(done, n)
+                        tell(done)
                     serial(stop)  # strokes a run that stopped early did not plan
         finally:
-            _RUN = None
+            _RUN = _PLANNED = None
         serial(n)
 
     def plan(
