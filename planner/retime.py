@@ -265,6 +265,10 @@ class GridPolicy:
         return grid
 
 
+#: Slowest speed override of :attr:`RetimeSettings.speed_scale` (20 times the cycle).
+MIN_SPEED_SCALE = 0.05
+
+
 @dataclass(frozen=True)
 class RetimeSettings:
     """Limits and sampling of the retiming stage.
@@ -341,6 +345,11 @@ class RetimeSettings:
             (a 12 ms grid): above 0.25 the press is bound by the joint accelerations (a
             6 mm rest-to-rest move takes ``2 sqrt(d / a)``), so a faster setting buys
             nothing.
+        speed_scale: the speed override ``k`` in [:data:`MIN_SPEED_SCALE`, 1] (first runs on
+            a real arm): the time-optimal timing slowed uniformly, ``t -> t / k``
+            (``qd -> k qd``, ``qdd -> k^2 qdd``, torques from the model), exactly, on the
+            profiles before they are sampled (:meth:`SegmentProfile.slowed`); every
+            speed, the paint speed included, is ``k`` times the plan's.
         workers: processes for the continuous timing's toppra problems (a toppra
             ``solver``; independent pieces, same result); 0: one per core this process
             may use, or 1 in a child process (``workers_for``). Plans of fewer than
@@ -368,8 +377,13 @@ class RetimeSettings:
     touchdown: str = "rest"
     press_speed: float = 0.25
     workers: int = 0
+    speed_scale: float = 1.0
 
     def __post_init__(self) -> None:
+        if not MIN_SPEED_SCALE <= self.speed_scale <= 1:
+            raise SettingsError(
+                f"retime.speed_scale: must be in [{MIN_SPEED_SCALE:g}, 1], got {self.speed_scale!r}"
+            )
         if self.touchdown not in ("rest", "moving"):
             raise SettingsError(f"retime.touchdown: 'rest' or 'moving', got {self.touchdown!r}")
         for name in ("contact_zone", "tcp_acceleration", "blend_tolerance", "air_tolerance"):
@@ -524,6 +538,13 @@ class SegmentProfile:
     @property
     def duration(self) -> float:
         return float(self.ts[-1])
+
+    def slowed(self, k: float) -> SegmentProfile:
+        """This profile run ``k`` times as fast, ``0 < k <= 1``: ``s_k(t) = s(k t)``, so
+        ``sd -> k sd``, ``sdd -> k^2 sdd``, ``ts -> ts / k`` (the same path, exactly)."""
+        if k == 1.0 or self.path is None:
+            return self
+        return replace(self, sd=self.sd * k, sdd=self.sdd * (k * k), ts=self.ts / k)
 
     def evaluate(self, t: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
         """``(s, q, qd, qdd)`` at local times ``t`` [s] (clipped to the segment).
@@ -831,8 +852,10 @@ def sample_profiles(
     base_T_canvas: np.ndarray | None = None,
     owners: list[int] | None = None,
     plan: JointPlan | None = None,
+    speed_scale: float = 1.0,
 ) -> Trajectory:
-    """Concatenate profiles and sample at ``t_k = k dt`` plus the final instant.
+    """Concatenate profiles and sample at ``t_k = k dt`` plus the final instant (each
+    profile :meth:`SegmentProfile.slowed` by ``speed_scale`` first).
 
     Each profile belongs to plan segment ``owners[i]`` (default: one each), or, when it
     has an ``owner`` array (continuous timing, ``plan`` given), spans several segments;
@@ -845,6 +868,7 @@ def sample_profiles(
     """
     if not profiles:
         raise RetimingError("the plan has no segments")
+    profiles = [p.slowed(speed_scale) for p in profiles]
     durations = np.array([p.duration for p in profiles])
     t_end = np.cumsum(durations)
     t_start = t_end - durations
@@ -1110,7 +1134,9 @@ def retime(
         len(profiles),
         sum(len(p.grid) for p in profiles),
     )
-    return sample_profiles(profiles, robot, settings.dt, plan.cell.base_T_canvas, owners, plan)
+    return sample_profiles(
+        profiles, robot, settings.dt, plan.cell.base_T_canvas, owners, plan, settings.speed_scale
+    )
 
 
 def corner_indices(q: np.ndarray, angle: float) -> np.ndarray:
@@ -1246,7 +1272,9 @@ def constant_speed_timing(
         constant_speed_profile(seg, robot, settings, ramps, k)
         for seg, k in zip(pieces, owners, strict=True)
     ]
-    return sample_profiles(profiles, robot, settings.dt, plan.cell.base_T_canvas, owners, plan)
+    return sample_profiles(
+        profiles, robot, settings.dt, plan.cell.base_T_canvas, owners, plan, settings.speed_scale
+    )
 
 
 # -- continuous timing: one TOPP-RA problem per run of segments between true rests -------
@@ -2029,7 +2057,10 @@ def retime_continuous(plan: JointPlan, robot: RobotModel, settings: RetimeSettin
         "retimed %d segments as %d pieces over %d gridpoints",
         len(plan.segments), len(profiles), sum(len(p.grid) for p in profiles),
     )  # fmt: skip
-    return sample_profiles(profiles, robot, settings.dt, plan.cell.base_T_canvas, plan=plan)
+    return sample_profiles(
+        profiles, robot, settings.dt, plan.cell.base_T_canvas, plan=plan,
+        speed_scale=settings.speed_scale,
+    )  # fmt: skip
 
 
 # -- the pieces over several processes ----------------------------------------------------

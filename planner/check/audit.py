@@ -12,6 +12,10 @@ loosens a tolerance or deletes a pot must not make its own check pass.
 * scene: a cell named after a built-in preset is checked in the preset's scene, and any
   difference between plan.json's copy and the preset is a violation ("scene"); a custom
   cell's scene is read from the file, and the report says so in its ``notes``;
+* speed override: a plan recording ``settings.retime.speed_scale`` ``k`` (``--speed-scale``)
+  must move no faster than it says, ``|qd| <= k v_max`` and ``|qdd| <= k^2 a_max`` (with the
+  limits' slack), and ``k`` must be a number in (0, 1] ("speed_scale",
+  :func:`speed_claims`);
 * tolerances: unless the caller passes settings, each check uses the stricter of the
   default and the recorded tolerance, and a recorded one looser than the default is a
   violation ("tolerance"). Tolerances given explicitly are used as given, each looser one
@@ -33,7 +37,7 @@ from planner.check.scene import ValidationScene
 from planner.errors import PlanFormatError
 from robot.cell import PRESETS
 
-__all__ = ["Audit", "audit_plan", "LOOSER_WHEN_LARGER"]
+__all__ = ["Audit", "audit_plan", "speed_claims", "LOOSER_WHEN_LARGER"]
 
 #: Tolerances where a larger value lets more through.
 LOOSER_WHEN_LARGER = (
@@ -229,3 +233,31 @@ def _value(s: ValidationSettings, name: str, cell_clearance: float) -> float:
 def _looser(name: str, value: float, default: float) -> bool:
     """True when ``value`` lets more through than ``default`` (clearance: when smaller)."""
     return value < default if name == "clearance" else value > default
+
+
+def speed_claims(
+    plan: Mapping[str, Any],
+    velocity_ratio: float,
+    acceleration_ratio: float,
+    settings: ValidationSettings,
+) -> list[Violation]:
+    """The recorded speed override against the trajectory's largest velocity and
+    acceleration ratios (to the trusted limits): ``velocity_ratio <= k``,
+    ``acceleration_ratio <= k^2``, each with ``settings.limit_tolerance``."""
+    retime = (
+        plan.get("settings", {}).get("retime", {}) if isinstance(plan.get("settings"), dict) else {}
+    )
+    k = retime.get("speed_scale", 1.0) if isinstance(retime, dict) else None
+    if isinstance(k, bool) or not isinstance(k, int | float) or not 0 < k <= 1:
+        return [_violation("speed_scale", "settings.retime.speed_scale", math.nan, math.nan,
+                           f"must be a number in (0, 1], got {k!r}")]  # fmt: skip
+    out = []
+    slack = 1.0 + settings.limit_tolerance
+    for what, ratio, bound in (
+        ("velocity", velocity_ratio, k),
+        ("acceleration", acceleration_ratio, k * k),
+    ):
+        if ratio > bound * slack:
+            why = f"the plan says it runs at {k:g} of full speed, its {what} reaches {ratio:.4g}"
+            out.append(_violation("speed_scale", f"{what} ratio", ratio, bound, why))
+    return out

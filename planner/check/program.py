@@ -12,7 +12,12 @@ parsed back and every target is checked against the trajectory sample its name g
   sample, and the lowest bit of ``cfx`` is the sign of axis 5;
 * jointtarget within :data:`JOINT_TOLERANCE` of the sample's joints;
 * the ``tooldata`` TCP and load and the ``wobjdata`` user frame equal plan.json's tool,
-  cell and canvas; every module within 5,000 moves and 1 MB; ``egm.mod`` present.
+  cell and canvas; every module within 5,000 moves and 1 MB; ``egm.mod`` present;
+* timing: a timed move's ``\\T`` is the trajectory's time between its sample and the
+  previous move's (within :data:`TIME_TOLERANCE`: times on RAPID's 0.1 ms grid); the TCP
+  speed of each ``speeddata`` a ``MoveL`` uses is no faster than the fastest the trajectory
+  moves its TCP over the moves using it (within :data:`SPEED_TOLERANCE`): a program
+  never runs faster than what was validated.
 
 A hand-edited target fails with a violation of kind ``program`` naming the module and target.
 """
@@ -45,6 +50,11 @@ JOINT_TOLERANCE = 2e-6
 #: either quadrant.
 QUADRANT_SLACK = 1e-6
 MAX_MOVES, MAX_BYTES = 5000, 1_000_000
+#: A ``\\T`` move time vs the trajectory's [s]: both ends rounded to 0.1 ms.
+TIME_TOLERANCE = 1.5e-4
+#: A MoveL speeddata's TCP speed vs the trajectory's fastest over its moves: relative,
+#: absolute [m/s] (speeds written in mm/s with 3 decimals; the samples' finite differences).
+SPEED_TOLERANCE = (0.02, 2e-3)
 
 
 def _stroke_distance(p: np.ndarray, pts: np.ndarray) -> float:
@@ -138,6 +148,72 @@ def _check_moves(
     return out
 
 
+def _check_timing(prog: Any, t: np.ndarray) -> list[Violation]:
+    """Each timed move's ``\\T`` against the trajectory's time from the previous move."""
+    out: list[Violation] = []
+    n = len(t)
+    prev: int | None = None
+    for m in prog.moves:
+        k = m.sample
+        if k is None or k >= n:
+            prev = None
+            continue
+        if m.move_time is not None and prev is not None:
+            want = float(t[k] - t[prev])
+            if not abs(m.move_time - want) <= TIME_TOLERANCE:
+                where = f"{m.module}:{m.name} \\T"
+                out.append(_v("program", t[k], k, where, m.move_time, want))
+        prev = k
+    return out
+
+
+def _tcp_speed(q: np.ndarray, t: np.ndarray, flange_T_tcp: np.ndarray) -> np.ndarray:
+    """TCP speed [m/s] over each sample step (N - 1,): chord over time, this package's FK."""
+    p = (fk_batch(q)[5] @ flange_T_tcp)[:, :3, 3]
+    dt = np.maximum(np.diff(t), 1e-12)
+    out: np.ndarray = np.linalg.norm(np.diff(p, axis=0), axis=1) / dt
+    return out
+
+
+def _check_speeds(
+    prog: Any, scene: ValidationScene, t: np.ndarray, q: np.ndarray
+) -> list[Violation]:
+    """Each speeddata a MoveL uses against the trajectory's fastest TCP over those moves."""
+    n = len(t)
+    spans: dict[str, list[tuple[int, int]]] = {}
+    prev: int | None = None
+    for m in prog.moves:
+        k = m.sample
+        if k is None or k >= n:
+            prev = None
+            continue
+        if m.instr == "MoveL" and prev is not None and k > prev:
+            spans.setdefault(m.speed, []).append((prev, k))
+        prev = k
+    if not spans:
+        return []
+    idx = sorted({i for pairs in spans.values() for a, b in pairs for i in range(a, b + 1)})
+    fast = np.zeros(n)
+    sel = np.asarray(idx)
+    step = _tcp_speed(q[sel], t[sel], scene.flange_T_tcp)
+    adjacent = np.diff(sel) == 1
+    fast[sel[:-1][adjacent]] = step[adjacent]  # speed over step i -> i + 1
+    out: list[Violation] = []
+    rel, absolute = SPEED_TOLERANCE
+    for name, pairs in spans.items():
+        value = prog.data.get(name)
+        nums = re.findall(r"[-+]?\d+(?:\.\d*)?(?:[eE][-+]?\d+)?", value or "")
+        if not nums:
+            out.append(_v("program", math.nan, -1, f"program.mod: speeddata {name}", 1.0, 0.0))
+            continue
+        v_tcp = float(nums[0]) * 1e-3
+        top = max(float(fast[a:b].max(initial=0.0)) for a, b in pairs)
+        if v_tcp > top * (1 + rel) + absolute:
+            where = f"program.mod: speeddata {name} TCP speed [m/s]"
+            out.append(_v("program", math.nan, -1, where, v_tcp, top))
+    return out
+
+
 def check_program(
     plan_dir: str | os.PathLike[str],
     plan: Mapping[str, Any],
@@ -162,6 +238,8 @@ def check_program(
     out = _check_data(prog, plan, scene) if any(m.pose is not None for m in prog.moves) else []
     out += _check_moves(prog, plan, scene, np.asarray(t), np.asarray(q), np.asarray(stroke),
                         tracking_tolerance)  # fmt: skip
+    out += _check_timing(prog, np.asarray(t))
+    out += _check_speeds(prog, scene, np.asarray(t), np.asarray(q))
     for name, text in prog.modules.items():
         moves = len(re.findall(r"^\s*Move\w+\s", text, flags=re.M))
         size = len(text.encode("ascii"))

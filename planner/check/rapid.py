@@ -22,7 +22,9 @@ MAIN_MODULE = "program.mod"
 @dataclass(frozen=True)
 class RapidMove:
     """One move instruction: ``instr`` (MoveL/MoveAbsJ), target name, speed, zone, and the
-    target's value (robtarget: pose in the wobj frame [m], confdata; jointtarget: q [rad])."""
+    target's value (robtarget: pose in the wobj frame [m], confdata; jointtarget: q [rad]);
+    ``time``: the sum of the ``\\T`` times [s] up to it, ``move_time`` its own (None when
+    untimed)."""
 
     instr: str
     name: str
@@ -33,6 +35,7 @@ class RapidMove:
     conf: tuple[int, ...] | None = None
     q: np.ndarray | None = None
     time: float | None = None
+    move_time: float | None = None
 
     @property
     def sample(self) -> int | None:
@@ -109,9 +112,11 @@ def read_program(folder: str | os.PathLike[str]) -> RapidProgram:
                 raise ValueError(f"{module}: target {ident} is not declared")
             kind, value = targets[ident]
             tm = _RE_T.search(line)
+            kw: dict[str, Any] = {}
             if tm is not None:
                 clock += int(round(float(tm.group(1)) * 1e4))
-            kw: dict[str, Any] = {"time": clock / 1e4}
+                kw["move_time"] = float(tm.group(1))
+            kw["time"] = clock / 1e4
             if kind == "robtarget":
                 kw["pose"], kw["conf"] = _pose(value)
             else:

@@ -77,8 +77,10 @@ class Violation:
             "jump", "velocity_jump", "derivative", "time", "period", "nonfinite",
             "stroke_index", "contact", "lifted", "tracking", "tilt", "clearance", "coverage";
             from a plan folder also "robot", "robot_limits", "tool", "scene", "tolerance",
-            "program" (the exported RAPID against the samples):
-            plan.json disagreeing with the sources the checker trusts).
+            "program" (the exported RAPID and egm.mod against the samples),
+            "trajectory_npz", "replay" (those files against the samples), "speed_scale"
+            (a recorded speed override the samples exceed): plan.json disagreeing with the
+            sources the checker trusts).
         time: sample time [s] (nan when not tied to a sample, e.g. a stroke never painted).
         index: sample index (-1 when not tied to a sample).
         joint_or_pair: "joint_3", "link_4/table", "stroke 7", or None.

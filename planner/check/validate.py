@@ -23,7 +23,7 @@ from typing import Any
 import numpy as np
 
 from planner.check import checks
-from planner.check.audit import audit_plan
+from planner.check.audit import audit_plan, speed_claims
 from planner.check.checks import Labels, Pose, Samples
 from planner.check.geometry import capsules_of
 from planner.check.limits import JointLimits
@@ -240,6 +240,9 @@ def check_folder(
         trajectory.q,
         trajectory.stroke,
         audit.settings.tracking_tolerance,
+    )
+    report.violations += speed_claims(
+        plan, report.max_velocity_ratio, report.max_acceleration_ratio, audit.settings
     )
     shipped = check_shipped(d, trajectory, audit.scene)
     report.violations += shipped.violations

@@ -4,13 +4,14 @@ from __future__ import annotations
 
 import argparse
 import logging
+import math
 from pathlib import Path
 
 from planner.cli.common import EXIT_BY_STATUS, EXIT_INVALID, error, progress_bar, warn
 from planner.errors import SettingsError
 from planner.job import ExportOptions, PlanJob, Status, StrokeOptions
 from planner.pipeline import run
-from planner.retime import RetimeSettings
+from planner.retime import MIN_SPEED_SCALE, RetimeSettings
 from planner.settings import PlanSettings
 from robot.cell_file import load_cell
 from strokes.palette import parse_palette
@@ -102,6 +103,14 @@ def add_job_options(p: argparse.ArgumentParser) -> None:
         help="the brush lands and lifts off at rest (default) or moving",
     )
     p.add_argument(
+        "--speed-scale",
+        default="1",
+        metavar="K",
+        help=f"speed override for first runs on a real arm, {MIN_SPEED_SCALE:g} to 1 (default "
+        "1): the validated trajectory itself runs K times as fast (every export, the EGM "
+        "stream, the RAPID speeds)",
+    )
+    p.add_argument(
         "--rapid",
         choices=["cartesian", "joint"],
         default="cartesian",
@@ -140,11 +149,22 @@ def job_from_args(args: argparse.Namespace, input_path: Path | None, out: Path) 
         contact_zone=_positive("--contact-zone", parse_length(args.contact_zone)),
         stop_angle=parse_angle(args.stop_angle),
         touchdown=args.touchdown,
+        speed_scale=_speed_scale(getattr(args, "speed_scale", "1")),
     )
     export = ExportOptions(
         force=bool(getattr(args, "force", False)), rapid=getattr(args, "rapid", "cartesian")
     )
     return PlanJob(input_path, out, cell, opts, settings, retime, export=export)
+
+
+def _speed_scale(text: str) -> float:
+    try:
+        k = float(text)
+    except ValueError:
+        raise SettingsError(f"--speed-scale: expected a number like 0.25, got {text!r}") from None
+    if not (math.isfinite(k) and MIN_SPEED_SCALE <= k <= 1.0):
+        raise SettingsError(f"--speed-scale: must be {MIN_SPEED_SCALE:g} to 1, got {text}")
+    return k
 
 
 def _positive(option: str, value: float) -> float:

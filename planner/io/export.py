@@ -446,19 +446,25 @@ def write_program(
     rapid: RapidOptions | None = None,
 ) -> None:
     """Write the RAPID program (``program.mod`` + parts) of ``program`` kind into ``folder``;
-    the tolerance and speeds come from the recorded plan and retime settings."""
+    the tolerance and speeds come from the recorded plan and retime settings: the speeds
+    times ``retime.speed_scale`` ``k`` (the trajectory is slowed by it: the joint-timed
+    program's times follow it; the Cartesian program's speeddata are ``k`` times the
+    plan's, and with ``k < 1`` its air moves are timed too, see
+    :func:`planner.io.rapid_program.write_cartesian_program`)."""
     if program == "joint":
         write_rapid(folder, trajectory, cell, rapid)
         return
     plan, retime = settings.get("plan", {}), settings.get("retime", {})
+    k = float(retime.get("speed_scale", 1.0))
     write_cartesian_program(
         folder,
         trajectory,
         cell,
         tracking_tolerance=float(plan.get("tracking_tolerance", 1e-4)),
-        paint_speed=float(retime.get("tcp_speed", 0.05)),
-        contact_speed=float(retime.get("contact_speed", 0.1)),
-        press_speed=float(retime.get("press_speed", retime.get("contact_speed", 0.1))),
+        paint_speed=k * float(retime.get("tcp_speed", 0.05)),
+        contact_speed=k * float(retime.get("contact_speed", 0.1)),
+        press_speed=k * float(retime.get("press_speed", retime.get("contact_speed", 0.1))),
+        timed_air=k < 1.0,
     )
 
 

@@ -18,7 +18,12 @@ Moves, segment by segment of the plan:
   ``vPress`` below it (the paper crossing is a target of its own), ``fine`` at the end of the
   approach (touch-down);
 * ``travel``/``dip``: ``MoveAbsJ`` through joint targets thinned within
-  :attr:`ProgramOptions.air_tolerance`, at ``vmax`` with zone ``z1``.
+  :attr:`ProgramOptions.air_tolerance`, at ``vmax`` with zone ``z1`` (timed from the
+  trajectory, ``vmax\\T:=dt``, on a slowed plan: ``--speed-scale`` below 1).
+
+The speeds ``vPaint``, ``vContact`` and ``vPress`` are the retiming's limits, lowered to
+the fastest the trajectory moves the TCP over the moves using each (never faster than what
+was validated).
 
 Every robtarget carries the ``confdata`` of the planned joints (:func:`confdata`) and ``main``
 switches ``ConfL\\On``/``ConfJ\\On`` so the controller keeps that branch. Target names are the
@@ -59,6 +64,8 @@ __all__ = [
     "MAIN_MODULE",
 ]
 
+#: Slowest speeddata TCP speed written [m/s] (a move of no length has no speed).
+MIN_SPEED = 1e-3
 #: RAPID identifiers are at most 32 characters.
 MAX_IDENT = 32
 _EAX = "[9E9,9E9,9E9,9E9,9E9,9E9]"
@@ -298,13 +305,22 @@ _PAPER = 1e-6
 
 
 def cartesian_moves(
-    trajectory: Trajectory, cell: Cell, tolerance: float, o: ProgramOptions
+    trajectory: Trajectory,
+    cell: Cell,
+    tolerance: float,
+    o: ProgramOptions,
+    timed_air: bool = False,
+    peaks: dict[str, float] | None = None,
 ) -> list[tuple[str, str]]:
     """``(declaration, instruction)`` per move of the Cartesian program (see the module).
 
     Every segment is thinned at once (:func:`planner.io.decimate.split_keep`): the
     Cartesian ones on the TCP positions, the air moves on the joints; forward kinematics
-    runs on the Cartesian segments' samples only, in chunks.
+    runs on the Cartesian segments' samples only, in chunks. ``timed_air``: each air move
+    takes the trajectory's time from the previous target (``vmax\\T:=dt``, times on the
+    0.1 ms grid so they never drift) instead of running at ``vmax``. ``peaks``, when given,
+    receives per speeddata name the fastest TCP speed [m/s] of the trajectory over the
+    ``MoveL`` moves using it (chords between samples over their time steps).
     """
     from robot.kinematics import fk_batch
 
@@ -356,13 +372,19 @@ def cartesian_moves(
     tw = f"{o.tool}\\WObj:={o.wobj}"
     first = f"CONST jointtarget j{0:06d} := {jointtarget_value(q[0])};"
     out = [(first, f"MoveAbsJ j{0:06d}\\NoEOffs, v100, fine, {o.tool};")]
+    last = 0  # the sample of the previous target
     for kind, a, b in spans:
         if kind not in _CARTESIAN:
             for k in kept_air[
                 np.searchsorted(kept_air, a, "right") : np.searchsorted(kept_air, b, "right")
             ]:
                 decl = f"CONST jointtarget j{k:06d} := {jointtarget_value(q[k])};"
-                out.append((decl, f"MoveAbsJ j{k:06d}\\NoEOffs, vmax, z1, {o.tool};"))
+                speed = "vmax"
+                if timed_air:
+                    dt = (round(t[k] * 1e4) - round(t[last] * 1e4)) / 1e4
+                    speed = f"vmax\\T:={dt:.4f}"
+                out.append((decl, f"MoveAbsJ j{k:06d}\\NoEOffs, {speed}, z1, {o.tool};"))
+                last = int(k)
             continue
         lo, hi = np.searchsorted(kept_cart, a, "right"), np.searchsorted(kept_cart, b, "right")
         for i in range(lo, hi):
@@ -378,6 +400,11 @@ def cartesian_moves(
             name = f"p{kept_cart[i]:06d}"
             decl = f"CONST robtarget {name} := {robtarget_value(poses[i], conf[i], rots[i])};"
             out.append((decl, f"MoveL {name}, {speed}, {zone}, {tw};"))
+            if peaks is not None and kept_cart[i] > last:
+                span = slice(last, int(kept_cart[i]) + 1)
+                v = np.linalg.norm(np.diff(tcp[span], axis=0), axis=1) / np.diff(t[span])
+                peaks[speed] = max(peaks.get(speed, 0.0), float(np.nanmax(v, initial=0.0)))
+            last = int(kept_cart[i])
     return out
 
 
@@ -391,30 +418,41 @@ def write_cartesian_program(
     contact_speed: float = 0.1,
     press_speed: float | None = None,
     options: ProgramOptions | None = None,
+    timed_air: bool = False,
 ) -> list[Path]:
     """Write the Cartesian program (``program.mod`` + part modules) into ``folder``.
 
     Args:
         tracking_tolerance: the plan's tracking tolerance [m]; the path thinning and the
             paint zone use half of it (unless ``options.tolerance`` says otherwise).
-        paint_speed, contact_speed: TCP speeds [m/s] of ``vPaint`` and ``vContact``.
-        press_speed: TCP speed [m/s] of ``vPress`` (moves below the paper; default
-            ``contact_speed``).
+        paint_speed, contact_speed: TCP speed limits [m/s] of ``vPaint`` and ``vContact``.
+        press_speed: TCP speed limit [m/s] of ``vPress`` (moves below the paper; default
+            ``contact_speed``). Each is lowered to the trajectory's fastest over its moves.
+        timed_air: travel and dip moves take the trajectory's times (``\\T``; a slowed
+            plan, whose air moves must not run at ``vmax``) instead of ``vmax``.
 
     Returns the files written, ``program.mod`` first.
     """
     o = options or ProgramOptions()
     tol = o.tolerance if o.tolerance is not None else 0.5 * tracking_tolerance
-    moves = cartesian_moves(trajectory, cell, tol, o)
+    peaks: dict[str, float] = {}
+    moves = cartesian_moves(trajectory, cell, tol, o, timed_air, peaks)
     press = contact_speed if press_speed is None else press_speed
+    # No faster than the validated trajectory moves over the moves using each speed (a
+    # short press never reaches the press speed limit), nor than the limit.
+    speeds = {
+        name: max(min(limit, peaks.get(name, limit)), MIN_SPEED)
+        for name, limit in (("vPaint", paint_speed), ("vContact", contact_speed), ("vPress", press))
+    }
     parts = pack_modules(moves, o.max_moves, o.max_bytes)
     zone_mm = tol * 1e3
     data = [
         tooldata_line(cell, o.tool),
         wobjdata_line(cell, o.wobj),
-        f"CONST speeddata vPaint := [{_num(paint_speed * 1e3, 3)},500,5000,1000];",
-        f"CONST speeddata vContact := [{_num(contact_speed * 1e3, 3)},500,5000,1000];",
-        f"CONST speeddata vPress := [{_num(press * 1e3, 3)},500,5000,1000];",
+        *(
+            f"CONST speeddata {name} := [{_num(v * 1e3, 3)},500,5000,1000];"
+            for name, v in speeds.items()
+        ),
         f"CONST zonedata zPaint := [FALSE,{_num(zone_mm, 4)},{_num(1.5 * zone_mm, 4)},"
         f"{_num(1.5 * zone_mm, 4)},0.1,{_num(1.5 * zone_mm, 4)},0.1];",
     ]
