@@ -93,10 +93,17 @@ def run(args: argparse.Namespace) -> int:
         error(f"{args.plan_dir}: the plan folder does not validate, nothing streamed: {first}")
         return EXIT_INVALID
     trajectory = replace(checked.npz, segments=segments_from_plan(checked.plan))
-    if not args.quiet:
-        print(f"waiting for the controller on {address[0]}:{address[1]} ...", file=sys.stderr)
+
+    def listening(bound: tuple[str, int]) -> None:
+        if not args.quiet:
+            print(
+                f"{args.plan_dir} validates; waiting for the controller on "
+                f"{bound[0]}:{bound[1]} (up to {wait:g} s) ...",
+                file=sys.stderr,
+            )
+
     try:
-        result = stream(trajectory, address, timeout=timeout, wait=wait)
+        result = stream(trajectory, address, timeout=timeout, wait=wait, on_bound=listening)
     except StreamAddressError as exc:
         raise SettingsError(f"--egm: {exc}") from None
     except StreamStopped as exc:

@@ -383,8 +383,9 @@ def stream(
             raise StreamAddressError(
                 f"cannot listen on {address[0]}:{address[1]} ({reason})"
             ) from None
+        bound = sock.getsockname()
         if on_bound is not None:
-            on_bound(sock.getsockname())
+            on_bound(bound)
         k, skipped, messages = -1, 0, 0
         started = time.monotonic()
         deadline = started + wait  # for the controller's first message
@@ -411,7 +412,7 @@ def stream(
                         continue
                     heard = f" ({link.ignored} other datagrams ignored)" if link.ignored else ""
                     raise StreamError(
-                        f"no EGM message from a controller on {address[0]}:{address[1]} "
+                        f"no EGM message from a controller on {bound[0]}:{bound[1]} "
                         f"within {wait:g} s{heard}"
                     ) from None
                 if k >= n - 1:

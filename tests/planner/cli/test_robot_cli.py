@@ -120,3 +120,50 @@ def test_console_script_runs_as_module() -> None:
     assert proc.returncode == 0, proc.stderr
     T = np.array(json.loads(proc.stdout)["matrix"])
     assert T.shape == (4, 4)
+
+
+# ---------------------------------------------------------------------------------------------
+# fk in the units ik takes (issue 23, section 6): failed before the fix (a 4x4 in metres)
+
+
+def test_fk_prints_mm_and_the_abb_quaternion_of_the_named_frame(
+    capsys: pytest.CaptureFixture[str], robot: RobotModel
+) -> None:
+    q = [10.0, 20.0, -30.0, 40.0, 50.0, 60.0]
+    T = fk(robot, np.deg2rad(q), "tcp")
+    code, out, _ = run(capsys, "robot", "fk", *map(str, q), "--deg")
+    assert code == 0 and "TCP (brush tip) in the base frame" in out
+    mm = [float(v) for v in out.split("position [mm]")[1].split()[:3]]
+    np.testing.assert_allclose(mm, T[:3, 3] * 1e3, atol=1e-3)
+    wxyz = [float(v) for v in out.split("quaternion")[1].split()[:4]]
+    assert wxyz[0] >= 0 and "w, x, y, z" in out
+    R = pin.Quaternion(*wxyz).toRotationMatrix()  # pinocchio's constructor is (w, x, y, z)
+    np.testing.assert_allclose(R, T[:3, :3], atol=2e-6)
+    # the printed inverse gives the joints back
+    inverse = out.split("inverse:")[1].split()[2:]  # after "paintplan robot"
+    code, out, _ = run(capsys, "robot", *inverse, "--json")
+    sols = np.array(json.loads(out)["solutions"])
+    assert code == 0 and np.abs(sols - np.deg2rad(q)).max(axis=1).min() < 1e-4
+
+
+def test_fk_json_states_frames_and_units(
+    capsys: pytest.CaptureFixture[str], robot: RobotModel
+) -> None:
+    q = np.array([0.1, 0.2, -0.3, 0.4, 0.5, 0.6])
+    code, out, _ = run(capsys, "robot", "fk", *map(str, q), "--frame", "flange", "--json")
+    doc = json.loads(out)
+    T = fk(robot, q, "flange")
+    assert code == 0 and doc["frame"] == "flange" and doc["reference"] == "base"
+    np.testing.assert_allclose(doc["position_mm"], T[:3, 3] * 1e3, atol=1e-9)
+    np.testing.assert_allclose(doc["matrix"], T, atol=1e-12)
+    w, x, y, z = doc["quaternion_wxyz"]
+    np.testing.assert_allclose(pin.Quaternion(w, x, y, z).toRotationMatrix(), T[:3, :3], atol=1e-9)
+    pose = [*map(str, doc["position_mm"]), *map(str, doc["quaternion_wxyz"])]
+    code, out, _ = run(capsys, "robot", "ik", "--mm", *pose, "--frame", "flange", "--json")
+    sols = np.array(json.loads(out)["solutions"])
+    assert np.abs(sols - q).max(axis=1).min() < 1e-6
+
+
+def test_ik_refuses_nonfinite_values(capsys: pytest.CaptureFixture[str]) -> None:
+    code, _, err = run(capsys, "robot", "ik", "0.4", "0", "nan", "1", "0", "0", "0")
+    assert code == 2 and err.startswith("paintplan: error:") and "finite" in err
