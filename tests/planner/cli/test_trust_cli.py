@@ -71,7 +71,7 @@ def test_view_port_is_bounded(folder: Path, capsys: pytest.CaptureFixture[str]) 
     assert code == 2 and one_line_error(err) and "--port" in err, err
 
 
-@pytest.mark.parametrize("value", ["inf%", "nan", "-100%", "1e9%"])
+@pytest.mark.parametrize("value", ["inf%", "nan", "-60%", "1e9%"])
 def test_simulate_mass_error_is_bounded(
     folder: Path, capsys: pytest.CaptureFixture[str], value: str
 ) -> None:
@@ -193,6 +193,7 @@ def test_stream_refuses_a_tampered_npz_and_sends_nothing(
 
 
 def test_stream_sends_the_checked_npz(folder: Path, case: Case) -> None:
+    """A guard: the checked folder still streams, every sample exactly (as before)."""
     n = len(case.trajectory.t)
     th, box, port = _stream_cli(folder, "--timeout", "0.3")
     replies = _control(port, case.trajectory.q[0], n)
@@ -239,25 +240,21 @@ def _get(port: int, path: str) -> tuple[int, bytes]:
 
 
 @pytest.mark.parametrize(
-    "path",
-    [
-        "/etc/passwd",
-        "/etc/",
-        "/sub/",
-        "/sub/inner.txt",
-        "/link.json",
-        "/fifo",
-        "/../plan/plan.json",
-        "/%2e%2e/plan/plan.json",
-        "/..%2fplan%2fplan.json",
-        "/nothing.txt",
-    ],
+    "path", ["/etc/passwd", "/etc/", "/sub/", "/sub/inner.txt", "/link.json", "/fifo"]
 )
 def test_view_serves_no_listing_no_link_no_way_out(served: tuple[Path, int], path: str) -> None:
     _, port = served
     status, body = _get(port, path)
     assert status == 404, (path, body[:200])
     assert b"root:" not in body
+
+
+@pytest.mark.parametrize(
+    "path", ["/../plan/plan.json", "/%2e%2e/plan/plan.json", "/..%2fplan%2fplan.json", "/x.txt"]
+)
+def test_view_still_refuses_traversal(served: tuple[Path, int], path: str) -> None:
+    """A guard for the rewritten handler (the library's one refused these already)."""
+    assert _get(served[1], path)[0] == 404
 
 
 def test_view_serves_the_folders_own_files(served: tuple[Path, int]) -> None:
