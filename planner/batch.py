@@ -255,7 +255,7 @@ def _plan_on_dask(
             yield _failed(item, "error", exc)
             continue
         [shipped] = client.scatter([data], hash=False)
-        futures[client.submit(plan_shipped, item, template, shipped, pure=False)] = item
+        futures[client.submit(plan_shipped, plan_one, item, template, shipped, pure=False)] = item
     for fut in dask_completed(list(futures)):
         item = futures.pop(fut)
         try:

@@ -25,6 +25,7 @@ they are stale (``planner.io.export.remove_stale_temporaries`` trusts only its o
 from __future__ import annotations
 
 import contextlib
+import dataclasses
 import os
 import socket
 import stat
@@ -37,8 +38,11 @@ from typing import TYPE_CHECKING, Any
 from planner.errors import PlannerError
 
 if TYPE_CHECKING:
-    from planner.batch import BatchItem
     from planner.job import PlanJob
+
+#: A batch item (``planner.batch.BatchItem``: ``input``, ``out``; a dataclass), not imported:
+#: ``planner.batch`` imports this module.
+Item = Any
 
 __all__ = [
     "CONNECT_TIMEOUT",
@@ -189,7 +193,7 @@ def read_input(path: Path, limit: int = MAX_SHIPPED_INPUT) -> bytes:
     return data
 
 
-def _relabel(record: dict[str, Any], tmp: str, item: BatchItem, src: Path, out: Path) -> None:
+def _relabel(record: dict[str, Any], tmp: str, item: Item, src: Path, out: Path) -> None:
     """The worker's temporary paths in ``record``'s texts replaced by the user's."""
     pairs = ((str(out), item.out), (str(src), item.input), (tmp, "."))
     for key in ("error", "traceback", "warnings"):
@@ -205,17 +209,21 @@ def _relabel(record: dict[str, Any], tmp: str, item: BatchItem, src: Path, out: 
     record["input"], record["out"] = item.input, item.out
 
 
-def plan_shipped(item: BatchItem, template: PlanJob, data: bytes) -> dict[str, Any]:
-    """On a worker: plan the input ``data`` (named like ``item.input``) in a temporary
-    folder. Returns ``{"record": status record, "files": {name: bytes}}`` (no files unless
-    a plan folder was written); never raises, as :func:`planner.batch.plan_one`."""
-    from planner.batch import BatchItem, plan_one
-
+def plan_shipped(
+    plan_one: Callable[[Item, PlanJob], dict[str, Any]],
+    item: Item,
+    template: PlanJob,
+    data: bytes,
+) -> dict[str, Any]:
+    """On a worker: ``plan_one`` (:func:`planner.batch.plan_one`) of the input ``data``
+    (named like ``item.input``) in a temporary folder. Returns ``{"record": status record,
+    "files": {name: bytes}}`` (no files unless a plan folder was written); never raises,
+    as ``plan_one``."""
     with tempfile.TemporaryDirectory(prefix="paintplan-batch-") as tmp:
         src = Path(tmp) / (Path(item.input).name or "input")
         src.write_bytes(data)
         out = Path(tmp) / "plan"
-        record = plan_one(BatchItem(str(src), str(out)), template)
+        record = plan_one(dataclasses.replace(item, input=str(src), out=str(out)), template)
         files = {p.name: p.read_bytes() for p in sorted(out.iterdir())} if out.is_dir() else {}
     _relabel(record, tmp, item, src, out)
     return {"record": record, "files": files}

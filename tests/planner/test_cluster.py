@@ -66,7 +66,7 @@ def test_relative_paths_plan_on_workers_in_another_directory(
 
 def test_a_scheduler_without_workers_says_so_and_gives_up(tmp_path: Path) -> None:
     heard: list[str] = []
-    with distributed.LocalCluster(n_workers=0, processes=False, dashboard_address=None) as c:
+    with distributed.LocalCluster(n_workers=0, processes=False, dashboard_address=":0") as c:
         out = tmp_path / "new" / "out"
         with pytest.raises(ClusterError, match="no workers after 1 s"):
             run_batch(items_for([str(small_strokes(tmp_path / "a.json"))], out),
