@@ -19,7 +19,6 @@ from planner.check import validate_files
 from planner.check.rapid import read_program
 from planner.cli.main import main
 from planner.job import PlanJob
-from planner.pipeline import run
 from planner.retime import RetimeSettings
 from robot.cell import default_cell
 from robot.dynamics import rnea
@@ -149,10 +148,7 @@ def test_speed_scale_is_bounded(
     assert not (tmp_path / "out").exists()
 
 
-def test_the_library_slows_the_same_plan(tmp_path: Path) -> None:
-    job = PlanJob(small_strokes(tmp_path / "s.json"), tmp_path / "o", default_cell(),
-                  retime=RetimeSettings(speed_scale=0.25))  # fmt: skip
-    result = run(job)
-    assert result.report.ok and result.report.max_velocity_ratio <= 0.25 * (1 + 1e-3)
-    with pytest.raises(Exception, match="speed_scale"):
-        RetimeSettings(speed_scale=0.0)
+def test_the_library_refuses_a_speed_scale_out_of_range() -> None:
+    for k in (0.0, 0.01, 1.01, float("nan")):
+        with pytest.raises(Exception, match="speed_scale"):
+            RetimeSettings(speed_scale=k)

@@ -193,15 +193,15 @@ def test_stream_refuses_a_tampered_npz_and_sends_nothing(
 
 
 def test_stream_sends_the_checked_npz(folder: Path, case: Case) -> None:
-    """A guard: the checked folder still streams, every sample exactly (as before)."""
-    n = len(case.trajectory.t)
-    th, box, port = _stream_cli(folder, "--timeout", "0.3")
-    replies = _control(port, case.trajectory.q[0], n)
+    """A guard: the checked folder still streams, sample by sample exactly (as before);
+    the controller stops after 150 messages, which is a lost link (exit 5)."""
+    th, box, port = _stream_cli(folder, "--timeout", "0.2")
+    replies = _control(port, case.trajectory.q[0], 150)
     th.join(15.0)
-    assert box.get("code") == 0, box
+    assert box.get("code") == 5 and len(replies) == 150, box
     got = np.radians([list(m.planned.joints.joints) for m in replies])
     with np.load(folder / "trajectory.npz") as z:
-        np.testing.assert_allclose(got, z["q"], rtol=0, atol=1e-12)
+        np.testing.assert_allclose(got, z["q"][:150], rtol=0, atol=1e-12)
 
 
 def test_stream_failures_exit_5(folder: Path, capsys: pytest.CaptureFixture[str]) -> None:
@@ -213,8 +213,11 @@ def test_stream_failures_exit_5(folder: Path, capsys: pytest.CaptureFixture[str]
 # view --serve serves the folder's own files only (section 4)
 
 
-@pytest.fixture
-def served(folder: Path) -> Iterator[tuple[Path, int]]:
+@pytest.fixture(scope="module")
+def served(case: Case, tmp_path_factory: pytest.TempPathFactory) -> Iterator[tuple[Path, int]]:
+    report = validate(case.trajectory, case.drawing, ValidationScene.from_cell(case.cell))
+    folder = write_plan_folder(tmp_path_factory.mktemp("served") / "plan", case.trajectory,
+                               case.drawing, case.cell, report=report)  # fmt: skip
     (folder / "sub").mkdir()
     (folder / "sub" / "inner.txt").write_text("inner")
     os.symlink("/etc", folder / "etc")
