@@ -623,9 +623,20 @@ class Planner:
         self.joins = []
         self._blocks = []
         done = shown = 0
+        runs: list[tuple[int, int, int]] = []
+        planned: Any = None  # strokes each forked run planned (shared memory)
 
-        def tell(count: int) -> None:  # never backwards (the runs' strokes count early)
+        def tell() -> None:
+            """Report the strokes planned: here, and those the forked runs planned past
+            this process (an estimate until they join: a run that does not join is
+            planned again here, so the count never goes back, it waits)."""
             nonlocal shown
+            count = done
+            if planned is not None:
+                count += sum(
+                    max(0, min(first + planned[i], stop) - max(own, done))
+                    for i, (first, own, stop) in enumerate(runs)
+                )
             if progress is not None and count > shown:
                 shown = count
                 progress(min(count, n), n)
@@ -635,7 +646,7 @@ class Planner:
             while done < stop:
                 self._plan_stroke(st, done, strokes[done])
                 done += 1
-                tell(done)
+                tell()
 
         if workers == 1:
             serial(n)
@@ -663,15 +674,6 @@ class Planner:
         ctx = multiprocessing.get_context("fork")
         planned = ctx.Array("i", len(runs), lock=False)
         _PLANNED = (planned, {r[0]: i for i, r in enumerate(runs)})
-
-        def report_ahead() -> None:
-            """The parent's strokes plus those the runs planned past it (an estimate until
-            they join: a run that does not join is planned again here)."""
-            tell(done + sum(
-                max(0, min(first + planned[i], stop) - max(own, done))
-                for i, (first, own, stop) in enumerate(runs)
-            ))  # fmt: skip
-
         try:
             with ProcessPoolExecutor(len(runs), mp_context=ctx) as pool:
                 futures: list[
@@ -679,9 +681,10 @@ class Planner:
                 ] = [pool.submit(_plan_run, r) for r in runs]
                 for (first, own, stop), fut in zip(runs, futures, strict=True):
                     serial(own)
+                    tell()
                     self._blend_ahead(st.segments)  # while the run finishes
                     while not wait([fut], timeout=PROGRESS_INTERVAL).done:
-                        report_ahead()
+                        tell()
                     records, tail, spent, steps = fut.result()
                     for key, value in spent.items():
                         self.timings[key] = self.timings.get(key, 0.0) + value
@@ -707,7 +710,7 @@ class Planner:
                         self.notes.extend(rec.notes)
                         st.q, st.paint_left, st.color = rec.q, rec.paint_left, rec.color
                         done += 1
-                        tell(done)
+                        tell()
                     serial(stop)  # strokes a run that stopped early did not plan
         finally:
             _RUN = _PLANNED = None
