@@ -84,8 +84,8 @@ import toppra.constraint as tcon
 from toppra.constraint import canlinear_colloc_to_interpolate
 
 from planner import retime_pass as rp
-from planner.errors import RetimingError, SettingsError
-from planner.settings import PlanSettings
+from planner.errors import InputTooLargeError, RetimingError, SettingsError, TimingDefectError
+from planner.settings import MAX_SAMPLES, PlanSettings
 from planner.types import JointPlan, PathSegment, SegmentTiming, Trajectory
 from robot import irb120
 from robot.dynamics import rnea
@@ -691,7 +691,7 @@ def _solve(
     """
     v_lim, a_lim, _ = settings.limits(robot)
     grid = _initial_grid(settings, path, knots, (v_lim, a_lim), sd_cap, extra)
-    best: tuple[SegmentProfile, float] | None = None
+    best: tuple[SegmentProfile, float, float] | None = None  # (profile, worst, score)
     for _ in range(_REFINE_ROUNDS + 1):
         try:
             algo = talgo.TOPPRA(
@@ -712,14 +712,16 @@ def _solve(
         # Keep the profile exactly consistent: sdd_i = (sd_{i+1}^2 - sd_i^2) / (2 ds_i).
         sdd = (sd[1:] ** 2 - sd[:-1] ** 2) / (2.0 * np.diff(grid))
         ts = _times(grid, sd)
-        if not np.isfinite(ts[-1]):
-            raise SegmentRetimingError(index, seg.kind, "path velocity vanishes inside the segment")
         prof = SegmentProfile(seg, path, knots, press, grid, sd, sdd, ts, owner)
-        ratio = _overshoot(prof, v_lim, a_lim)
+        stall = _stalls(sd, np.array([0, len(sd)]))[:-1]
+        finite = bool(np.isfinite(ts[-1]))
+        ratio = _overshoot(prof, v_lim, a_lim) if finite else np.full(len(sd) - 1, np.inf)
         worst = float(ratio.max(initial=0.0))
-        if best is None or worst < best[1]:
-            best = (prof, worst)
-        bad = np.flatnonzero(ratio > 1.0 + _LIMIT_SLACK)
+        # A stalled profile is the worst of all; its intervals at the stall are refined.
+        score = np.inf if stall.any() or not finite else worst
+        if best is None or score < best[2]:
+            best = (prof, worst, score)
+        bad = np.flatnonzero((ratio > 1.0 + _LIMIT_SLACK) | stall)
         bad = np.unique(np.clip(np.concatenate((bad - 1, bad, bad + 1)), 0, len(grid) - 2))
         # Below this step the solver's round-off in x, amplified by 1 / ds in sdd, would
         # outweigh the discretisation error being removed.
@@ -729,6 +731,8 @@ def _solve(
         f = np.array([0.25, 0.5, 0.75])
         grid = np.union1d(grid, (grid[bad, None] + f * np.diff(grid)[bad, None]).ravel())
     assert best is not None  # at least one round ran
+    if not np.isfinite(best[0].duration):
+        raise SegmentRetimingError(index, seg.kind, "path velocity vanishes inside the segment")
     _report_excess(index, best[1])
     return best[0]
 
@@ -824,6 +828,84 @@ def _check_junctions(plan: JointPlan, tol: float) -> None:
         )
 
 
+#: A profile longer than ``REFERENCE_FACTOR`` times its :func:`reference_time` plus
+#: ``REFERENCE_SLACK`` [s] is a defect of the retiming (:func:`check_durations`).
+REFERENCE_FACTOR = 10.0
+REFERENCE_SLACK = 0.1
+#: Profiles with a grid interval longer than this [s], or longer than ``_SUSPECT_DURATION``
+#: [s] in all, are compared with their reference time (the others are bounded already).
+_SUSPECT_INTERVAL = 0.05
+_SUSPECT_DURATION = 2.0
+
+
+def reference_time(
+    path: toppra.SplineInterpolator, grid: np.ndarray, robot: RobotModel, settings: RetimeSettings
+) -> float:
+    """The time [s] the limits imply for a rest-to-rest move along ``path`` over ``grid``:
+    ``sum_i ds_i / sd_ref(s_i + ds_i / 2)`` with
+
+    .. math::
+
+        \\dot s_{ref} = \\min\\Big(\\min_j \\frac{\\dot q_{j,max}}{|q_j'|},
+        \\sqrt{\\min_j \\frac{\\ddot q_{j,max}}{|q_j''|}},
+        \\frac{v_{min}}{\\|p'\\|}, \\sqrt{\\frac{a_{tcp}}{\\|p''\\|}},
+        \\sqrt{2 A\\, \\min(s, L - s)}\\Big),\\qquad
+        A = \\min\\Big(\\min_j \\frac{\\ddot q_{j,max}}{|q_j'|}, \\frac{a_{tcp}}{\\|p'\\|}\\Big)
+
+    (joint speeds, the acceleration a curve needs at constant speed, the slowest TCP speed
+    limit of the settings and the TCP acceleration everywhere, a ramp from and to rest).
+    Torques are left out, and the TCP limits are applied everywhere, so it is an estimate
+    of the optimum, not a bound either way; :func:`check_durations` allows a wide factor.
+    """
+    v_lim, a_lim, _ = settings.limits(robot)
+    v_tcp = min(settings.tcp_speed, settings.contact_speed, settings.press_speed)
+    a_tcp = settings.tcp_acceleration
+    mid = 0.5 * (grid[:-1] + grid[1:])
+    q, qs, qss = path(mid), path(mid, 1), path(mid, 2)
+    _, ps, pss = _tcp_kinematics(robot, q, qs, qss)
+    with np.errstate(divide="ignore"):
+        rate, curve = np.linalg.norm(ps, axis=1), np.linalg.norm(pss, axis=1)
+        joint_a = np.min(a_lim / np.abs(qs), axis=1)
+        sd = np.minimum.reduce([
+            np.min(v_lim / np.abs(qs), axis=1),
+            np.sqrt(np.min(a_lim / np.abs(qss), axis=1)),
+            v_tcp / rate,
+            np.sqrt(a_tcp / curve),
+            np.sqrt(2.0 * np.minimum(joint_a, a_tcp / rate) * np.minimum(mid, grid[-1] - mid)),
+        ])  # fmt: skip
+    return float(np.sum(np.diff(grid) / sd))
+
+
+def check_durations(
+    profiles: list[SegmentProfile],
+    robot: RobotModel,
+    settings: RetimeSettings,
+    owners: list[int] | None = None,
+) -> None:
+    """Refuse a profile far slower than its limits imply: longer than ``REFERENCE_FACTOR``
+    times its :func:`reference_time` plus ``REFERENCE_SLACK``. Only profiles with a grid
+    interval over ``_SUSPECT_INTERVAL`` or a duration over ``_SUSPECT_DURATION`` are
+    compared (the others take at most that long). ``owners``: the plan segment of each
+    profile (default: its ``owner``'s first, else its position).
+
+    Raises:
+        TimingDefectError: naming the first such profile's segment.
+    """
+    for k, prof in enumerate(profiles):
+        if prof.path is None or len(prof.grid) < 2:
+            continue
+        dur = prof.duration
+        if dur <= _SUSPECT_DURATION and float(np.max(np.diff(prof.ts))) <= _SUSPECT_INTERVAL:
+            continue
+        ref = reference_time(prof.path, prof.grid, robot, settings)
+        if not dur <= REFERENCE_FACTOR * ref + REFERENCE_SLACK:  # (NaN and inf fail too)
+            seg = prof.segment
+            at = owners[k] if owners is not None else (
+                int(prof.owner[0]) if prof.owner is not None and len(prof.owner) else k
+            )  # fmt: skip
+            raise TimingDefectError(at, seg.kind, seg.stroke, dur, ref)
+
+
 def sample_profiles(
     profiles: list[SegmentProfile],
     robot: RobotModel,
@@ -849,6 +931,12 @@ def sample_profiles(
     t_end = np.cumsum(durations)
     t_start = t_end - durations
     total = float(t_end[-1])
+    if not total / dt < MAX_SAMPLES:  # (before anything is allocated; NaN fails too)
+        raise InputTooLargeError(
+            f"the timed trajectory takes {total / 3600:.3g} h, {total / dt:.4g} samples at "
+            f"{dt * 1e3:g} ms, more than the {MAX_SAMPLES:,} a plan supports "
+            f"({MAX_SAMPLES * dt / 3600:.3g} h); paint fewer or shorter strokes"
+        )
     n = int(math.floor(total / dt + 1e-9)) + 1
     t = np.arange(n) * dt
     if total - t[-1] > 1e-9:
@@ -1110,6 +1198,7 @@ def retime(
         len(profiles),
         sum(len(p.grid) for p in profiles),
     )
+    check_durations(profiles, robot, settings, owners)
     return sample_profiles(profiles, robot, settings.dt, plan.cell.base_T_canvas, owners, plan)
 
 
@@ -1275,6 +1364,9 @@ _LIMIT_SLACK = 1e-4
 _WARN_EXCESS = 1e-3
 #: Smallest grid interval [rad] the refinement still splits.
 _MIN_STEP = 2e-6
+#: An interior gridpoint whose path speed is below this fraction of its faster neighbour's
+#: has stalled (:func:`_stalls`).
+_STALL = 0.05
 #: An extra gridpoint (a zone end) closer than this fraction of the path to the grid is
 #: left out (:func:`_with_extra`).
 _EXTRA_GAP = 1e-6
@@ -1865,6 +1957,34 @@ def _overshoot(prof: SegmentProfile, v_lim: np.ndarray, a_lim: np.ndarray) -> np
     return np.maximum(sampled, peak.max(axis=1))
 
 
+def _stalls(sd: np.ndarray, off: np.ndarray) -> np.ndarray:
+    """Per grid interval of the profiles concatenated in ``sd`` (profile ``k`` at
+    ``off[k] : off[k + 1]``), whether an end of it is an interior gridpoint where the path
+    speed collapsed: ``sd_i < _STALL max(sd_{i-1}, sd_{i+1})``.
+
+    A piece rests only at its ends, and no constraint forces ``sd = 0`` inside it (every
+    speed bound is positive), so such a point is an artefact of the grid: TOPP-RA's greedy
+    forward pass is optimal only where the top of the one-step reachable set,
+    ``x + 2 ds U(x)``, grows with ``x``; a row ``a u + b x <= c`` with ``2 ds b / a > 1`` (the
+    TCP acceleration where ``p''`` is large beside a small ``p'``) breaks that, so running
+    at the top of one controllable set forces a stop at the next gridpoint. Refining the
+    grid there (``ds < a / (2 b)``) restores it. The last entry of each profile (no
+    interval) is False.
+    """
+    n = len(sd)
+    out = np.zeros(n, dtype=bool)
+    if n < 3:
+        return out
+    inner = np.ones(n, dtype=bool)
+    inner[off[:-1]] = False
+    inner[off[1:] - 1] = False
+    i = np.flatnonzero(inner)
+    stalled = i[sd[i] < _STALL * np.maximum(sd[i - 1], sd[i + 1])]
+    out[stalled - 1] = True
+    out[stalled] = True
+    return out
+
+
 def _piece_parts(
     piece: Piece, plan: JointPlan
 ) -> tuple[
@@ -2029,6 +2149,7 @@ def retime_continuous(plan: JointPlan, robot: RobotModel, settings: RetimeSettin
         "retimed %d segments as %d pieces over %d gridpoints",
         len(plan.segments), len(profiles), sum(len(p.grid) for p in profiles),
     )  # fmt: skip
+    check_durations(profiles, robot, settings)
     return sample_profiles(profiles, robot, settings.dt, plan.cell.base_T_canvas, plan=plan)
 
 
@@ -2298,15 +2419,18 @@ def retime_pieces(
         sd_all[off[:-1]] = 0.0  # rest to rest
         sd_all[off[1:] - 1] = 0.0
         worst_all = np.maximum.reduceat(ratio, off[:-1])  # (a piece's last entry is 0)
-        better = ~has_best[active] | (worst_all < best_w[active])
+        stall = _stalls(sd_all, off)
+        # A stalled profile is the worst of all; its intervals at the stall are refined.
+        score = np.where(np.add.reduceat(stall, off[:-1]) > 0, np.inf, worst_all)
+        better = ~has_best[active] | (score < best_w[active])
         for j in np.flatnonzero(better).tolist():
             items[int(active[j])].best = (s[off[j] : off[j + 1]], sd_all[off[j] : off[j + 1]],
                                           float(worst_all[j]))  # fmt: skip
         has_best[active[better]] = True
-        best_w[active[better]] = worst_all[better]
+        best_w[active[better]] = score[better]
         if rnd == _REFINE_ROUNDS:
             break
-        refined = _refined_grids(s, pid, off, ratio)
+        refined = _refined_grids(s, pid, off, np.where(stall, np.inf, ratio))
         if refined is None:
             break
         s, pid, src = refined
