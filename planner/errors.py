@@ -60,6 +60,32 @@ class RetimingError(PlannerError):
     """TOPP-RA found no feasible parametrisation of a segment."""
 
 
+class TimingDefectError(RuntimeError):
+    """The retiming produced a piece far slower than its length and limits imply: a defect
+    of the retimer, not of the input (so not a :class:`PlannerError`: the CLI reports it as
+    an internal error).
+
+    Attributes:
+        segment: index of the plan segment the piece starts in; ``kind``, ``stroke``: its
+            kind and stroke index (None off strokes).
+        duration: the piece's time [s]; ``reference``: the time its limits imply [s].
+    """
+
+    def __init__(
+        self, segment: int, kind: str, stroke: int | None, duration: float, reference: float
+    ) -> None:
+        where = f"segment {segment} ({kind}" + (")" if stroke is None else f", stroke {stroke})")
+        super().__init__(
+            f"retiming: the piece starting in {where} takes {duration:.4g} s where its length "
+            f"and limits imply {reference:.3g} s"
+        )
+        self.segment, self.kind, self.stroke = segment, kind, stroke
+        self.duration, self.reference = duration, reference
+
+    def __reduce__(self) -> tuple[type, tuple[int, str, int | None, float, float]]:
+        return (type(self), (self.segment, self.kind, self.stroke, self.duration, self.reference))
+
+
 class ValidationError(PlannerError):
     """A trajectory failed validation; ``report`` lists the violations."""
 

@@ -24,8 +24,8 @@ from planner.check import ValidationReport, validate_plan
 from planner.errors import InputMismatchError, InputTooLargeError, OutputExistsError, PlannerError
 from planner.job import ExportOptions, PlanJob, Progress, Status, StrokeOptions, file_hash
 from planner.path.plan import plan_drawing
-from planner.retime import retime
-from planner.settings import MAX_STROKES, BrushModel
+from planner.retime import RetimeSettings, retime
+from planner.settings import MAX_SAMPLES, MAX_STROKES, BrushModel
 from planner.types import JointPlan, Trajectory
 from planner.view.preview import write_preview
 from robot.cell import Box, Cell
@@ -149,6 +149,25 @@ def check_size(drawing: Drawing, source: Path, limit: int = MAX_STROKES) -> None
         )
 
 
+def check_duration(drawing: Drawing, source: Path, settings: RetimeSettings) -> None:
+    """Refuse a drawing whose painting alone (its length at the paint speed) takes more
+    samples than a trajectory may have (``planner.settings.MAX_SAMPLES``), before planning.
+
+    Raises:
+        InputTooLargeError: the painting would take too long.
+    """
+    length = drawing.paint_length()
+    seconds = length / settings.tcp_speed
+    if not seconds / settings.dt < MAX_SAMPLES:
+        raise InputTooLargeError(
+            f"{source}: painting {length:.4g} m of strokes at "
+            f"{settings.tcp_speed * 1e3:g} mm/s takes {seconds / 3600:.3g} h, more than the "
+            f"{MAX_SAMPLES * settings.dt / 3600:.3g} h ({MAX_SAMPLES:,} samples at "
+            f"{settings.dt * 1e3:g} ms) a plan supports; paint fewer strokes or faster",
+            source,
+        )
+
+
 def check_on_canvas(drawing: Drawing, source: Path, tolerance: float = 1e-6) -> None:
     """Refuse strokes that leave the canvas: paint is never planned where there is no canvas.
 
@@ -253,6 +272,7 @@ def run(job: PlanJob, progress: Progress | None = None) -> PlanResult:
     if not drawing.strokes:
         raise strokes.NothingToDrawError(f"{source}: nothing to paint")
     check_size(drawing, source)
+    check_duration(drawing, source, job.retime)
     check_on_canvas(drawing, source)
     warnings = job_warnings(job, drawing)
     for warning in warnings:

@@ -20,6 +20,11 @@ MAX_TILT_TOLERANCE = math.radians(30.0)
 #: about 13 min and 6 GB (extrapolated); more is refused rather than run for longer
 MAX_STROKES = 10_000
 
+#: most controller samples one timed trajectory may have (2 h 46 min at the 4 ms period): a
+#: whole plan peaks at a few kB a sample (its arrays, the validation, the export), so this
+#: keeps the largest plan within ~10 GB; the retiming refuses more before it samples
+MAX_SAMPLES = 2_500_000
+
 
 @dataclass(frozen=True)
 class BrushModel:
