@@ -152,3 +152,15 @@ def test_the_library_refuses_a_speed_scale_out_of_range() -> None:
     for k in (0.0, 0.01, 1.01, float("nan")):
         with pytest.raises(Exception, match="speed_scale"):
             RetimeSettings(speed_scale=k)
+
+
+def test_a_painting_too_long_once_slowed_is_refused_before_planning(tmp_path: Path) -> None:
+    from planner.errors import InputTooLargeError
+    from planner.pipeline import check_duration
+    from strokes.types import Drawing, Stroke
+
+    line = np.array([[0.0, 0.1], [0.297, 0.1]])
+    drawing = Drawing(0.297, 0.21, tuple(Stroke(line, 0.002) for _ in range(110)))  # 32.7 m
+    check_duration(drawing, tmp_path / "x.svg", RetimeSettings())  # 11 min at 50 mm/s
+    with pytest.raises(InputTooLargeError, match="at 2.5 mm/s"):
+        check_duration(drawing, tmp_path / "x.svg", RetimeSettings(speed_scale=0.05))
