@@ -22,13 +22,14 @@ stamps never run backwards or ahead of this PC's clock, else the stream stops wi
 
 from __future__ import annotations
 
+import contextlib
 import functools
 import logging
 import math
 import re
 import socket
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Iterator
 from dataclasses import dataclass
 from importlib import resources
 from pathlib import Path
@@ -339,6 +340,35 @@ def _check_start(robot: Any, q0: np.ndarray) -> None:
         )
 
 
+@contextlib.contextmanager
+def _listen(address: tuple[str, int]) -> Iterator[socket.socket]:
+    """A UDP socket bound to ``address``; :class:`StreamAddressError` when it cannot be."""
+    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as sock:
+        try:
+            sock.bind(address)
+        except (OSError, OverflowError) as exc:
+            reason = getattr(exc, "strerror", None) or str(exc)
+            raise StreamAddressError(
+                f"cannot listen on {address[0]}:{address[1]} ({reason})"
+            ) from None
+        yield sock
+
+
+def _silence(
+    link: _Link, bound: tuple[str, int], wait: float, timeout: float, k: int, t: np.ndarray
+) -> StreamError:
+    """The error of a silence: no controller within ``wait``, or the link lost."""
+    if link.peer is None:
+        heard = f" ({link.ignored} other datagrams ignored)" if link.ignored else ""
+        return StreamError(
+            f"no EGM message from a controller on {bound[0]}:{bound[1]} within {wait:g} s{heard}"
+        )
+    return StreamError(
+        f"lost the link to the controller: no message for {timeout:g} s after "
+        f"sample {k + 1} of {len(t)} (t = {t[k]:.3f} s)"
+    )
+
+
 def stream(
     trajectory: Trajectory,
     address: tuple[str, int],
@@ -375,14 +405,7 @@ def stream(
     n = len(t)
     period = float(t[1] - t[0]) if n > 1 else 0.004
     link = _Link(max_jump=int(2 * timeout / period) + 10, clock=time.monotonic)
-    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as sock:
-        try:
-            sock.bind(address)
-        except (OSError, OverflowError) as exc:
-            reason = getattr(exc, "strerror", None) or str(exc)
-            raise StreamAddressError(
-                f"cannot listen on {address[0]}:{address[1]} ({reason})"
-            ) from None
+    with _listen(address) as sock:
         bound = sock.getsockname()
         if on_bound is not None:
             on_bound(bound)
@@ -407,20 +430,11 @@ def stream(
                 at = f"after sample {k + 1} of {n} (t = {t[max(k, 0)]:.3f} s)"
                 raise StreamStopped(f"stream stopped by the user (Ctrl-C) {at}") from None
             except TimeoutError:
-                if link.peer is None:
-                    if time.monotonic() < deadline:
-                        continue
-                    heard = f" ({link.ignored} other datagrams ignored)" if link.ignored else ""
-                    raise StreamError(
-                        f"no EGM message from a controller on {bound[0]}:{bound[1]} "
-                        f"within {wait:g} s{heard}"
-                    ) from None
-                if k >= n - 1:
+                if link.peer is None and time.monotonic() < deadline:
+                    continue
+                if link.peer is not None and k >= n - 1:
                     return result()
-                raise StreamError(
-                    f"lost the link to the controller: no message for {timeout:g} s after "
-                    f"sample {k + 1} of {n} (t = {t[k]:.3f} s)"
-                ) from None
+                raise _silence(link, bound, wait, timeout, k, t) from None
             first = link.peer is None
             robot = link.accept(data, peer)
             if robot is None:

@@ -304,6 +304,21 @@ _CARTESIAN = ("paint", "approach", "retreat")
 _PAPER = 1e-6
 
 
+def _timed(speed: str, t: np.ndarray, a: int, b: int) -> str:
+    """``speed\\T:=dt``: the time from sample ``a`` to ``b`` on RAPID's 0.1 ms grid (the
+    differences of rounded times, so their sum never drifts)."""
+    return f"{speed}\\T:={(round(t[b] * 1e4) - round(t[a] * 1e4)) / 1e4:.4f}"
+
+
+def _peak(p: np.ndarray, t: np.ndarray, a: int, b: int) -> float:
+    """The fastest speed [m/s] of positions ``p`` (N, 3) over the steps from sample ``a``
+    to ``b`` (0 when ``b <= a``)."""
+    if b <= a:
+        return 0.0
+    v = np.linalg.norm(np.diff(p[a : b + 1], axis=0), axis=1) / np.diff(t[a : b + 1])
+    return float(np.nanmax(v, initial=0.0))
+
+
 def cartesian_moves(
     trajectory: Trajectory,
     cell: Cell,
@@ -379,10 +394,7 @@ def cartesian_moves(
                 np.searchsorted(kept_air, a, "right") : np.searchsorted(kept_air, b, "right")
             ]:
                 decl = f"CONST jointtarget j{k:06d} := {jointtarget_value(q[k])};"
-                speed = "vmax"
-                if timed_air:
-                    dt = (round(t[k] * 1e4) - round(t[last] * 1e4)) / 1e4
-                    speed = f"vmax\\T:={dt:.4f}"
+                speed = _timed("vmax", t, last, int(k)) if timed_air else "vmax"
                 out.append((decl, f"MoveAbsJ j{k:06d}\\NoEOffs, {speed}, z1, {o.tool};"))
                 last = int(k)
             continue
@@ -400,10 +412,8 @@ def cartesian_moves(
             name = f"p{kept_cart[i]:06d}"
             decl = f"CONST robtarget {name} := {robtarget_value(poses[i], conf[i], rots[i])};"
             out.append((decl, f"MoveL {name}, {speed}, {zone}, {tw};"))
-            if peaks is not None and kept_cart[i] > last:
-                span = slice(last, int(kept_cart[i]) + 1)
-                v = np.linalg.norm(np.diff(tcp[span], axis=0), axis=1) / np.diff(t[span])
-                peaks[speed] = max(peaks.get(speed, 0.0), float(np.nanmax(v, initial=0.0)))
+            if peaks is not None:
+                peaks[speed] = max(peaks.get(speed, 0.0), _peak(tcp, t, last, kept_cart[i]))
             last = int(kept_cart[i])
     return out
 

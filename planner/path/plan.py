@@ -158,6 +158,35 @@ _PLANNED: tuple[Any, dict[int, int]] | None = None
 PROGRESS_INTERVAL = 0.25
 
 
+class _StrokeCount:
+    """The plan stage's ``progress(done, total)``: strokes planned in this process and,
+    while forked runs work, theirs past this process's count (an estimate until they join:
+    a run that does not join is planned again here, so the count waits, never goes back)."""
+
+    def __init__(self, progress: Callable[[int, int], None] | None, n: int) -> None:
+        self.progress, self.n, self.shown = progress, n, 0
+        self.runs: list[tuple[int, int, int]] = []
+        self.planned: Any = None  # strokes each run planned (shared memory, one slot a run)
+
+    def share(self, runs: list[tuple[int, int, int]], ctx: Any) -> Any:
+        """The shared counters of ``runs`` (first, own, stop), for forked runs to write."""
+        self.runs = runs
+        self.planned = ctx.Array("i", len(runs), lock=False)
+        return self.planned
+
+    def tell(self, done: int) -> None:
+        """Report ``done`` strokes planned here plus the runs' past them."""
+        count = done
+        if self.planned is not None:
+            count += sum(
+                max(0, min(first + self.planned[i], stop) - max(own, done))
+                for i, (first, own, stop) in enumerate(self.runs)
+            )
+        if self.progress is not None and count > self.shown:
+            self.shown = count
+            self.progress(min(count, self.n), self.n)
+
+
 #: A stretch ``segments[start:end]`` of the plan already blended: (start, end, blended).
 _Block = tuple[int, int, list[PathSegment]]
 
@@ -622,24 +651,11 @@ class Planner:
         workers = workers_for(self.settings, n)
         self.joins = []
         self._blocks = []
-        done = shown = 0
-        runs: list[tuple[int, int, int]] = []
-        planned: Any = None  # strokes each forked run planned (shared memory)
+        done = 0
+        counter = _StrokeCount(progress, n)
 
         def tell() -> None:
-            """Report the strokes planned: here, and those the forked runs planned past
-            this process (an estimate until they join: a run that does not join is
-            planned again here, so the count never goes back, it waits)."""
-            nonlocal shown
-            count = done
-            if planned is not None:
-                count += sum(
-                    max(0, min(first + planned[i], stop) - max(own, done))
-                    for i, (first, own, stop) in enumerate(runs)
-                )
-            if progress is not None and count > shown:
-                shown = count
-                progress(min(count, n), n)
+            counter.tell(done)
 
         def serial(stop: int) -> None:
             nonlocal done
@@ -672,8 +688,7 @@ class Planner:
         global _PLANNED
         _RUN = (self, strokes, paint_loads(strokes, self._full_load()), st.q.copy())
         ctx = multiprocessing.get_context("fork")
-        planned = ctx.Array("i", len(runs), lock=False)
-        _PLANNED = (planned, {r[0]: i for i, r in enumerate(runs)})
+        _PLANNED = (counter.share(runs, ctx), {r[0]: i for i, r in enumerate(runs)})
         try:
             with ProcessPoolExecutor(len(runs), mp_context=ctx) as pool:
                 futures: list[
