@@ -27,8 +27,9 @@ import multiprocessing
 import os
 import time
 from collections.abc import Callable, Sequence
-from concurrent.futures import Future, ProcessPoolExecutor
+from concurrent.futures import Future, ProcessPoolExecutor, wait
 from dataclasses import dataclass, field, replace
+from typing import Any
 
 import numpy as np
 
@@ -149,6 +150,43 @@ def workers_for(settings: PlanSettings, n_strokes: int) -> int:
 _RUN: tuple[Planner, list[_Stroke], list[tuple[str | None, float]], np.ndarray] | None = None
 
 
+#: Strokes each forked run has planned (shared memory, one slot a run, by the run's first
+#: stroke), so the parent's progress counts them while it waits; set only while a pool runs.
+_PLANNED: tuple[Any, dict[int, int]] | None = None
+
+#: Seconds between progress reports while the parent waits for a forked run.
+PROGRESS_INTERVAL = 0.25
+
+
+class _StrokeCount:
+    """The plan stage's ``progress(done, total)``: strokes planned in this process and,
+    while forked runs work, theirs past this process's count (an estimate until they join:
+    a run that does not join is planned again here, so the count waits, never goes back)."""
+
+    def __init__(self, progress: Callable[[int, int], None] | None, n: int) -> None:
+        self.progress, self.n, self.shown = progress, n, 0
+        self.runs: list[tuple[int, int, int]] = []
+        self.planned: Any = None  # strokes each run planned (shared memory, one slot a run)
+
+    def share(self, runs: list[tuple[int, int, int]], ctx: Any) -> Any:
+        """The shared counters of ``runs`` (first, own, stop), for forked runs to write."""
+        self.runs = runs
+        self.planned = ctx.Array("i", len(runs), lock=False)
+        return self.planned
+
+    def tell(self, done: int) -> None:
+        """Report ``done`` strokes planned here plus the runs' past them."""
+        count = done
+        if self.planned is not None:
+            count += sum(
+                max(0, min(first + self.planned[i], stop) - max(own, done))
+                for i, (first, own, stop) in enumerate(self.runs)
+            )
+        if self.progress is not None and count > self.shown:
+            self.shown = count
+            self.progress(min(count, self.n), self.n)
+
+
 #: A stretch ``segments[start:end]`` of the plan already blended: (start, end, blended).
 _Block = tuple[int, int, list[PathSegment]]
 
@@ -176,6 +214,8 @@ def _plan_run(
     try:
         for k in range(lo, hi):
             records.append(planner._plan_stroke(st, k, strokes[k]))
+            if _PLANNED is not None:
+                _PLANNED[0][_PLANNED[1][lo]] = len(records)
         segs = [g for rec in records[own - lo :] for g in rec.segments]
         cuts = _lift_off_cuts(segs, 0)
         if cuts is not None:
@@ -612,14 +652,17 @@ class Planner:
         self.joins = []
         self._blocks = []
         done = 0
+        counter = _StrokeCount(progress, n)
+
+        def tell() -> None:
+            counter.tell(done)
 
         def serial(stop: int) -> None:
             nonlocal done
             while done < stop:
                 self._plan_stroke(st, done, strokes[done])
                 done += 1
-                if progress is not None:
-                    progress(done, n)
+                tell()
 
         if workers == 1:
             serial(n)
@@ -642,16 +685,21 @@ class Planner:
             for i in range(1, workers)
             if cuts[i + 1] > cuts[i] > cuts[i - 1]
         ]
+        global _PLANNED
         _RUN = (self, strokes, paint_loads(strokes, self._full_load()), st.q.copy())
+        ctx = multiprocessing.get_context("fork")
+        _PLANNED = (counter.share(runs, ctx), {r[0]: i for i, r in enumerate(runs)})
         try:
-            ctx = multiprocessing.get_context("fork")
             with ProcessPoolExecutor(len(runs), mp_context=ctx) as pool:
                 futures: list[
                     Future[tuple[list[_Record], _Block | None, dict[str, float], int]]
                 ] = [pool.submit(_plan_run, r) for r in runs]
                 for (first, own, stop), fut in zip(runs, futures, strict=True):
                     serial(own)
+                    tell()
                     self._blend_ahead(st.segments)  # while the run finishes
+                    while not wait([fut], timeout=PROGRESS_INTERVAL).done:
+                        tell()
                     records, tail, spent, steps = fut.result()
                     for key, value in spent.items():
                         self.timings[key] = self.timings.get(key, 0.0) + value
@@ -677,11 +725,10 @@ class Planner:
                         self.notes.extend(rec.notes)
                         st.q, st.paint_left, st.color = rec.q, rec.paint_left, rec.color
                         done += 1
-                        if progress is not None:
-                            progress(done, n)
+                        tell()
                     serial(stop)  # strokes a run that stopped early did not plan
         finally:
-            _RUN = None
+            _RUN = _PLANNED = None
         serial(n)
 
     def plan(
