@@ -3,7 +3,9 @@
 from __future__ import annotations
 
 import math
-from dataclasses import asdict, dataclass, field
+import re
+from collections.abc import Mapping
+from dataclasses import asdict, dataclass, field, fields
 from typing import Any
 
 import numpy as np
@@ -80,6 +82,9 @@ class PlanSettings:
     #: processes planning runs of strokes (same plan as serial, see planner.path.plan);
     #: 0: one per core this process may use, or 1 in a child process
     workers: int = 0
+    #: paint the brush carries when the plan starts ("#rrggbb"; None: a clean brush): a
+    #: first stroke of another colour rinses first (a plan resumed after a stop)
+    brush_paint: str | None = None
 
     def __post_init__(self) -> None:
         for name in (
@@ -101,6 +106,37 @@ class PlanSettings:
             )
         if self.travel_height < self.hover_height:
             raise SettingsError("travel_height must not be below hover_height")
+        paint = self.brush_paint
+        if paint is not None and not (
+            isinstance(paint, str) and re.fullmatch(r"#[0-9a-fA-F]{6}", paint)
+        ):
+            raise SettingsError(f"brush_paint must be a colour #rrggbb or None, got {paint!r}")
+
+    @classmethod
+    def from_dict(cls, data: Mapping[str, Any]) -> PlanSettings:
+        """The settings :meth:`to_dict` recorded (missing keys take their defaults).
+
+        Raises:
+            SettingsError: an unknown key or a malformed value.
+        """
+        names = {f.name for f in fields(cls)}
+        unknown = sorted(set(data) - names)
+        if unknown:
+            raise SettingsError(f"unknown plan setting {unknown[0]!r}")
+        values = dict(data)
+        if "brush" in values:
+            brush = values["brush"]
+            if not isinstance(brush, Mapping) or set(brush) - {f.name for f in fields(BrushModel)}:
+                raise SettingsError(f"malformed brush setting {brush!r}")
+            values["brush"] = BrushModel(**brush)
+        try:
+            return cls(**values)
+        except TypeError as exc:
+            raise SettingsError(f"malformed plan settings: {exc}") from None
 
     def to_dict(self) -> dict[str, Any]:
-        return asdict(self)
+        """Every setting (``brush_paint`` only when set: a clean brush records nothing)."""
+        out = asdict(self)
+        if out["brush_paint"] is None:
+            del out["brush_paint"]
+        return out

@@ -13,6 +13,9 @@ parsed back and every target is checked against the trajectory sample its name g
 * jointtarget within :data:`JOINT_TOLERANCE` of the sample's joints;
 * the ``tooldata`` TCP and load and the ``wobjdata`` user frame equal plan.json's tool,
   cell and canvas; every module within 5,000 moves and 1 MB; ``egm.mod`` present;
+* the restart logic (:mod:`planner.check.restart`): every stroke a restart point, the dip
+  before each restart in the stroke's colour, the ``nStroke`` update after each stroke,
+  every restart move clear;
 * timing: a timed move's ``\\T`` is the trajectory's time between its sample and the
   previous move's (within :data:`TIME_TOLERANCE`: times on RAPID's 0.1 ms grid); the TCP
   speed of each ``speeddata`` a ``MoveL`` uses is no faster than the fastest the trajectory
@@ -36,6 +39,7 @@ import numpy as np
 from planner.check.fk import fk_batch
 from planner.check.rapid import read_program
 from planner.check.report import Violation
+from planner.check.restart import check_restart
 from planner.check.scene import ValidationScene
 
 __all__ = ["check_program", "TARGET_TOLERANCE", "ANGLE_TOLERANCE", "JOINT_TOLERANCE"]
@@ -240,6 +244,7 @@ def check_program(
                         tracking_tolerance)  # fmt: skip
     out += _check_timing(prog, np.asarray(t))
     out += _check_speeds(prog, scene, np.asarray(t), np.asarray(q))
+    out += check_restart(prog, plan, scene, np.asarray(t), np.asarray(q))
     for name, text in prog.modules.items():
         moves = len(re.findall(r"^\s*Move\w+\s", text, flags=re.M))
         size = len(text.encode("ascii"))

@@ -157,7 +157,10 @@ def write_plan_folder(
         write_trajectory_csv(tmp / "trajectory.csv", trajectory)
         write_trajectory_npz(tmp / "trajectory.npz", trajectory)
         write_plan_json(tmp / "plan.json", doc)
-        _write_report_free_files(tmp, trajectory, cell, program, plan_settings, rapid, extra_files)
+        colors = [st.color for st in drawing.strokes]
+        _write_report_free_files(
+            tmp, trajectory, cell, program, plan_settings, rapid, extra_files, colors=colors
+        )
     log.info("wrote plan folder %s (%d samples)", out, len(trajectory.t))
     return out
 
@@ -171,11 +174,12 @@ def _write_report_free_files(
     rapid: RapidOptions | None,
     extra_files: Sequence[tuple[str, Writer]],
     with_trajectory: bool = False,
+    colors: Sequence[str] = (),
 ) -> None:
     """Every file of the folder that does not depend on the validation report (all but
-    plan.json); ``with_trajectory`` adds trajectory.csv/npz."""
+    plan.json); ``with_trajectory`` adds trajectory.csv/npz; ``colors``: every stroke's."""
     writers = _report_free_writers(
-        trajectory, cell, program, plan_settings, rapid, extra_files, with_trajectory
+        trajectory, cell, program, plan_settings, rapid, extra_files, with_trajectory, colors
     )
     for _, write in writers:
         write(tmp)
@@ -192,6 +196,7 @@ def _report_free_writers(
     rapid: RapidOptions | None,
     extra_files: Sequence[tuple[str, Writer]],
     with_trajectory: bool,
+    colors: Sequence[str] = (),
 ) -> list[tuple[str, FolderWriter]]:
     """``(name, writer(folder))`` of every file but plan.json, in the serial export's order."""
     writers: list[tuple[str, FolderWriter]] = []
@@ -201,7 +206,10 @@ def _report_free_writers(
             ("trajectory.npz", lambda d: write_trajectory_npz(d / "trajectory.npz", trajectory)),
         ]
     writers += [
-        ("program", lambda d: write_program(d, trajectory, cell, program, plan_settings, rapid)),
+        (
+            "program",
+            lambda d: write_program(d, trajectory, cell, program, plan_settings, rapid, colors),
+        ),
         (EGM_MODULE, lambda d: write_egm_module(d / EGM_MODULE, trajectory)),
     ]
     for name, writer in extra_files:
@@ -355,8 +363,9 @@ def _write_while_validating(
     from planner.check import JointLimits
 
     with atomic_folder(out, force) as tmp:
+        colors = [st.color for st in drawing.strokes]
         writers = _report_free_writers(
-            trajectory, cell, program, plan_settings, rapid, extra_files, True
+            trajectory, cell, program, plan_settings, rapid, extra_files, True, colors
         )
         context = multiprocessing.get_context("fork")
         children = []
@@ -444,17 +453,25 @@ def write_program(
     program: str,
     settings: Mapping[str, Any],
     rapid: RapidOptions | None = None,
+    colors: Sequence[str] = (),
 ) -> None:
-    """Write the RAPID program (``program.mod`` + parts) of ``program`` kind into ``folder``;
+    """Write the RAPID program (``program.mod`` + parts) of ``program`` kind into ``folder``,
+    with the restart of every stroke (``colors``: every stroke's, in order; the restart
+    paths planned from the recorded plan settings, :func:`planner.path.restart.plan_restarts`);
     the tolerance and speeds come from the recorded plan and retime settings: the speeds
     times ``retime.speed_scale`` ``k`` (the trajectory is slowed by it: the joint-timed
     program's times follow it; the Cartesian program's speeddata are ``k`` times the
     plan's, and with ``k < 1`` its air moves are timed too, see
     :func:`planner.io.rapid_program.write_cartesian_program`)."""
-    if program == "joint":
-        write_rapid(folder, trajectory, cell, rapid)
-        return
+    from planner.path.restart import plan_restarts
+    from planner.settings import PlanSettings
+
     plan, retime = settings.get("plan", {}), settings.get("retime", {})
+    plan_settings = PlanSettings.from_dict(plan)
+    restarts = plan_restarts(trajectory, cell, colors, plan_settings)
+    if program == "joint":
+        write_rapid(folder, trajectory, cell, rapid, restarts=restarts, settings=plan_settings)
+        return
     k = float(retime.get("speed_scale", 1.0))
     write_cartesian_program(
         folder,
@@ -465,6 +482,8 @@ def write_program(
         contact_speed=k * float(retime.get("contact_speed", 0.1)),
         press_speed=k * float(retime.get("press_speed", retime.get("contact_speed", 0.1))),
         timed_air=k < 1.0,
+        restarts=restarts,
+        settings=plan_settings,
     )
 
 

@@ -10,9 +10,10 @@ from __future__ import annotations
 
 import functools
 import os
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import numpy as np
 
@@ -20,15 +21,18 @@ from planner.io.plan import PLAN_FORMAT
 from planner.io.rapid_program import (
     ProgramOptions,
     jointtarget_value,
-    main_module,
-    pack_modules,
     read_program,
+    restartable_program,
     tooldata_line,
-    write_modules,
+    wobjdata_line,
 )
 from planner.io.trajectory import check_trajectory
+from planner.settings import PlanSettings
 from planner.types import Trajectory
 from robot.cell import Cell
+
+if TYPE_CHECKING:
+    from planner.path.restart import RestartPlan
 
 __all__ = ["RapidOptions", "rapid_targets", "write_rapid", "read_rapid"]
 
@@ -96,7 +100,7 @@ def _farthest(ok: Callable[[int], bool], lo: int, hi: int) -> int:
 
 
 def rapid_targets(
-    trajectory: Trajectory, options: RapidOptions | None = None
+    trajectory: Trajectory, options: RapidOptions | None = None, protect: Sequence[int] = ()
 ) -> tuple[np.ndarray, np.ndarray]:
     """The samples kept as RAPID targets, and which of them are ``fine`` points.
 
@@ -106,7 +110,9 @@ def rapid_targets(
     ``q_a + (t - t_a) / (t_b - t_a) (q_b - q_a)`` on every joint, but never closer than
     ``min_move_time`` (when even that move breaks the tolerance it is kept: the bound wins).
     Then a mandatory target less than ``min_move_time`` after the previous kept one is
-    dropped (the last sample replaces its predecessor instead).
+    dropped; the last sample and the ``protect`` ones (the restart's joins and lift-offs,
+    which must be targets) replace their predecessor instead, or stay beside it when that
+    one is protected too (a move shorter than ``min_move_time``).
 
     Returns:
         ``(kept, fine)``: sample indices (ascending) and a boolean mask over them.
@@ -135,10 +141,13 @@ def rapid_targets(
             a = b
     out: list[int] = []
     min_key = max(_time_key(o.min_move_time), 1)
+    keep = {n - 1, *(int(k) for k in protect)}
     for k in kept:
         if out and _time_key(t[k]) - _time_key(t[out[-1]]) < min_key:
-            if k == n - 1 and out[-1] != 0:
-                out[-1] = k  # the final pose is kept; its too-close predecessor goes
+            if k in keep and out[-1] != 0 and out[-1] not in keep:
+                out[-1] = k  # a pose kept whatever it costs; its too-close predecessor goes
+            elif k in keep:
+                out.append(k)  # both must stay: a short move
             continue
         out.append(k)
     arr = np.array(out, dtype=int)
@@ -150,8 +159,13 @@ def write_rapid(
     trajectory: Trajectory,
     cell: Cell,
     options: RapidOptions | None = None,
+    *,
+    restarts: RestartPlan,
+    settings: PlanSettings | None = None,
 ) -> np.ndarray:
-    """Write ``program.mod`` and its part modules replaying the trajectory with ``MoveAbsJ``.
+    """Write ``program.mod`` and its part modules replaying the trajectory with ``MoveAbsJ``,
+    laid out for restarting at any stroke (:mod:`planner.io.restart_program`; ``restarts``
+    and ``settings`` as for :func:`planner.io.rapid_program.write_cartesian_program`).
 
     * targets: :func:`rapid_targets`; ``CONST jointtarget j001234`` (sample 1234), degrees
       with 4 decimals (RAPID ``num`` precision), external axes ``9E9``;
@@ -165,7 +179,8 @@ def write_rapid(
     o = options or RapidOptions()
     p = o.program
     check_trajectory(trajectory)
-    kept, fine = rapid_targets(trajectory, o)
+    protect = [k for k in (*restarts.joins, *restarts.lift_offs) if k >= 0]
+    kept, fine = rapid_targets(trajectory, o, protect)
     t = np.asarray(trajectory.t, float)
     q = np.asarray(trajectory.q, float)
     keys = [_time_key(t[k]) for k in kept]
@@ -179,14 +194,14 @@ def write_rapid(
             zone = "fine" if fine[m] else o.zone
             instr = f"MoveAbsJ j{k:06d}\\NoEOffs, v1000\\T:={dt:.4f}, {zone}, {p.tool};"
         moves.append((decl, instr))
-    parts = pack_modules(moves, p.max_moves, p.max_bytes)
     header = [
         f"{PLAN_FORMAT}: {len(kept)} targets of {len(t)} samples, {t[-1]:.4f} s, "
         f"decimation {o.tolerance:g} rad, moves >= {o.min_move_time:g} s",
         "Joint values in degrees; \\T move times in seconds. Load program_NNN.mod too.",
     ]
-    main = main_module(header, [tooldata_line(cell, p.tool)], [name for name, _ in parts])
-    write_modules(Path(folder), main, parts)
+    data = [tooldata_line(cell, p.tool), wobjdata_line(cell, p.wobj)]  # wobj: restart's lift
+    plan = settings or PlanSettings()
+    restartable_program(Path(folder), moves, header, data, cell, restarts, plan, p)
     return kept
 
 

@@ -41,14 +41,20 @@ import os
 from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import numpy as np
 
 from planner.check.rapid import MAIN_MODULE, RapidMove, RapidProgram, read_program
 from planner.io.decimate import chord_distance2, split_keep
+from planner.io.restart_program import pack_procs, restart_main, restart_procs, stroke_units
+from planner.settings import PlanSettings
 from planner.types import Trajectory
 from robot import irb120
 from robot.cell import Cell
+
+if TYPE_CHECKING:
+    from planner.path.restart import RestartPlan
 
 __all__ = [
     "ProgramOptions",
@@ -58,7 +64,7 @@ __all__ = [
     "quaternions",
     "tool_load",
     "canvas_tcp_poses",
-    "pack_modules",
+    "restartable_program",
     "write_cartesian_program",
     "read_program",
     "MAIN_MODULE",
@@ -216,63 +222,44 @@ def jointtarget_value(q: np.ndarray) -> str:
 # Modules
 
 
-def pack_modules(
-    moves: Sequence[tuple[str, str]], max_moves: int, max_bytes: int, prefix: str = "pp"
-) -> list[tuple[str, str]]:
-    """Part modules of ``(declaration, instruction)`` lines: ``[(proc name, module text)]``.
-
-    A module is closed before it would exceed ``max_moves`` moves or ``max_bytes`` bytes.
-    """
-    overhead = 200  # MODULE/PROC/ENDPROC/ENDMODULE lines and the comment
-    out: list[tuple[str, str]] = []
-    decls: list[str] = []
-    instrs: list[str] = []
-    size = overhead
-
-    def close() -> None:
-        k = len(out) + 1
-        proc, module = f"{prefix}_path_{k:03d}", f"{prefix}_part_{k:03d}"
-        text = "\n".join(
-            [f"MODULE {module}", f"  ! paintplan: {len(instrs)} moves"]
-            + [f"  {d}" for d in decls]
-            + ["", f"  PROC {proc}()"]
-            + [f"    {i}" for i in instrs]
-            + ["  ENDPROC", "ENDMODULE", ""]
-        )
-        assert len(text.encode("ascii")) <= max_bytes, "module size estimate is off"
-        out.append((proc, text))
-
-    for decl, instr in moves:
-        cost = len(decl) + len(instr) + 8
-        if instrs and (len(instrs) >= max_moves or size + cost > max_bytes):
-            close()
-            decls, instrs, size = [], [], overhead
-        decls.append(decl)
-        instrs.append(instr)
-        size += cost
-    if instrs:
-        close()
-    return out
-
-
-def main_module(header: Sequence[str], data: Sequence[str], procs: Sequence[str]) -> str:
-    """``program.mod``: the data every part module uses, and ``main`` calling the parts."""
-    lines = ["MODULE paintplan", *[f"  ! {h}" for h in header], *[f"  {d}" for d in data]]
-    lines += ["", "  PROC main()", "    ConfJ\\On;", "    ConfL\\On;"]
-    lines += [f"    {p};" for p in procs]
-    lines += ["  ENDPROC", "ENDMODULE", ""]
-    return "\n".join(lines)
-
-
-def write_modules(folder: Path, main_text: str, parts: Sequence[tuple[str, str]]) -> list[Path]:
+def write_modules(folder: Path, main_text: str, parts: Sequence[str]) -> list[Path]:
     """Write ``program.mod`` and ``program_NNN.mod``; returns the paths (main first)."""
     paths = [folder / MAIN_MODULE]
     paths[0].write_text(main_text, encoding="ascii", newline="\n")
-    for k, (_, text) in enumerate(parts, start=1):
+    for k, text in enumerate(parts, start=1):
         p = folder / f"program_{k:03d}.mod"
         p.write_text(text, encoding="ascii", newline="\n")
         paths.append(p)
     return paths
+
+
+def restartable_program(
+    folder: Path,
+    moves: Sequence[tuple[str, str]],
+    header: Sequence[str],
+    data: Sequence[str],
+    cell: Cell,
+    restarts: RestartPlan,
+    settings: PlanSettings,
+    o: ProgramOptions,
+) -> list[Path]:
+    """Write ``moves`` (in order, targets named by sample) as the restartable program of
+    :mod:`planner.io.restart_program`: a procedure a stroke, the restarts, ``main``."""
+    begin, units = stroke_units(moves, restarts, 0)
+    procs = [begin, *units, *restart_procs(restarts, o.tool, o.air_tolerance)]
+    parts = pack_procs(procs, o.max_moves, o.max_bytes)
+    header = [*header, f"{sum(p.moves for p in procs)} moves in {len(parts)} part modules."]
+    main = restart_main(
+        header,
+        data,
+        restarts,
+        cell,
+        tool=o.tool,
+        wobj=o.wobj,
+        hover=settings.hover_height,
+        travel=settings.travel_height,
+    )
+    return write_modules(folder, main, parts)
 
 
 # ---------------------------------------------------------------------------------------------
@@ -429,8 +416,11 @@ def write_cartesian_program(
     press_speed: float | None = None,
     options: ProgramOptions | None = None,
     timed_air: bool = False,
+    restarts: RestartPlan,
+    settings: PlanSettings | None = None,
 ) -> list[Path]:
-    """Write the Cartesian program (``program.mod`` + part modules) into ``folder``.
+    """Write the Cartesian program (``program.mod`` + part modules) into ``folder``, laid
+    out for restarting at any stroke (:mod:`planner.io.restart_program`).
 
     Args:
         tracking_tolerance: the plan's tracking tolerance [m]; the path thinning and the
@@ -440,6 +430,8 @@ def write_cartesian_program(
             ``contact_speed``). Each is lowered to the trajectory's fastest over its moves.
         timed_air: travel and dip moves take the trajectory's times (``\\T``; a slowed
             plan, whose air moves must not run at ``vmax``) instead of ``vmax``.
+        restarts: the plan's restart paths (:func:`planner.path.restart.plan_restarts`).
+        settings: the plan's settings (the hover and travel heights of the restart's lifts).
 
     Returns the files written, ``program.mod`` first.
     """
@@ -454,7 +446,6 @@ def write_cartesian_program(
         name: max(min(limit, peaks.get(name, limit)), MIN_SPEED)
         for name, limit in (("vPaint", paint_speed), ("vContact", contact_speed), ("vPress", press))
     }
-    parts = pack_modules(moves, o.max_moves, o.max_bytes)
     zone_mm = tol * 1e3
     data = [
         tooldata_line(cell, o.tool),
@@ -467,8 +458,10 @@ def write_cartesian_program(
         f"{_num(1.5 * zone_mm, 4)},0.1,{_num(1.5 * zone_mm, 4)},0.1];",
     ]
     header = [
-        f"paintplan.plan/1, {irb120.NAME}: {len(moves)} moves in {len(parts)} modules, "
+        f"paintplan.plan/1, {irb120.NAME}: {len(moves)} moves of the plan, "
         f"{trajectory.t[-1]:.3f} s planned",
         "Load program_NNN.mod too; robtargets in wCanvas (canvas frame, mm).",
     ]
-    return write_modules(Path(folder), main_module(header, data, [p for p, _ in parts]), parts)
+    return restartable_program(
+        Path(folder), moves, header, data, cell, restarts, settings or PlanSettings(), o
+    )

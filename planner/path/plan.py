@@ -104,10 +104,13 @@ def _needs_refill(color_now: str | None, left: float, color: str, length: float)
     return color_now is None or color_now != color or left < length
 
 
-def paint_loads(strokes: Sequence[_Stroke], full: float) -> list[tuple[str | None, float]]:
+def paint_loads(
+    strokes: Sequence[_Stroke], full: float, carried: str | None = None
+) -> list[tuple[str | None, float]]:
     """(colour, load left [m]) before each stroke, as :meth:`Planner._refill` leaves them
-    (``full``: the load after a dip; the same float operations in the same order)."""
-    color: str | None = None
+    (``full``: the load after a dip; ``carried``: the paint on the brush at the start; the
+    same float operations in the same order)."""
+    color: str | None = carried
     left = 0.0
     out = []
     for s in strokes:
@@ -686,7 +689,8 @@ class Planner:
             if cuts[i + 1] > cuts[i] > cuts[i - 1]
         ]
         global _PLANNED
-        _RUN = (self, strokes, paint_loads(strokes, self._full_load()), st.q.copy())
+        loads = paint_loads(strokes, self._full_load(), self.settings.brush_paint)
+        _RUN = (self, strokes, loads, st.q.copy())
         ctx = multiprocessing.get_context("fork")
         _PLANNED = (counter.share(runs, ctx), {r[0]: i for i, r in enumerate(runs)})
         try:
@@ -737,7 +741,9 @@ class Planner:
         """Plan every stroke of ``drawing``; ``progress(done, total)`` after each stroke."""
         t_start = time.perf_counter()
         s = self.settings
-        st = _State(q=self.home())
+        # A brush that carries paint (a resumed plan) has no load left: the first stroke dips,
+        # rinsing first when its colour differs.
+        st = _State(q=self.home(), color=s.brush_paint)
         q_home = st.q.copy()
         self.transitions.via = [q_home]
         strokes = []

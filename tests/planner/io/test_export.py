@@ -44,6 +44,7 @@ from planner.io.export import (
 from planner.io.rapid import _marks
 from planner.io.rapid_program import ProgramOptions
 from planner.io.trajectory import format_fixed
+from planner.path.restart import plan_restarts
 from planner.types import SkippedPart, Trajectory
 from robot.cell import Cell
 from strokes.types import Drawing, Stroke
@@ -217,7 +218,9 @@ def test_plan_json_round_trip(case: Case, tmp_path: Path) -> None:
 
 def test_joint_rapid_round_trip(case: Case, tmp_path: Path) -> None:
     opts = RapidOptions(tolerance=2e-3, program=ProgramOptions(max_moves=20))
-    kept = write_rapid(tmp_path, case.trajectory, case.cell, opts)
+    colors = [st.color for st in case.drawing.strokes]
+    restarts = plan_restarts(case.trajectory, case.cell, colors)
+    kept = write_rapid(tmp_path, case.trajectory, case.cell, opts, restarts=restarts)
     times, q = read_rapid(tmp_path)
     t = case.trajectory.t
     assert len(times) == len(kept) < len(t) / 2  # decimated
@@ -242,15 +245,17 @@ def test_joint_rapid_round_trip(case: Case, tmp_path: Path) -> None:
     assert long_moves > 0
     texts = {p.name: p.read_text() for p in sorted(tmp_path.glob("program*.mod"))}
     parts = [n for n in texts if n != "program.mod"]
-    assert len(parts) == -(-len(kept) // 20)
-    assert all(texts[n].count("MoveAbsJ") <= 20 for n in parts)
-    main_calls = re.findall(r"(pp_path_\d+);", texts["program.mod"])
-    assert main_calls == [f"pp_path_{k:03d}" for k in range(1, len(parts) + 1)]
-    text = "".join(texts[n] for n in parts)
-    _, fine = rapid_targets(case.trajectory, opts)
-    assert text.count(", fine,") == int(fine[1:].sum()) + 1  # + the untimed first move
-    assert text.count("\\T:=") == len(kept) - 1
-    assert "[9E9,9E9,9E9,9E9,9E9,9E9]" in text
+    assert len(parts) > 1 and all(texts[n].count("MoveAbsJ") <= 20 for n in parts)
+    # A run from the start: the begin procedure, then one procedure a stroke, in order.
+    from planner.check.rapid import read_program
+
+    prog = read_program(tmp_path)
+    assert prog.units == len(colors) and [m.sample for m in prog.moves] == kept.tolist()
+    protect = [k for k in (*restarts.joins, *restarts.lift_offs) if k >= 0]
+    _, fine = rapid_targets(case.trajectory, opts, protect)
+    assert sum(m.zone == "fine" for m in prog.moves) == int(fine[1:].sum()) + 1  # + the first
+    assert sum(m.move_time is not None for m in prog.moves) == len(kept) - 1
+    assert "[9E9,9E9,9E9,9E9,9E9,9E9]" in "".join(texts.values())
 
 
 # ---------------------------------------------------------------------------------------------

@@ -20,11 +20,12 @@ from planner.io.rapid_program import (
     RapidMove,
     cartesian_moves,
     confdata,
-    pack_modules,
     read_program,
     tool_load,
     write_cartesian_program,
 )
+from planner.io.restart_program import Proc, pack_procs
+from planner.path.restart import plan_restarts
 from planner.types import SegmentTiming, Trajectory
 from tests.planner.check.test_validate import Case, make_case
 
@@ -134,7 +135,9 @@ def test_cfx_at_known_poses() -> None:
 
 def test_tool_load_is_the_cells(case: Case, tmp_path: Path) -> None:
     cell = replace(case.cell, payload_mass=0.25)
-    write_cartesian_program(tmp_path, case.trajectory, cell)
+    colors = [st.color for st in case.drawing.strokes]
+    restarts = plan_restarts(case.trajectory, cell, colors)
+    write_cartesian_program(tmp_path, case.trajectory, cell, restarts=restarts)
     data = read_program(tmp_path).data
     nums = [float(x) for x in re.findall(r"-?\d+(?:\.\d+)?", data["tBrush"].split("TRUE", 1)[1])]
     tcp, mass, cog = nums[0:3], nums[7], nums[8:11]
@@ -151,41 +154,52 @@ def test_tool_load_is_the_cells(case: Case, tmp_path: Path) -> None:
 
 
 def _tiled(case: Case, copies: int) -> Trajectory:
-    """``copies`` of the case's trajectory back to back (2 strokes each)."""
+    """``copies`` of the case's trajectory back to back (2 strokes each, numbered on)."""
     tr = case.trajectory
     n, dur = len(tr.t), float(tr.t[-1]) + 0.004
+    k = len(case.drawing.strokes)
     segs = [
-        SegmentTiming(g.kind, g.stroke, g.t_start + c * dur, g.t_end + c * dur)
+        SegmentTiming(
+            g.kind, None if g.stroke is None else g.stroke + c * k, g.t_start + c * dur,
+            g.t_end + c * dur,
+        )
         for c in range(copies)
         for g in tr.segments
-    ]
+    ]  # fmt: skip
     rep = lambda a: np.concatenate([a] * copies)  # noqa: E731
     t = np.concatenate([tr.t + c * dur for c in range(copies)])
-    assert len(t) == n * copies
-    return Trajectory(
-        t, rep(tr.q), rep(tr.qd), rep(tr.qdd), rep(tr.tau), rep(tr.stroke), tuple(segs)
+    stroke = np.concatenate(
+        [np.where(tr.stroke >= 0, tr.stroke + c * k, -1) for c in range(copies)]
     )
+    assert len(t) == n * copies
+    return Trajectory(t, rep(tr.q), rep(tr.qd), rep(tr.qdd), rep(tr.tau), stroke, tuple(segs))
 
 
 def test_modules_stay_within_bounds_on_a_2000_stroke_plan(case: Case, tmp_path: Path) -> None:
     o = ProgramOptions()
     one = cartesian_moves(case.trajectory, case.cell, 0.5 * TOL, o)[1:]
-    moves = one * 1000  # 2,000 strokes' worth of real move lines
-    parts = pack_modules(moves, o.max_moves, o.max_bytes)
-    assert sum(text.count("\n    Move") for _, text in parts) == len(moves)
-    assert len(parts) >= len(moves) // o.max_moves
-    for _, text in parts:
+    procs = [Proc(f"pp_s{i}", list(one)) for i in range(1000)]  # 2,000 strokes' worth
+    parts = pack_procs(procs, o.max_moves, o.max_bytes)
+    assert sum(text.count("\n    Move") for text in parts) == 1000 * len(one)
+    assert len(parts) >= 1000 * len(one) // o.max_moves
+    for text in parts:
         assert text.count("\n    Move") <= 5000 and len(text.encode()) <= 1_000_000
         assert all(len(w) <= 32 for w in re.findall(r"[A-Za-z_]\w*", text))  # identifiers
-    # End to end on 40 strokes with small modules: main calls every part, in order.
+    # End to end on 40 strokes with small modules: main loops over every stroke, in order.
     small = ProgramOptions(max_moves=50, max_bytes=20_000)
-    paths = write_cartesian_program(tmp_path, _tiled(case, 20), case.cell, options=small)
+    tiled = _tiled(case, 20)
+    restarts = plan_restarts(tiled, case.cell, ["#000000"] * 40)
+    paths = write_cartesian_program(tmp_path, tiled, case.cell, options=small, restarts=restarts)
     prog = read_program(tmp_path)
-    assert len(paths) > 3 and len(prog.moves) == sum(
-        p.read_text().count("\n    Move") for p in paths[1:]
-    )
-    assert [m.sample for m in prog.moves] == sorted(m.sample for m in prog.moves)
+    assert len(paths) > 3 and prog.units == 40
+    samples = [m.sample for m in prog.moves]
+    assert samples == sorted(samples) and len(samples) == len(set(samples))
     assert all(p.stat().st_size <= 20_000 for p in paths)
+    # A procedure larger than a module is split into chunks its own procedure calls.
+    big = Proc("pp_s0", list(one) * 40)
+    chunks = pack_procs([big], 50, 20_000)
+    assert len(chunks) > 1 and all(text.count("\n    Move") <= 50 for text in chunks)
+    assert sum(text.count("\n    Move") for text in chunks) == 40 * len(one)
 
 
 def test_numbers_fit_rapid_num(plan_dir: Path) -> None:
