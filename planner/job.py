@@ -10,7 +10,7 @@ from __future__ import annotations
 import enum
 import hashlib
 import math
-from collections.abc import Callable
+from collections.abc import Callable, Mapping
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
 from typing import Any
@@ -97,6 +97,10 @@ class PlanJob:
     retime: RetimeSettings = field(default_factory=RetimeSettings)
     validation: ValidationSettings | None = None
     export: ExportOptions = field(default_factory=ExportOptions)
+    #: where the strokes came from when not from ``input``'s picture (a resumed plan: its
+    #: source plan and stroke numbering, :func:`planner.resume.resume_job`); JSON-able,
+    #: recorded as ``settings.origin``
+    origin: Mapping[str, Any] | None = field(default=None, compare=False)
 
     def __post_init__(self) -> None:
         payload = self.cell.payload_mass + self.cell.brush.mass  # the brush is payload too
@@ -120,8 +124,11 @@ class PlanJob:
         return self.validation
 
     def record(self, source: Path) -> dict[str, Any]:
-        """The plan.json ``settings``: the input's name and sha256, the cell, every option."""
+        """The plan.json ``settings``: the input's name and sha256, the cell, every option
+        (and ``origin`` when set)."""
+        origin = {} if self.origin is None else {"origin": dict(self.origin)}
         return {
+            **origin,
             "input": str(source.name),
             "input_sha256": file_hash(source),
             "cell": self.cell.name,

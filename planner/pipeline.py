@@ -275,14 +275,22 @@ class _Stages:
         return count
 
 
-def run(job: PlanJob, progress: Progress | None = None) -> PlanResult:
-    """Plan ``job`` end to end and write its plan folder (unless validation fails)."""
+def run(
+    job: PlanJob, progress: Progress | None = None, drawing: Drawing | None = None
+) -> PlanResult:
+    """Plan ``job`` end to end and write its plan folder (unless validation fails).
+
+    ``drawing``: plan these strokes (in painting order, as given) instead of reading
+    ``job.input``, which then names the file they came from (hashed into the record).
+    """
     check_output(job.out, job.export.force)
     stages = _Stages(progress)
     t0 = time.perf_counter()
     source = job.input or demo_input()
+    given = drawing
     drawing = stages.run(
-        "strokes", lambda: load_drawing(source, job.cell, job.strokes, job.plan.brush)
+        "strokes",
+        lambda: given or load_drawing(source, job.cell, job.strokes, job.plan.brush),
     )
     if not drawing.strokes:
         raise strokes.NothingToDrawError(f"{source}: nothing to paint")

@@ -24,6 +24,7 @@ def build_parser() -> argparse.ArgumentParser:
     from planner.cli.batch import add_parser as add_batch
     from planner.cli.check import add_parser as add_check
     from planner.cli.plan import add_parser as add_plan
+    from planner.cli.resume import add_parser as add_resume
     from planner.cli.robot import add_parser as add_robot
     from planner.cli.simulate import add_parser as add_simulate
     from planner.cli.stream import add_parser as add_stream
@@ -33,6 +34,7 @@ def build_parser() -> argparse.ArgumentParser:
     add_plan(sub)
     add_batch(sub)
     add_check(sub)
+    add_resume(sub)
     add_simulate(sub)
     add_view(sub)
     add_strokes(sub)

@@ -10,7 +10,7 @@ from pathlib import Path
 from planner.cli.common import EXIT_BY_STATUS, EXIT_INVALID, error, progress_bar, warn
 from planner.errors import SettingsError
 from planner.job import ExportOptions, PlanJob, Status, StrokeOptions
-from planner.pipeline import run
+from planner.pipeline import PlanResult, run
 from planner.retime import MIN_SPEED_SCALE, RetimeSettings
 from planner.settings import PlanSettings
 from robot.cell_file import load_cell
@@ -187,6 +187,11 @@ def _plan(args: argparse.Namespace) -> int:
     quiet = getattr(args, "quiet", False)
     with progress_bar(quiet) as progress:
         result = run(job, progress)
+    return report(result, quiet)
+
+
+def report(result: PlanResult, quiet: bool) -> int:
+    """Print a plan's summary, warnings and errors; its exit code (shared with ``resume``)."""
     s = result.summary()
     if not quiet:
         lines = [

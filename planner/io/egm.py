@@ -61,7 +61,12 @@ _MSGTYPE_CORRECTION = 3
 
 
 class StreamError(PlannerError):
-    """The EGM stream could not run to its end (no controller, lost link, bad message)."""
+    """The EGM stream could not run to its end (no controller, lost link, bad message).
+
+    ``sent``: the last sample sent before it stopped (-1: none), set by :func:`stream`.
+    """
+
+    sent: int = -1
 
 
 class StreamStopped(StreamError):
@@ -273,6 +278,7 @@ class _Link:
         self.wall0 = 0.0
         self.ignored = self.stale = 0
         self.stranger: tuple[str, int] | None = None
+        self.sent = -1  # the last sample sent
 
     def _ignore(self, peer: tuple[str, int]) -> None:
         if self.stranger is None:
@@ -401,56 +407,79 @@ def stream(
         if not (math.isfinite(value) and value >= 0):
             raise ValueError(f"{name} must be a finite time >= 0 [s], got {value!r}")
     t = np.asarray(trajectory.t, float)
-    q, qd = np.asarray(trajectory.q, float), np.asarray(trajectory.qd, float)
-    n = len(t)
-    period = float(t[1] - t[0]) if n > 1 else 0.004
+    period = float(t[1] - t[0]) if len(t) > 1 else 0.004
     link = _Link(max_jump=int(2 * timeout / period) + 10, clock=time.monotonic)
     with _listen(address) as sock:
         bound = sock.getsockname()
         if on_bound is not None:
             on_bound(bound)
-        k, skipped, messages = -1, 0, 0
         started = time.monotonic()
         deadline = started + wait  # for the controller's first message
-        done_at: float | None = None
+        try:
+            return _serve(sock, bound, link, trajectory, timeout, wait, hold, (started, deadline))
+        except StreamError as exc:
+            exc.sent = link.sent
+            raise
 
-        def result() -> StreamResult:
-            assert link.peer is not None
-            return StreamResult(
-                n, skipped, messages, link.peer, link.ignored, link.stale, link.stranger
-            )
 
-        while True:
-            # Until the controller speaks, strangers' datagrams do not extend the wait.
-            left = timeout if link.peer is not None else deadline - time.monotonic()
-            sock.settimeout(max(left, 1e-3))
-            try:
-                data, peer = sock.recvfrom(65536)
-            except KeyboardInterrupt:
-                at = f"after sample {k + 1} of {n} (t = {t[max(k, 0)]:.3f} s)"
-                raise StreamStopped(f"stream stopped by the user (Ctrl-C) {at}") from None
-            except TimeoutError:
-                if link.peer is None and time.monotonic() < deadline:
-                    continue
-                if link.peer is not None and k >= n - 1:
-                    return result()
-                raise _silence(link, bound, wait, timeout, k, t) from None
-            first = link.peer is None
-            robot = link.accept(data, peer)
-            if robot is None:
+def _serve(
+    sock: socket.socket,
+    bound: tuple[str, int],
+    link: _Link,
+    trajectory: Trajectory,
+    timeout: float,
+    wait: float,
+    hold: float,
+    clock: tuple[float, float],
+) -> StreamResult:
+    """:func:`stream`'s loop on the bound ``sock`` (``link.sent``: the last sample sent);
+    ``clock``: when it started listening and the deadline of the first message."""
+    started, deadline = clock
+    t = np.asarray(trajectory.t, float)
+    q, qd = np.asarray(trajectory.q, float), np.asarray(trajectory.qd, float)
+    n = len(t)
+    period = float(t[1] - t[0]) if n > 1 else 0.004
+    k, skipped, messages = -1, 0, 0
+    done_at: float | None = None
+
+    def result() -> StreamResult:
+        assert link.peer is not None
+        return StreamResult(
+            n, skipped, messages, link.peer, link.ignored, link.stale, link.stranger
+        )
+
+    while True:
+        # Until the controller speaks, strangers' datagrams do not extend the wait.
+        left = timeout if link.peer is not None else deadline - time.monotonic()
+        sock.settimeout(max(left, 1e-3))
+        try:
+            data, peer = sock.recvfrom(65536)
+        except KeyboardInterrupt:
+            at = f"after sample {k + 1} of {n} (t = {t[max(k, 0)]:.3f} s)"
+            raise StreamStopped(f"stream stopped by the user (Ctrl-C) {at}") from None
+        except TimeoutError:
+            if link.peer is None and time.monotonic() < deadline:
                 continue
-            if first:
-                _check_start(robot, q[0])
-                log.info("controller %s:%d connected", *peer)
-            # The controller's clock: samples due since its first message.
-            due = int(round(link.elapsed_ms * 1e-3 / period))
-            step = max(k + 1, min(due, n - 1)) if k < n - 1 else n - 1
-            skipped += max(step - k - 1, 0)
-            k = step
-            tm = int((time.monotonic() - started) * 1e3) & 0xFFFFFFFF
-            sock.sendto(sensor_message(messages + 1, tm, float(t[k]), q[k], qd[k]), peer)
-            messages += 1
-            if k == n - 1:
-                done_at = time.monotonic() if done_at is None else done_at
-                if time.monotonic() - done_at >= hold:
-                    return result()
+            if link.peer is not None and k >= n - 1:
+                return result()
+            raise _silence(link, bound, wait, timeout, k, t) from None
+        first = link.peer is None
+        robot = link.accept(data, peer)
+        if robot is None:
+            continue
+        if first:
+            _check_start(robot, q[0])
+            log.info("controller %s:%d connected", *peer)
+        # The controller's clock: samples due since its first message.
+        due = int(round(link.elapsed_ms * 1e-3 / period))
+        step = max(k + 1, min(due, n - 1)) if k < n - 1 else n - 1
+        skipped += max(step - k - 1, 0)
+        k = step
+        tm = int((time.monotonic() - started) * 1e3) & 0xFFFFFFFF
+        sock.sendto(sensor_message(messages + 1, tm, float(t[k]), q[k], qd[k]), peer)
+        link.sent = k
+        messages += 1
+        if k == n - 1:
+            done_at = time.monotonic() if done_at is None else done_at
+            if time.monotonic() - done_at >= hold:
+                return result()
