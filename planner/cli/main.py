@@ -29,6 +29,7 @@ def build_parser() -> argparse.ArgumentParser:
     from planner.cli.simulate import add_parser as add_simulate
     from planner.cli.stream import add_parser as add_stream
     from planner.cli.strokes import add_parser as add_strokes
+    from planner.cli.touchup import add_parser as add_touchup
     from planner.cli.view import add_parser as add_view
 
     add_plan(sub)
@@ -40,6 +41,7 @@ def build_parser() -> argparse.ArgumentParser:
     add_strokes(sub)
     add_robot(sub)
     add_stream(sub)
+    add_touchup(sub)
     return parser
 
 
