@@ -13,12 +13,16 @@ smoothed over about a pixel (camera noise), and at each pixel the CIEDE2000 diff
 the *nearest* matching intended colour within ``tolerance`` (the smallest difference over
 the intended pixels within that radius, of the sharp rendering and of one blurred by
 :data:`BLUR_PX`, whose edges hold the blends a blurred photo shows), so a registration error
-or a blurred edge below the tolerance is no difference. A pixel is a defect where that
-difference exceeds ``threshold`` (ΔE00), after a morphological opening and dropping defects smaller than
-``min_area``: on paint (missing strokes, thin coverage, paper showing through, a smudge of
-another colour) it is a touch-up's job; on bare paper (paint where none should be) no pot
-can cover it, and it is only counted. ``agreement`` is the share of the painted pixels
-without a defect: a photo of another painting agrees little.
+or a blurred edge below the tolerance is no difference. Defects are found by hysteresis:
+cores (after a morphological opening) where even the nearest matching colour differs by
+more than ``threshold`` (ΔE00), grown up to :data:`GROW` into the pixels where the colour
+at the pixel itself differs by that much, less those smaller than ``min_area`` (a
+misregistered edge differs at the pixel but holds no core; a sliver of a missing stroke
+beside its core is kept).
+On paint (missing strokes, thin coverage, paper showing through, a smudge of another colour)
+a defect is a touch-up's job; on bare paper (paint where none should be) no pot can cover
+it, and it is only counted. ``agreement`` is the share of the painted pixels without a
+defect: a photo of another painting agrees little.
 """
 
 from __future__ import annotations
@@ -40,6 +44,8 @@ TOLERANCE = 5e-4
 MIN_AREA = 2e-6
 #: Blur of the intended painting compared beside the sharp one [px of the comparison].
 BLUR_PX = 1.0
+#: How far a defect's core grows into the pixels differing only at the pixel itself [m].
+GROW = 1.5e-3
 
 
 @dataclass(frozen=True)
@@ -101,6 +107,7 @@ def compare(
     threshold: float = THRESHOLD,
     tolerance: float = TOLERANCE,
     min_area: float = MIN_AREA,
+    blur: float = BLUR_PX,
 ) -> Comparison:
     """``photo_rgb`` (float sRGB on the canvas raster) against ``intended`` (module doc)."""
     from scipy import ndimage
@@ -111,10 +118,11 @@ def compare(
     # The intended painting sharp and blurred as a photo blurs it: a blurred edge pixel is a
     # blend of its two sides, which only the blurred rendering holds near it.
     sharp = np.asarray(intended.rgb, float) / 255.0
-    soft = ndimage.gaussian_filter(sharp, sigma=(BLUR_PX, BLUR_PX, 0))
+    soft = ndimage.gaussian_filter(sharp, sigma=(blur, blur, 0))
     r = max(int(round(tolerance * intended.px_per_m)), 0)
-    best = np.full(lab_photo.shape[:2], np.inf)
     rows, cols = lab_photo.shape[:2]
+    here = np.full((rows, cols), np.inf)  # to the intended colour at the pixel itself
+    near = np.full((rows, cols), np.inf)  # to the nearest within the tolerance
     for want in (to_lab(sharp), to_lab(soft)):
         pad = np.pad(want, ((r, r), (r, r), (0, 0)), mode="edge")
         for dy in range(-r, r + 1):
@@ -122,13 +130,23 @@ def compare(
                 if dx * dx + dy * dy > r * r:
                     continue
                 shifted = pad[r + dy : r + dy + rows, r + dx : r + dx + cols]
-                best = np.minimum(best, deltaE_ciede2000(lab_photo, shifted))
-    bad = ndimage.binary_opening(best > threshold, structure=np.ones((3, 3), bool))
+                d = deltaE_ciede2000(lab_photo, shifted)
+                near = np.minimum(near, d)
+                if dx == dy == 0:
+                    here = np.minimum(here, d)
+    # Hysteresis: a defect is a region differing at the pixel itself that holds a core
+    # differing even from everything within the tolerance (a misregistered edge holds none).
+    square = np.ones((3, 3), bool)
+    strong = ndimage.binary_opening(near > threshold, structure=square)
+    weak = (here > threshold) | strong
+    grow = max(int(round(GROW * intended.px_per_m)), 1)
+    bad = ndimage.binary_dilation(strong, structure=square, iterations=grow, mask=weak)
     labels, n = ndimage.label(bad)
     if n:
         sizes = np.bincount(labels.ravel())[1:]
         small = np.flatnonzero(sizes < min_area * intended.px_per_m**2) + 1
         bad &= ~np.isin(labels, small)
+    best = here
     painted = intended.owner >= 0
     defect = bad & painted
     agreement = float(1.0 - defect.sum() / max(int(painted.sum()), 1))

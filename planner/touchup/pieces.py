@@ -4,16 +4,29 @@ Every pixel of the intended painting that is paint belongs to one stroke, the on
 there (:attr:`planner.touchup.compare.Intended.owner`), whose pot colour it shows. So a
 defect on paint is repaired by painting that stroke again over it, and only there: each
 stroke is followed along its polyline (every quarter millimetre) and a point is kept where
-the stroke's footprint disc, over the pixels the stroke shows on top, is defective for at
-least ``cover`` of them (and the stroke shows on top over at least a tenth of the disc).
-Runs of kept points closer than a stroke width are joined, runs shorter than ``min_length``
-are lengthened to it along the stroke (centred), and each run becomes a stroke of the
+its footprint disc repairs enough (the defective pixels the stroke is on top of: at least
+``cover`` of those it is on top of, :data:`GAIN` of the disc and :data:`MIN_PIXELS`) and
+harms little (right paint
+of another colour, or paper, more than a pixel from a defect, at most :data:`HARM` of the
+disc: nothing is painted over paint that is already right; over right paint of its own
+colour it changes nothing).
+Runs of kept points closer than a stroke width are joined and lengthened by a quarter width
+at each end, runs shorter than ``min_length`` are lengthened to it along the stroke
+(centred), and each run becomes a stroke of the
 original's width, pot colour and layer. The pieces keep the plan's order, which is its
 layering (paint mode paints light layers under dark ones), so where two pieces overlap the
 one on top of the intended painting is painted last: light under dark where it must.
+
+What no piece covers (a sliver of a wide stroke left showing between later ones, where the
+stroke's own width would spill over right paint) is painted along the sliver's skeleton
+(:func:`strokes.trace.trace_skeleton`), as wide as the sliver and at least the brush's
+narrowest mark, in the colour intended there, under the same harm bound.
 """
 
 from __future__ import annotations
+
+from collections.abc import Sequence
+from dataclasses import replace
 
 import numpy as np
 
@@ -24,6 +37,13 @@ __all__ = ["touchup_strokes"]
 
 #: Spacing of the points a stroke is followed at [m].
 STEP = 2.5e-4
+#: Fewest defective pixels a footprint must repair.
+MIN_PIXELS = 6
+#: Largest share of a footprint that may be right paint of another colour (or paper).
+HARM = 0.1
+#: Least share of a footprint it must repair (a wide stroke touching a defect with its rim
+#: leaves it to the sliver pass).
+GAIN = 0.1
 
 
 def _densify(points: np.ndarray, step: float) -> tuple[np.ndarray, np.ndarray]:
@@ -60,22 +80,23 @@ def _runs(keep: np.ndarray) -> list[tuple[int, int]]:
 
 
 def _pieces_of(
-    stroke: Stroke, visible: np.ndarray, bad: np.ndarray, intended: Intended, window: tuple,
-    cover: float, min_length: float, height: float,
+    stroke: Stroke, crop: tuple[np.ndarray, np.ndarray, np.ndarray], intended: Intended,
+    window: tuple[int, int], cover: float, min_length: float, height: float,
 ) -> list[Stroke]:  # fmt: skip
-    """The pieces of one stroke (``visible``/``bad``: its crop of the raster at ``window``
-    = (row0, col0))."""
+    """The pieces of one stroke; ``crop``: the raster around it (at ``window`` = (row0,
+    col0)) of where it is on top, where the painting is defective, where it is right in
+    another colour (harmed if painted over)."""
+    mine, bad, other = crop
     k = intended.px_per_m
     radius = 0.5 * stroke.width * k
-    area = _disc_sums(np.ones_like(visible), radius)
-    seen, hit = _disc_sums(visible, radius), _disc_sums(visible & bad, radius)
+    area = _disc_sums(np.ones_like(mine), radius)
+    seen, hit, harm = (_disc_sums(m, radius) for m in (mine, mine & bad, other))
     xy, s = _densify(np.asarray(stroke.points, float), STEP)
-    col = np.clip(np.round(xy[:, 0] * k - 0.5).astype(int) - window[1], 0, visible.shape[1] - 1)
-    row = np.clip(
-        np.round((height - xy[:, 1]) * k - 0.5).astype(int) - window[0], 0, visible.shape[0] - 1
-    )
-    a, v, h = area[row, col], seen[row, col], hit[row, col]
-    keep = (v >= 0.1 * a) & (h >= cover * np.maximum(v, 1.0))
+    rows, cols = mine.shape
+    col = np.clip(np.round(xy[:, 0] * k - 0.5).astype(int) - window[1], 0, cols - 1)
+    row = np.clip(np.round((height - xy[:, 1]) * k - 0.5).astype(int) - window[0], 0, rows - 1)
+    a, v, h, x = area[row, col], seen[row, col], hit[row, col], harm[row, col]
+    keep = (h >= np.maximum(np.maximum(cover * v, GAIN * a), MIN_PIXELS)) & (x <= HARM * a)
     # Join runs closer than a stroke width.
     gap = max(int(stroke.width / STEP), 1)
     runs = _runs(keep)
@@ -87,7 +108,10 @@ def _pieces_of(
             joined.append([a0, b0])
     out = []
     for a0, b0 in joined:
-        lo, hi = float(s[a0]), float(s[b0])
+        # A quarter width on: the round cap of the last kept point covers the defect that
+        # reaches to it, not the rest of it along the stroke.
+        lo = max(float(s[a0]) - 0.25 * stroke.width, 0.0)
+        hi = min(float(s[b0]) + 0.25 * stroke.width, float(s[-1]))
         if hi - lo < min_length:  # too short to paint: lengthened along the stroke, centred
             mid = 0.5 * (lo + hi)
             lo, hi = max(mid - min_length / 2, 0.0), min(mid + min_length / 2, float(s[-1]))
@@ -101,21 +125,93 @@ def _pieces_of(
     return out
 
 
+def _rim(mask: np.ndarray) -> np.ndarray:
+    """``mask`` grown by one pixel: the comparison pixel a footprint may spill over a
+    defect's edge by (the blur and registration the comparison forgives)."""
+    from scipy import ndimage
+
+    return np.asarray(ndimage.binary_dilation(mask, structure=np.ones((3, 3), bool)))
+
+
+def _footprints(
+    pieces: Sequence[Stroke], shape: tuple[int, int], k: float, height: float
+) -> np.ndarray:
+    """The pixels the strokes' footprints cover (the renderer's sweep)."""
+    from strokes.footprint import sweep_pixels
+
+    out = np.zeros(shape, bool)
+    for st in pieces:
+        pts = np.asarray(st.points)
+        uv = np.column_stack([pts[:, 0] * k, (height - pts[:, 1]) * k])
+        rows, cols = sweep_pixels(shape, uv, 0.5 * st.width * k)
+        out[rows, cols] = True
+    return out
+
+
+def _leftovers(
+    drawing: Drawing, intended: Intended, defect: np.ndarray, covered: np.ndarray,
+    min_width: float, min_length: float,
+) -> list[tuple[int, Stroke]]:  # fmt: skip
+    """Strokes along the skeleton of the defects no piece covers (slivers a stroke's own
+    width would spill over right paint), each as wide as the sliver (twice the distance to
+    its outside, at least ``min_width``) in the colour intended there; ``(stroke on top,
+    stroke)`` pairs."""
+    from scipy import ndimage
+    from skimage.morphology import skeletonize
+
+    from strokes.trace import trace_skeleton
+
+    k, h = intended.px_per_m, drawing.height
+    owner = intended.owner
+    out: list[tuple[int, Stroke]] = []
+    left = defect & ~covered & (owner >= 0)
+    colors = sorted({drawing.strokes[int(i)].color for i in np.unique(owner[left])})
+    for color in colors:
+        rgb = np.array([int(color[j : j + 2], 16) for j in (1, 3, 5)])
+        same = np.all(intended.rgb == rgb, axis=2)
+        need = left & same
+        labels, n = ndimage.label(need)
+        if not n:
+            continue
+        sizes = np.bincount(labels.ravel())
+        need &= sizes[labels] >= MIN_PIXELS * 2
+        dist = ndimage.distance_transform_edt(need)
+        other = ~same & ~_rim(defect)
+        for line in trace_skeleton(skeletonize(need), spur_length=2.0):
+            u, v = line[:, 0].astype(int), line[:, 1].astype(int)
+            # dist is to the nearest pixel centre outside: the half width is 1/2 px less
+            width = max(float(np.median(2.0 * dist[v, u] - 1.0)) / k, min_width)
+            pts = np.column_stack([(line[:, 0] + 0.5) / k, h - (line[:, 1] + 0.5) / k])
+            if float(np.linalg.norm(np.diff(pts, axis=0), axis=1).sum()) < min_length:
+                mid, axis = pts.mean(axis=0), pts[-1] - pts[0]
+                axis = (
+                    axis / n_ if (n_ := float(np.linalg.norm(axis))) > 0 else np.array([1.0, 0.0])
+                )
+                pts = np.array([mid - axis * min_length / 2, mid + axis * min_length / 2])
+            st = Stroke(pts, width, color, 0)
+            foot = _footprints([st], owner.shape, k, h)
+            if (foot & other).sum() > HARM * foot.sum() or not (foot & need).any():
+                continue
+            top = np.bincount(owner[foot & need]).argmax()
+            out.append((int(top), replace(st, layer=drawing.strokes[int(top)].layer)))
+    return out
+
+
 def touchup_strokes(
     drawing: Drawing,
     intended: Intended,
     defect: np.ndarray,
     *,
-    cover: float = 0.3,
+    cover: float = 0.5,
     min_length: float = 1.5e-3,
+    min_width: float = 1e-3,
 ) -> tuple[Drawing, list[int]]:
     """The touch-up drawing over ``defect`` (module docstring) and, per touch-up stroke,
-    the index of the plan's stroke it is a part of."""
+    the index of the plan's stroke it repaints (the one on top there)."""
     owner = intended.owner
     k = intended.px_per_m
     counts = np.bincount(owner[defect & (owner >= 0)], minlength=len(drawing.strokes))
-    pieces: list[Stroke] = []
-    source: list[int] = []
+    found: list[tuple[int, Stroke]] = []
     for i in np.flatnonzero(counts):
         stroke = drawing.strokes[int(i)]
         pts = np.asarray(stroke.points, float)
@@ -124,11 +220,16 @@ def touchup_strokes(
         c1 = min(int(np.ceil(pts[:, 0].max() * k)) + pad, owner.shape[1])
         r0 = max(int(np.floor((drawing.height - pts[:, 1].max()) * k)) - pad, 0)
         r1 = min(int(np.ceil((drawing.height - pts[:, 1].min()) * k)) + pad, owner.shape[0])
-        visible = owner[r0:r1, c0:c1] == i
+        rgb = np.array([int(stroke.color[j : j + 2], 16) for j in (1, 3, 5)])
+        same = np.all(intended.rgb[r0:r1, c0:c1] == rgb, axis=2)
         bad = defect[r0:r1, c0:c1]
-        got = _pieces_of(
-            stroke, visible, bad, intended, (r0, c0), cover, min_length, drawing.height
-        )
-        pieces += got
-        source += [int(i)] * len(got)
-    return Drawing(drawing.width, drawing.height, tuple(pieces), drawing.palette), source
+        crop = (owner[r0:r1, c0:c1] == i, bad, ~same & ~_rim(bad))
+        window = (r0, c0)
+        got = _pieces_of(stroke, crop, intended, window, cover, min_length, drawing.height)
+        found += [(int(i), g) for g in got]
+    shape = (int(owner.shape[0]), int(owner.shape[1]))
+    covered = _footprints([g for _, g in found], shape, k, drawing.height)
+    found += _leftovers(drawing, intended, defect, covered, min_width, min_length)
+    found.sort(key=lambda pair: pair[0])  # the plan's order: its layering (stable)
+    pieces = tuple(g for _, g in found)
+    return Drawing(drawing.width, drawing.height, pieces, drawing.palette), [i for i, _ in found]
