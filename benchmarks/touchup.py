@@ -85,8 +85,13 @@ def synthetic_photo(
     src = np.array([[0, 0], [cols, 0], [cols, rows], [0, rows]], float) - 0.5
     H = cv2.getPerspectiveTransform(src.astype(np.float32), corners.astype(np.float32))
     lin = srgb_to_linear(painting.astype(float) / 255.0).astype(np.float32)
-    sheet = cv2.warpPerspective(lin, H, (w, h), flags=cv2.INTER_AREA)
-    inside = cv2.warpPerspective(np.ones((rows, cols), np.float32), H, (w, h), flags=cv2.INTER_AREA)
+    # The sheet's own colour up to its edge (replicated), its coverage from ``inside``.
+    sheet = cv2.warpPerspective(
+        lin, H, (w, h), flags=cv2.INTER_LINEAR, borderMode=cv2.BORDER_REPLICATE
+    )
+    inside = cv2.warpPerspective(
+        np.ones((rows, cols), np.float32), H, (w, h), flags=cv2.INTER_LINEAR
+    )
     yy, xx = np.mgrid[0:h, 0:w] / max(w, h)
     table = 0.03 + 0.02 * np.sin(7 * xx + 3 * yy) + 0.01 * rng.standard_normal((h, w))
     img = inside[..., None] * sheet + (1 - inside[..., None]) * table[..., None]
@@ -165,7 +170,7 @@ def bad_photos(
         "the sheet cut by the frame": photo[h // 4 :, w // 5 :],
         "another painting": other,
     }
-    rows = []
+    rows: list[dict[str, Any]] = []
     for name, img in cases.items():
         path = tmp / f"bad_{len(rows)}.png"
         Image.fromarray(img).save(path)

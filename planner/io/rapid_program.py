@@ -47,6 +47,7 @@ import numpy as np
 
 from planner.check.rapid import MAIN_MODULE, RapidMove, RapidProgram, read_program
 from planner.io.decimate import chord_distance2, split_keep
+from planner.io.rapid_values import EAX, jointtarget_value, num, vec
 from planner.io.restart_program import pack_procs, restart_main, restart_procs, stroke_units
 from planner.settings import PlanSettings
 from planner.types import Trajectory
@@ -74,7 +75,7 @@ __all__ = [
 MIN_SPEED = 1e-3
 #: RAPID identifiers are at most 32 characters.
 MAX_IDENT = 32
-_EAX = "[9E9,9E9,9E9,9E9,9E9,9E9]"
+_EAX = EAX
 
 
 @dataclass(frozen=True)
@@ -175,13 +176,7 @@ def tool_load(cell: Cell) -> tuple[float, np.ndarray, np.ndarray]:
 # Declarations
 
 
-def _num(x: float, digits: int) -> str:
-    s = f"{x:.{digits}f}"
-    return "0" if float(s) == 0.0 else s.rstrip("0").rstrip(".")
-
-
-def _vec(v: Sequence[float] | np.ndarray, digits: int) -> str:
-    return "[" + ",".join(_num(float(x), digits) for x in v) + "]"
+_num, _vec = num, vec
 
 
 def tooldata_line(cell: Cell, name: str) -> str:
@@ -212,10 +207,6 @@ def robtarget_value(T: np.ndarray, conf: Sequence[int], rot: np.ndarray | None =
     rot = quaternions(T[None, :3, :3])[0] if rot is None else rot
     cf = ",".join(str(int(c)) for c in conf)
     return f"[{_vec(T[:3, 3] * 1e3, 3)},{_vec(rot, 6)},[{cf}],{_EAX}]"
-
-
-def jointtarget_value(q: np.ndarray) -> str:
-    return f"[{_vec(np.degrees(q), 4)},{_EAX}]"
 
 
 # ---------------------------------------------------------------------------------------------

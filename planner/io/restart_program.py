@@ -41,6 +41,7 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 from planner.io.decimate import chord_distance2, split_keep
+from planner.io.rapid_values import jointtarget_value
 from robot.cell import Cell
 
 if TYPE_CHECKING:
@@ -127,8 +128,6 @@ def _thin(path: np.ndarray, tol: float) -> list[int]:
 
 
 def _joint_line(name: str, q: np.ndarray, tool: str) -> tuple[str, str]:
-    from planner.io.rapid_program import jointtarget_value
-
     return (
         f"CONST jointtarget {name} := {jointtarget_value(q)};",
         f"MoveAbsJ {name}\\NoEOffs, {RESTART_SPEED}, fine, {tool};",
@@ -213,8 +212,6 @@ def restart_main(
 ) -> str:
     """``program.mod``: the data, ``nStroke``, ``jRest``, ``main``, ``pp_restart`` and
     ``new_canvas`` (see the module docstring)."""
-    from planner.io.rapid_program import jointtarget_value
-
     n = len(plan.joins)
     lines = ["MODULE paintplan", *[f"  ! {h}" for h in header]]
     lines += [

@@ -100,6 +100,12 @@ def find_corners(rgb: np.ndarray) -> np.ndarray:
     grey = (rgb @ np.array([0.299, 0.587, 0.114]) * 255).astype(np.uint8)
     if scale < 1.0:
         grey = cv2.resize(grey, (round(w * scale), round(h * scale)), interpolation=cv2.INTER_AREA)
+    # The edge profiles in linear light, where a blurred step crosses half way at the edge
+    # (the sRGB curve would move that crossing toward the dark side).
+    lum = (srgb_to_linear(rgb) @ np.array([0.2126, 0.7152, 0.0722])).astype(np.float32) * 255
+    if scale < 1.0:
+        lum = cv2.resize(lum, (grey.shape[1], grey.shape[0]), interpolation=cv2.INTER_AREA)
+    level = cv2.GaussianBlur(lum, (0, 0), 1.0)
     grey = cv2.GaussianBlur(grey, (5, 5), 0)
     _, mask = cv2.threshold(grey, 0, 255, cv2.THRESH_BINARY + cv2.THRESH_OTSU)
     contours, _ = cv2.findContours(mask, cv2.RETR_EXTERNAL, cv2.CHAIN_APPROX_NONE)
@@ -128,21 +134,56 @@ def find_corners(rgb: np.ndarray) -> np.ndarray:
             break
     if quad is None or not cv2.isContourConvex(quad.astype(np.float32)):
         raise PhotoError("no sheet of paper found: the largest bright shape is not a quadrilateral")
-    return _refine(_order(quad), pts) / scale
+    corners = _refine(_order(quad), pts, level)
+    return (corners + 0.5) / scale - 0.5  # pixel centres at integers at both scales
 
 
-def _refine(quad: np.ndarray, pts: np.ndarray) -> np.ndarray:
-    """Corners of the lines fitted to the contour points ``pts`` along each side of
-    ``quad`` (the middle 70 % of the side, within 1.5 % of its length of the side)."""
+#: Reach of the grey profile across the sheet's edge [px of the detection scale].
+PROFILE = 5
+
+
+def _edge_points(pts: np.ndarray, outward: np.ndarray, level: np.ndarray) -> np.ndarray:
+    """``pts`` moved along ``outward`` (unit) to where the grey ``level`` crosses halfway
+    between the paper inside and the background outside (the edge of a blurred step)."""
+    from scipy import ndimage
+
+    t = np.arange(-PROFILE, PROFILE + 0.25, 0.25)
+    xy = pts[:, None, :] + t[None, :, None] * outward
+    prof = ndimage.map_coordinates(level, [xy[..., 1], xy[..., 0]], order=1, mode="nearest")
+    inside = np.median(prof[:, t <= -PROFILE + 1.5], axis=1)
+    outside = np.median(prof[:, t >= PROFILE - 1.5], axis=1)
+    half = 0.5 * (inside + outside)[:, None]
+    above = prof >= half
+    # The last sample at or above the half level before the profile drops below it.
+    k = np.argmin(above[:, ::-1] == False, axis=1)  # noqa: E712 - first True from the end
+    k = len(t) - 1 - k
+    k = np.clip(k, 0, len(t) - 2)
+    p0, p1 = prof[np.arange(len(pts)), k], prof[np.arange(len(pts)), k + 1]
+    frac = np.clip((p0 - half[:, 0]) / np.maximum(p0 - p1, 1e-6), 0.0, 1.0)
+    step = t[k] + frac * (t[1] - t[0])
+    ok = (inside - outside) > 5.0  # a step worth the name (linear light, 255 = white)
+    return (pts + step[:, None] * outward)[ok]
+
+
+def _refine(quad: np.ndarray, pts: np.ndarray, level: np.ndarray) -> np.ndarray:
+    """Corners of the lines fitted along each side of ``quad`` to the sheet's edge: the
+    contour points ``pts`` of the middle 70 % of the side (within 1.5 % of its length of
+    it) moved across it to the half-way crossing of the grey ``level`` (sub-pixel, whatever
+    the threshold and the blur)."""
     lines = []
+    centre = quad.mean(axis=0)
     for k in range(4):
         a, b = quad[k], quad[(k + 1) % 4]
         d = b - a
         length = float(np.linalg.norm(d))
+        normal = np.array([-d[1], d[0]]) / length
+        if normal @ (centre - a) > 0:
+            normal = -normal  # outward
         u = (pts - a) @ d / length**2
-        off = np.abs((pts - a) @ np.array([-d[1], d[0]]) / length)
+        off = np.abs((pts - a) @ normal)
         near = pts[(u > 0.15) & (u < 0.85) & (off < max(0.015 * length, 2.0))]
-        lines.append(_line(near) if len(near) >= 10 else _line(np.array([a, b])))
+        edge = _edge_points(near, normal, level) if len(near) else near
+        lines.append(_line(edge) if len(edge) >= 10 else _line(np.array([a, b])))
     return np.array([_meet(lines[k - 1], lines[k]) for k in range(4)])
 
 

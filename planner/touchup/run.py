@@ -209,7 +209,7 @@ def _heat(delta_e: np.ndarray, defect: np.ndarray, top: float = 40.0) -> np.ndar
 
 def write_touchup_preview(path: Path, result: TouchupResult, cell: Any, brush: Any) -> Path:
     """preview.png of a touch-up folder: the registered photo | the difference (ΔE00,
-    defects outlined) | the touch-up painted from its trajectory over the photo."""
+    defects outlined) | the touch-up painted from its trajectory over the photo (faded)."""
     from PIL import Image
 
     from planner.view.preview import painted_image, side_by_side, write_png
@@ -218,7 +218,7 @@ def write_touchup_preview(path: Path, result: TouchupResult, cell: Any, brush: A
     photo = (np.clip(reg.rgb, 0, 1) * 255).astype(np.uint8)
     trajectory = result.plan.trajectory
     painted = np.asarray(painted_image(trajectory, result.drawing, cell, brush, PX_PER_M))
-    over = photo.copy()
+    over = (0.35 * photo + 0.65 * 255).astype(np.uint8)  # the photo faded, the strokes not
     paint = np.any(painted < 255, axis=2)
     over[paint] = painted[paint]
     panels: Sequence[tuple[str, Image.Image]] = [
