@@ -189,7 +189,7 @@ def bad_photos(
     return rows
 
 
-def run_case(cache: Path) -> dict[str, Any]:
+def run_case(cache: Path, seed: int = RNG_SEED) -> dict[str, Any]:
     from PIL import Image
     from skimage.color import deltaE_ciede2000
 
@@ -204,7 +204,7 @@ def run_case(cache: Path) -> dict[str, Any]:
     from planner.touchup.run import PX_PER_M
     from planner.view.preview import painted_image
 
-    rng = np.random.default_rng(RNG_SEED)
+    rng = np.random.default_rng(seed)
     folder = plan_case(next(c for c in CASES if c.name == "paint_2000"), cache)
     doc, _ = read_plan_folder(folder)
     drawing = drawing_from_plan(doc)
@@ -258,6 +258,7 @@ def run_case(cache: Path) -> dict[str, Any]:
         np.asarray(strokes.render(_recolour(other), RENDER_PX_PER_M)), rng
     )
     row = {
+        "seed": seed,
         "strokes": len(drawing.strokes),
         "removed": len(removed),
         "smudged": len(smudged),
@@ -298,11 +299,12 @@ def _recolour(drawing: Drawing) -> Drawing:
 def main(argv: list[str] | None = None) -> int:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("--cache", type=Path, help="folder for the plans (default: a temporary one)")
+    p.add_argument("--seed", type=int, default=RNG_SEED, help="which strokes, the photo's noise")
     args = p.parse_args(argv)
     with tempfile.TemporaryDirectory() as tmp:
         cache = args.cache or Path(tmp)
         cache.mkdir(parents=True, exist_ok=True)
-        r = run_case(cache)
+        r = run_case(cache, args.seed)
     for k, v in r.items():
         if k != "bad_photos":
             print(f"{k:28s} {v}")

@@ -228,7 +228,7 @@ def _report_free_writers(
 WRITER_COST = {
     "trajectory.csv": 0.9,
     "trajectory.npz": 0.2,
-    "program": 1.0,
+    "program": 12.0,  # 1.0 + the restart paths (planner.path.restart: 11 s CPU on 1,906 strokes)
     EGM_MODULE: 0.01,
     "preview.png": 2.8,
     "joints.png": 1.2,

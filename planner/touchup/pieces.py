@@ -10,12 +10,13 @@ harms little (right paint
 of another colour, or paper, more than a pixel from a defect, at most :data:`HARM` of the
 disc: nothing is painted over paint that is already right; over right paint of its own
 colour it changes nothing).
-Runs of kept points closer than a stroke width are joined and lengthened by a quarter width
-at each end, runs shorter than ``min_length`` are lengthened to it along the stroke
-(centred), and each run becomes a stroke of the
-original's width, pot colour and layer. The pieces keep the plan's order, which is its
-layering (paint mode paints light layers under dark ones), so where two pieces overlap the
-one on top of the intended painting is painted last: light under dark where it must.
+Runs of kept points grow by up to a quarter width at each end while the footprint still
+reaches a defect, are joined across gaps under a stroke width where it reaches one all the
+way, and runs shorter than ``min_length`` are lengthened to it along the stroke (centred);
+each run becomes a stroke of the original's width, pot colour and layer. The pieces keep
+the plan's order, which is its layering (paint mode paints light layers under dark ones),
+so where two pieces overlap the one on top of the intended painting is painted last: light
+under dark where it must.
 
 What no piece covers (a sliver of a wide stroke left showing between later ones, where the
 stroke's own width would spill over right paint) is painted along the sliver's skeleton
@@ -97,21 +98,30 @@ def _pieces_of(
     row = np.clip(np.round((height - xy[:, 1]) * k - 0.5).astype(int) - window[0], 0, rows - 1)
     a, v, h, x = area[row, col], seen[row, col], hit[row, col], harm[row, col]
     keep = (h >= np.maximum(np.maximum(cover * v, GAIN * a), MIN_PIXELS)) & (x <= HARM * a)
-    # Join runs closer than a stroke width.
+    touch = (h >= 1) & (x <= HARM * a)  # the footprint still reaches a defect, harmlessly
+    reach = max(int(0.25 * stroke.width / STEP), 1)
+    grown = keep.copy()
+    for a0, b0 in _runs(keep):
+        # Up to a quarter width on while the footprint still reaches the defect: the round
+        # cap of the last kept point covers the defect reaching to it, not what lies beyond.
+        i0, i1 = a0, b0
+        while i0 > 0 and a0 - i0 < reach and touch[i0 - 1]:
+            i0 -= 1
+        while i1 < len(keep) - 1 and i1 - b0 < reach and touch[i1 + 1]:
+            i1 += 1
+        grown[i0 : i1 + 1] = True
+    # Runs closer than a stroke width are joined where the footprint reaches a defect all
+    # the way (a brush lifted and landed again costs more than that gap).
     gap = max(int(stroke.width / STEP), 1)
-    runs = _runs(keep)
     joined: list[list[int]] = []
-    for a0, b0 in runs:
-        if joined and a0 - joined[-1][1] <= gap:
+    for a0, b0 in _runs(grown):
+        if joined and a0 - joined[-1][1] <= gap and touch[joined[-1][1] : a0].all():
             joined[-1][1] = b0
         else:
             joined.append([a0, b0])
     out = []
     for a0, b0 in joined:
-        # A quarter width on: the round cap of the last kept point covers the defect that
-        # reaches to it, not the rest of it along the stroke.
-        lo = max(float(s[a0]) - 0.25 * stroke.width, 0.0)
-        hi = min(float(s[b0]) + 0.25 * stroke.width, float(s[-1]))
+        lo, hi = float(s[a0]), float(s[b0])
         if hi - lo < min_length:  # too short to paint: lengthened along the stroke, centred
             mid = 0.5 * (lo + hi)
             lo, hi = max(mid - min_length / 2, 0.0), min(mid + min_length / 2, float(s[-1]))

@@ -157,7 +157,7 @@ def touchup(
         PlanFormatError: ``plan_dir`` is not a readable plan folder.
     """
     from planner.errors import PlanFormatError
-    from planner.io.plan import drawing_from_plan, read_plan_json
+    from planner.io.plan import brush_model_from_plan, drawing_from_plan, read_plan_json
     from planner.pipeline import check_output, run
     from planner.resume import job_from_plan, original_index
 
@@ -170,7 +170,8 @@ def touchup(
     rgb = read_photo(photo_path)
     given = None if corners is None else parse_corners(corners, rgb.shape[:2])
     reg, intended = register_photo(rgb, drawing, given)
-    pieces, source = touchup_strokes(drawing, intended, reg.comparison.defect)
+    narrowest = brush_model_from_plan(plan).tip_width  # the brush's narrowest mark
+    pieces, source = touchup_strokes(drawing, intended, reg.comparison.defect, min_width=narrowest)
     result = TouchupResult(reg, pieces, source)
     if not pieces.strokes:
         return result
