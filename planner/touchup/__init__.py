@@ -6,7 +6,7 @@
    photo warped onto the canvas raster (0.5 mm pixels), its light and white balance taken
    out with the bare paper as the white reference;
 2. :mod:`.compare`: the intended painting (:func:`intended_painting`, the one switch point
-   for the canvas model) against the photo in CIELAB (CIEDE2000, forgiving 1 mm of
+   for the canvas model) against the photo in CIELAB (CIEDE2000, forgiving 0.5 mm of
    registration and blur); perceptible differences on paint are defects; a photo that
    agrees with less than half the painting is refused (another painting);
 3. :mod:`.pieces`: the parts of the plan's own strokes over the defects (each defect pixel
