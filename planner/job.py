@@ -119,8 +119,9 @@ class PlanJob:
         return self.validation
 
     def record(self, source: Path) -> dict[str, Any]:
-        """The plan.json ``settings``: the input's name and sha256, the cell, every option."""
-        return {
+        """The plan.json ``settings``: the input's name and sha256, the cell, every option,
+        and (for a calibrated cell) ``calibration``: where its canvas and brush came from."""
+        settings = {
             "input": str(source.name),
             "input_sha256": file_hash(source),
             "cell": self.cell.name,
@@ -129,6 +130,9 @@ class PlanJob:
             "retime": {k: v for k, v in asdict(self.retime).items() if _jsonable(v)},
             "validation": self.checks.to_dict(),
         }
+        if self.cell.calibration:
+            settings["calibration"] = {r.kind: r.to_dict() for r in self.cell.calibration}
+        return settings
 
 
 def file_hash(path: Path) -> str:

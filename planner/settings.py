@@ -4,11 +4,14 @@ from __future__ import annotations
 
 import math
 from dataclasses import asdict, dataclass, field
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
 from planner.errors import SettingsError
+
+if TYPE_CHECKING:
+    from robot.cell import Cell
 
 #: largest tool-axis tilt the planner accepts [rad]: beyond it the bristles paint sideways
 MAX_TILT_TOLERANCE = math.radians(30.0)
@@ -39,6 +42,13 @@ class BrushModel:
     tip_width: float = 0.001
     slope: float = 1.0
     max_depth: float = 0.006
+
+    @classmethod
+    def for_cell(cls, cell: Cell) -> BrushModel:
+        """The cell's calibrated width model (``[brush_model]`` of its file, written by
+        ``paintplan calibrate brush``), or the default when it has none."""
+        m = cell.brush_model
+        return cls() if m is None else cls(m.tip_width, m.slope, m.max_depth)
 
     def depth_for_width(self, width: float) -> float:
         """Press depth that paints ``width`` [m], clipped to ``[0, max_depth]``."""

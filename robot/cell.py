@@ -13,6 +13,8 @@ from typing import Any
 import numpy as np
 from scipy.spatial.transform import Rotation
 
+from robot.calibration import BrushWidthModel, CalibrationRecord
+from robot.surface import CanvasSurface
 from robot.tool import Brush
 
 
@@ -70,7 +72,12 @@ class Pot:
 
 @dataclass(frozen=True)
 class Cell:
-    """Everything around the arm. ``clearance`` is the minimum allowed distance [m]."""
+    """Everything around the arm. ``clearance`` is the minimum allowed distance [m].
+
+    ``surface`` is the canvas' measured height map (flat by default), ``brush_model`` the
+    brush's calibrated width model (None: the planner's default), ``calibration`` the
+    records of where the calibrated values came from (``paintplan calibrate``).
+    """
 
     name: str = "table"
     canvas: Canvas = field(default_factory=Canvas)
@@ -80,6 +87,9 @@ class Cell:
     brush: Brush = field(default_factory=Brush)
     payload_mass: float = 0.0
     clearance: float = 0.008
+    surface: CanvasSurface = field(default_factory=CanvasSurface)
+    brush_model: BrushWidthModel | None = None
+    calibration: tuple[CalibrationRecord, ...] = ()
 
     @property
     def base_T_canvas(self) -> np.ndarray:

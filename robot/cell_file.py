@@ -13,6 +13,7 @@ from importlib import resources
 from pathlib import Path
 from typing import Any
 
+from robot.calibration import parse_brush_model, parse_calibration, parse_surface
 from robot.cell import PRESETS, Box, Canvas, Cell, Pot
 from robot.errors import ConfigError
 from robot.reach import check_cell_reachable
@@ -102,6 +103,8 @@ CELL_KEYS = {
     "preset", "name", "canvas", "table", "pots", "obstacles", "brush", "payload_mass",
     "clearance",
 }  # fmt: skip
+#: Top-level tables ``paintplan calibrate`` writes (robot.calibration).
+CALIBRATION_KEYS = {"surface", "brush_model", "calibration"}
 
 
 def _parse_pots(data: Any) -> tuple[Pot, ...]:
@@ -136,7 +139,7 @@ def cell_from_dict(data: dict[str, Any], check_reach: bool = True) -> Cell:
     with overrides and no ``name`` of its own is named ``"<preset>-custom"``. With
     ``check_reach`` the result must pass :func:`robot.reach.check_cell_reachable`.
     """
-    _check_keys("", data, CELL_KEYS)
+    _check_keys("", data, CELL_KEYS | CALIBRATION_KEYS)
     cell = _preset(data.get("preset", "table"))
     updates: dict[str, Any] = {}
     if "name" in data:
@@ -160,6 +163,7 @@ def cell_from_dict(data: dict[str, Any], check_reach: bool = True) -> Cell:
         updates["pots"] = _parse_pots(data["pots"])
     if "obstacles" in data:
         updates["obstacles"] = _parse_obstacles(data["obstacles"])
+    updates.update(_calibrated(data, updates.get("canvas", cell.canvas)))
     if set(updates) - {"name"} and "name" not in updates:
         # A preset changed is another cell: keep the preset's name for the preset itself, so
         # that `paintplan check` holds a plan named after a preset to that preset's scene.
@@ -168,6 +172,18 @@ def cell_from_dict(data: dict[str, Any], check_reach: bool = True) -> Cell:
     if check_reach:
         check_cell_reachable(cell)
     return cell
+
+
+def _calibrated(data: dict[str, Any], canvas: Canvas) -> dict[str, Any]:
+    """The cell fields of the calibration tables in ``data`` (:data:`CALIBRATION_KEYS`)."""
+    out: dict[str, Any] = {}
+    if "surface" in data:
+        out["surface"] = parse_surface(data["surface"], canvas.width, canvas.height)
+    if "brush_model" in data:
+        out["brush_model"] = parse_brush_model(data["brush_model"])
+    if "calibration" in data:
+        out["calibration"] = parse_calibration(data["calibration"])
+    return out
 
 
 def load_cell(

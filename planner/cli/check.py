@@ -13,6 +13,7 @@ import json
 import math
 import sys
 from dataclasses import replace
+from pathlib import Path
 from typing import Any
 
 from planner.check import ValidationReport, ValidationSettings, validate_files
@@ -97,11 +98,24 @@ def _settings(args: argparse.Namespace) -> ValidationSettings | None:
     return replace(ValidationSettings(), **given) if given else None  # type: ignore[arg-type]
 
 
+def _calibration(plan_dir: str) -> str:
+    """Which calibration the plan was made with (plan.json ``settings.calibration``)."""
+    from planner.calibrate.record import describe_calibration
+
+    try:
+        doc = json.loads((Path(plan_dir) / "plan.json").read_text(encoding="utf-8"))
+    except (OSError, UnicodeDecodeError, ValueError):
+        return "unknown (plan.json unreadable)"
+    return describe_calibration(doc) if isinstance(doc, dict) else "unknown"
+
+
 def run(args: argparse.Namespace) -> int:
     report = validate_files(args.plan_dir, _settings(args))
+    calibration = _calibration(args.plan_dir)
     if args.json:
         doc = {
             "ok": report.ok,
+            "calibration": calibration,
             "metrics": report.metrics(),
             "tolerances": report.tolerances,
             "notes": report.notes,
@@ -109,5 +123,6 @@ def run(args: argparse.Namespace) -> int:
         }
         sys.stdout.write(json.dumps(plain(doc), indent=2) + "\n")
     else:
+        sys.stdout.write(f"calibration  {calibration}\n")
         sys.stdout.write(format_report(report, args.max_violations) + "\n")
     return 0 if report.ok else 1

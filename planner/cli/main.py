@@ -22,6 +22,7 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument("-q", "--quiet", action="store_true", help="only errors")
     sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
     from planner.cli.batch import add_parser as add_batch
+    from planner.cli.calibrate import add_parser as add_calibrate
     from planner.cli.check import add_parser as add_check
     from planner.cli.plan import add_parser as add_plan
     from planner.cli.robot import add_parser as add_robot
@@ -38,6 +39,7 @@ def build_parser() -> argparse.ArgumentParser:
     add_strokes(sub)
     add_robot(sub)
     add_stream(sub)
+    add_calibrate(sub)
     return parser
 
 

@@ -11,7 +11,7 @@ from planner.errors import SettingsError
 from planner.job import ExportOptions, PlanJob, Status, StrokeOptions
 from planner.pipeline import run
 from planner.retime import RetimeSettings
-from planner.settings import PlanSettings
+from planner.settings import BrushModel, PlanSettings
 from robot.cell_file import load_cell
 from strokes.palette import parse_palette
 from strokes.units import parse_angle, parse_length
@@ -132,6 +132,7 @@ def job_from_args(args: argparse.Namespace, input_path: Path | None, out: Path) 
         tilt_tolerance=parse_angle(args.tilt),
         qp_backend=args.backend,
         refine=bool(getattr(args, "refine", False)),
+        brush=BrushModel.for_cell(cell),  # the calibrated brush, when the cell has one
     )
     retime = RetimeSettings(
         tcp_speed=_rate("--paint-speed", args.paint_speed, "/s", "50mm/s"),
@@ -197,7 +198,6 @@ def _plan(args: argparse.Namespace) -> int:
 
 def _render(args: argparse.Namespace) -> int:
     from planner.io.export import cell_from_plan, drawing_from_plan, read_plan_folder
-    from planner.settings import BrushModel
     from planner.view.plots import plot_joints
     from planner.view.preview import write_preview
 

@@ -11,18 +11,22 @@ from dataclasses import fields
 from typing import Any
 
 from planner.errors import PlanFormatError
+from robot.calibration import surface_table
 from robot.cell import Box, Canvas, Cell, Pot
+from robot.surface import CanvasSurface
 from robot.tool import Brush
 
 __all__ = ["cell_to_dict", "cell_from_dict", "cell_from_plan"]
 
 
 def cell_to_dict(cell: Cell) -> dict[str, Any]:
-    """The ``plan.json`` ``cell`` section: everything to rebuild the cell's shapes."""
+    """The ``plan.json`` ``cell`` section: everything to rebuild the cell's shapes (and its
+    canvas surface, when it is not flat)."""
     brush = {f.name: getattr(cell.brush, f.name) for f in fields(Brush)}
     b0, b1 = cell.brush.capsule_segment
     brush["capsule"] = {"radius": cell.brush.radius, "p0": b0.tolist(), "p1": b1.tolist()}
     c = cell.canvas
+    surface = {} if cell.surface.flat else {"surface": surface_table(cell.surface)}
     return {
         "name": cell.name,
         "canvas": {
@@ -41,6 +45,7 @@ def cell_to_dict(cell: Cell) -> dict[str, Any]:
         "brush": brush,
         "payload_mass": cell.payload_mass,
         "clearance": cell.clearance,
+        **surface,
     }
 
 
@@ -75,9 +80,26 @@ def cell_from_dict(d: Mapping[str, Any], width: float, height: float) -> Cell:
             brush=Brush(**{f.name: float(d["brush"][f.name]) for f in fields(Brush)}),
             payload_mass=float(d["payload_mass"]),
             clearance=float(d["clearance"]),
+            surface=_surface(d.get("surface")),
         )
     except (KeyError, TypeError, ValueError, IndexError) as exc:
         raise PlanFormatError(f"plan.json: malformed cell: {exc!r}") from exc
+
+
+def _surface(d: Any) -> CanvasSurface:
+    """The ``surface`` of a :func:`cell_to_dict` dict (flat when absent)."""
+    if d is None:
+        return CanvasSurface()
+    return CanvasSurface(
+        int(d["degree"]),
+        tuple(float(c) for c in d["coefficients"]),
+        (
+            float(d["bounds"][0]),
+            float(d["bounds"][1]),
+            float(d["bounds"][2]),
+            float(d["bounds"][3]),
+        ),
+    )
 
 
 def cell_from_plan(plan: Mapping[str, Any]) -> Cell:

@@ -42,6 +42,7 @@ from robot.cell import Cell, Pot
 from robot.collision import CollisionModel
 from robot.kinematics import fk_all
 from robot.model import RobotModel
+from robot.surface import canvas_points
 from strokes.types import Drawing
 
 log = logging.getLogger(__name__)
@@ -258,10 +259,11 @@ class Planner:
 
     # -- geometry -------------------------------------------------------------------------
     def to_base(self, xy: np.ndarray, z: float | np.ndarray) -> np.ndarray:
-        """Canvas points (n, 2) at canvas height ``z`` to base-frame points (n, 3) [m]."""
-        xy = np.atleast_2d(xy)
-        local = np.column_stack([xy, np.broadcast_to(z, len(xy))])
-        return local @ self.base_T_canvas[:3, :3].T + self.base_T_canvas[:3, 3]
+        """Canvas points (n, 2) at height ``z`` above the cell's canvas surface (its
+        measured height map, :func:`robot.surface.canvas_points`) to base-frame points
+        (n, 3) [m]. Every Cartesian target of a stroke comes from here; the press, approach
+        and lift-off directions stay the canvas normal."""
+        return canvas_points(self.base_T_canvas, self.cell.surface, xy, z)
 
     def _pose(self, p: np.ndarray) -> np.ndarray:
         return tool_pose(p, self.axis, self.base_T_canvas[:3, 0])

@@ -9,6 +9,8 @@ or both), trying higher lifts until one is free.
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 
 from planner.errors import PlannerError
@@ -18,6 +20,7 @@ from robot.collision import CollisionModel
 from robot.ik import ToolIK
 from robot.kinematics import fk_all
 from robot.model import RobotModel
+from robot.surface import MAX_SLOPE, CanvasSurface, heights_above
 
 #: Largest joint step between two collision checks of a move [rad].
 RESOLUTION = 0.01
@@ -82,8 +85,14 @@ class TransitionPlanner:
         c = self.canvas_T_base[:3, :3] @ tip + self.canvas_T_base[:3, 3]
         w, h = self.cell.canvas.width, self.cell.canvas.height
         outside = max(-0.02 - c[0], c[0] - (w + 0.02), -0.02 - c[1], c[1] - (h + 0.02))
+        above = c[2] - self.min_height
+        surface = self.cell.surface
+        if not surface.flat:
+            # Above the measured surface, scaled to change by at most the tip's displacement
+            # (|grad h| <= MAX_SLOPE), as the lever-arm bound of path_free needs.
+            above = (above - float(surface.height(c[:2])[0])) / math.hypot(1.0, MAX_SLOPE)
         # On the rectangle's edge counts as over it (as the rule's closed interval does).
-        return float(max(c[2] - self.min_height, outside if outside > 0.0 else -np.inf))
+        return float(max(above, outside if outside > 0.0 else -np.inf))
 
     def path_free(self, path: np.ndarray) -> bool:
         """True if every inside sample of ``path`` is :meth:`free` (the ends are checked
@@ -220,11 +229,12 @@ def smooth_move(
 
 
 def _height(seg_tcp: np.ndarray, kind: str, base_T_canvas: np.ndarray, low: np.ndarray,
-            dip_depth: float) -> np.ndarray:  # fmt: skip
-    """Tip height above the paper: canvas z, or for a dip above the pot's paint surface."""
+            dip_depth: float, surface: CanvasSurface) -> np.ndarray:  # fmt: skip
+    """Tip height above the paper: above the canvas surface, or for a dip above the pot's
+    paint surface."""
     if kind == "dip":
         return (seg_tcp - low) @ np.array([0.0, 0.0, 1.0]) - dip_depth
-    return (seg_tcp - base_T_canvas[:3, 3]) @ base_T_canvas[:3, 2]
+    return heights_above(base_T_canvas, surface, seg_tcp)
 
 
 def blend_air_moves(
@@ -289,7 +299,8 @@ def _with_level(
     3.9 -> 3.3 s). New waypoints are
     joint-linear between their neighbours, as the retimer's own subdivision (micrometres
     from the line on these short straight steps); pressed where at or below the paper."""
-    h = _height(seg.tcp, seg.kind, base_T_canvas, seg.tcp[0], 0.0)
+    surface = tp.cell.surface
+    h = _height(seg.tcp, seg.kind, base_T_canvas, seg.tcp[0], 0.0, surface)
     q_out, tcp_out = [seg.q[0]], [seg.tcp[0]]
     for i in range(len(seg.q) - 1):
         fs = [
@@ -316,8 +327,7 @@ def _with_level(
     if len(q_out) == len(seg.q):
         return seg
     tcp = np.array(tcp_out)
-    normal = base_T_canvas[:3, 2]
-    press = (((tcp - base_T_canvas[:3, 3]) @ normal) <= 1e-9) & seg.press.any()
+    press = (heights_above(base_T_canvas, surface, tcp) <= 1e-9) & seg.press.any()
     press[[0, -1]] = seg.press[[0, -1]]
     return PathSegment(seg.kind, seg.stroke, np.array(q_out), tcp, press)
 
@@ -338,8 +348,8 @@ def _blend_one(
         up = _with_level(up, tp, base_T_canvas, low)
     if down.kind != "dip":
         down = _with_level(down, tp, base_T_canvas, low)
-    h_up = _height(up.tcp, up.kind, base_T_canvas, up.tcp[0], dip_depth)
-    h_down = _height(down.tcp, down.kind, base_T_canvas, down.tcp[-1], dip_depth)
+    h_up = _height(up.tcp, up.kind, base_T_canvas, up.tcp[0], dip_depth, tp.cell.surface)
+    h_down = _height(down.tcp, down.kind, base_T_canvas, down.tcp[-1], dip_depth, tp.cell.surface)
     # A dip stays straight through the zone above the pot's paint (the retimer's dip rule
     # holds on dip segments only); a stroke's lift-off and touch-down lean from ``low``.
     # (FK puts the inserted level waypoint within micrometres of ``low``.)
