@@ -20,11 +20,14 @@ from __future__ import annotations
 import argparse
 import math
 import sys
+import tempfile
 import time
 from collections.abc import Callable
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
+from pathlib import Path
 
 import numpy as np
+from PIL import Image, ImageDraw
 from scipy import ndimage
 from scipy.spatial.transform import Rotation
 from skimage.transform import ProjectiveTransform
@@ -194,39 +197,23 @@ def render_sheet(
     cov = _capsules(tf, (h, w), segs, px)
     light = 1.0 - ph.shade * (cols / w) - 0.5 * ph.shade * (rows / h)
     grey = light * (ph.paper * (1.0 - cov) + ph.ink * cov)
-    sheet_px = tf(corners * 1e3)
-    from skimage.draw import polygon2mask
-
-    inside = polygon2mask((h, w), sheet_px[:, ::-1])
+    mask = Image.new("1", (w, h), 0)
+    ImageDraw.Draw(mask).polygon([tuple(p) for p in tf(corners * 1e3)], fill=1)
+    inside = np.asarray(mask, dtype=bool)
     grey[~inside] = 0.35 * light[~inside]  # the table around the sheet
     grey = ndimage.gaussian_filter(grey, ph.blur)
     return np.clip(grey + rng.normal(0.0, ph.noise, grey.shape), 0.0, 1.0)
 
 
 def _area(quad: np.ndarray) -> float:
-    return 0.5 * abs(float(np.cross(quad[2] - quad[0], quad[3] - quad[1])))
+    a, b = quad[2] - quad[0], quad[3] - quad[1]
+    return 0.5 * abs(float(a[0] * b[1] - a[1] * b[0]))
 
 
 def model_error(fitted: BrushModel, true: BrushModel = TRUE_BRUSH, samples: int = 61) -> float:
     """Largest ``|w_fit(d) - w_true(d)|`` [m] over the depths ``0..true.max_depth``."""
     d = np.linspace(0.0, true.max_depth, samples)
     return float(np.abs(fitted.widths_at_depths(d) - true.widths_at_depths(d)).max())
-
-
-def main(argv: list[str] | None = None) -> int:  # pragma: no cover - a script
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--quick", action="store_true", help="fewer trials")
-    args = parser.parse_args(argv)
-    from benchmarks.calibration_runs import run_all
-
-    t0 = time.perf_counter()
-    ok = run_all(quick=args.quick)
-    print(f"({time.perf_counter() - t0:.0f} s)")
-    return 0 if ok else 1
-
-
-if __name__ == "__main__":  # pragma: no cover
-    sys.exit(main())
 
 
 # ---------------------------------------------------------------------------------------------
@@ -274,3 +261,145 @@ def press_depths(
     tip = (fk_batch(q[pick])[5] @ flange_T_tcp)[:, :3, 3]
     local = (tip - base_T_canvas[:3, 3]) @ base_T_canvas[:3, :3]
     return surface(local[:, :2]) - local[:, 2], want[pick]
+
+
+def bowed_board(
+    nx: int = 4, ny: int = 4, seed: int = 0, drawing_path: Path | None = None
+) -> dict[str, DepthFigures]:
+    """The demo picture (or ``drawing_path``) on a board bowed +-3 mm, touched at an
+    ``nx`` x ``ny`` grid with :data:`NOISE`: planned and retimed by the normal pipeline
+    (``planner.pipeline.run``) on the calibrated cell and on the same cell without its
+    surface (the plane alone), each sample's depth measured against the true surface."""
+    from planner.calibrate import calibrate_canvas
+    from planner.job import PlanJob
+    from planner.pipeline import run
+    from planner.settings import PlanSettings
+    from robot.surface import CanvasSurface
+
+    T = true_pose()
+    width, height = 0.297, 0.210
+    h = bowed(width, height)
+    xy = grid(width, height, nx, ny)
+    out: dict[str, DepthFigures] = {}
+    with tempfile.TemporaryDirectory() as tmp:
+        d = Path(tmp)
+        (d / "points.csv").write_text(
+            points_csv(xy, touch(T, xy, h, rng=np.random.default_rng(seed)))
+        )
+        cell = calibrate_canvas(d / "points.csv", d / "cell.toml").cell
+        for name, c in (("surface", cell), ("plane", replace(cell, surface=CanvasSurface()))):
+            job = PlanJob(
+                drawing_path, d / name, c, plan=PlanSettings(brush=BrushModel.for_cell(c))
+            )
+            res = run(job)
+            tr = res.trajectory
+            if res.out is not None:  # measured from the exported trajectory.csv
+                from planner.io.trajectory import read_trajectory_csv
+
+                tr = replace(read_trajectory_csv(res.out / "trajectory.csv"), segments=tr.segments)
+            spans = [
+                (s.t_start, s.t_end, int(s.stroke))
+                for s in tr.segments
+                if s.kind == "paint" and s.stroke is not None
+            ]
+            widths = [s.width for s in res.drawing.strokes]
+            depth, want = press_depths(
+                tr.q, tr.t, spans, widths, res.plan.settings.brush, T, h, c.brush.flange_T_tcp
+            )
+            err = float(np.abs(depth - want).max())
+            out[name] = DepthFigures(err, len(depth), res.report.ok, res.out is not None)
+    return out
+
+
+def canvas_pose_figures(trials: int = 50) -> dict[str, tuple[float, float, float, float]]:
+    """Pose error over ``trials`` seeds on a flat board, (median, worst) of the origin [m]
+    and of the rotation [deg]: three points without noise, then four corners, a 3 x 3 and
+    a 4 x 4 grid with :data:`NOISE`."""
+    from planner.calibrate.canvas import CanvasPoints, fit_canvas
+
+    T = true_pose()
+    width, height = 0.297, 0.210
+    layouts = {
+        "3 points exact": (np.array([[0.0, 0.0], [width, 0.0], [0.0, height]]), 0.0),
+        "4 corners, 0.05 mm noise": (grid(width, height, 2, 2), NOISE),
+        "3 x 3 grid, 0.05 mm noise": (grid(width, height, 3, 3), NOISE),
+        "4 x 4 grid, 0.05 mm noise": (grid(width, height, 4, 4), NOISE),
+    }
+    out = {}
+    for name, (xy, noise) in layouts.items():
+        errors = []
+        for seed in range(trials):
+            base = touch(T, xy, noise=noise, rng=np.random.default_rng(seed))
+            fit = fit_canvas(CanvasPoints(xy, base, tuple(range(len(xy)))), width, height)
+            errors.append(pose_error(fit.base_T_canvas, T))
+        e = np.array(errors)
+        out[name] = (
+            float(np.median(e[:, 0])), float(e[:, 0].max()),
+            float(np.median(e[:, 1])), float(e[:, 1].max()),
+        )  # fmt: skip
+    return out
+
+
+def brush_figures(seeds: int = 3) -> dict[str, tuple[float, str]]:
+    """Worst model error [m] over ``seeds`` photos of the sheet, clean and with stroke 5
+    missing and stroke 10 smudged, with what was left out."""
+    from planner.calibrate.brushfit import fit_brush
+    from planner.calibrate.scan import measure
+    from planner.calibrate.sheet import brush_sheet
+
+    sheet = brush_sheet(0.297, 0.210, TRUE_BRUSH.max_depth)
+    widest = 1.5 * BrushModel().width_at_depth(0.006)
+    out = {}
+    for name, missing, smudged in (("clean", (), ()), ("5 missing, 10 smudged", (4,), (9,))):
+        worst, left = 0.0, ""
+        for seed in range(seeds):
+            grey = render_sheet(sheet, missing=missing, smudged=smudged, seed=seed)
+            fit = fit_brush(measure(grey, sheet, widest).strokes, TRUE_BRUSH.max_depth)
+            worst = max(worst, model_error(fit.model))
+            left = "; ".join(f"{i + 1}: {r}" for i, _, r in fit.left_out) or "none"
+        out[name] = (worst, left)
+    return out
+
+
+def run_all(quick: bool = False) -> bool:
+    """Print every figure; True when each is within its bound."""
+    ok = True
+    trials = 10 if quick else 50
+    print(f"canvas pose, {trials} trials: origin error median / worst, rotation median / worst")
+    for name, (d50, d, a50, a) in canvas_pose_figures(trials).items():
+        # The bound (0.1 mm, 0.05 deg) holds from nine points; fewer are shown as they are.
+        good = (d <= 1e-4 and a <= 0.05) if "grid" in name or "exact" in name else True
+        ok &= good
+        print(
+            f"  {name:28s} {d50 * 1e3:.4f} / {d * 1e3:.4f} mm  {a50:.5f} / {a:.5f} deg"
+            f"  {'' if good else 'FAILED'}"
+        )
+    print("bowed board +-3 mm, 4 x 4 points: press depth vs the true surface (demo picture)")
+    for name, f in bowed_board().items():
+        good = f.max_error <= 0.2e-3 if name == "surface" else True
+        ok &= good
+        source = "trajectory.csv" if f.exported else "retimed trajectory (not exported)"
+        print(
+            f"  {name:8s} max |depth error| {f.max_error * 1e3:6.3f} mm over {f.samples} paint "
+            f"samples; validator {'ok' if f.valid else 'rejects'}; from the {source}"
+        )
+    print("brush model from a synthetic photo: worst |w_fit - w_true| over 0..6 mm")
+    for name, (e, left) in brush_figures(1 if quick else 3).items():
+        good = e <= 0.1e-3
+        ok &= good
+        print(f"  {name:22s} {e * 1e3:6.3f} mm  left out: {left}")
+    return ok
+
+
+def main(argv: list[str] | None = None) -> int:  # pragma: no cover - a script
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--quick", action="store_true", help="fewer trials")
+    args = parser.parse_args(argv)
+    t0 = time.perf_counter()
+    ok = run_all(quick=args.quick)
+    print(f"({time.perf_counter() - t0:.0f} s)")
+    return 0 if ok else 1
+
+
+if __name__ == "__main__":  # pragma: no cover
+    sys.exit(main())

@@ -28,6 +28,7 @@ from scipy.optimize import least_squares
 from scipy.spatial.transform import Rotation
 
 from planner.calibrate.errors import CalibrationError
+from robot import irb120
 from robot.surface import MAX_DEGREE, CanvasSurface, basis, monomials
 
 #: Columns of a points file, in mm.
@@ -279,19 +280,12 @@ def fit_canvas(
     ``points``.
 
     Raises:
-        CalibrationError: collinear points, distances that do not match (wrong units), a
-            mirrored canvas, or a point farther from the fit than ``tolerances`` allow; the
-            message names the worst point's file line.
+        CalibrationError: distances that do not match (wrong units), collinear points, a
+            mirrored canvas (facing away from the robot), or a point farther from the fit
+            than ``tolerances`` allow; the message names the worst point's file line.
     """
     tol = tolerances or CanvasTolerances()
     xy, base = points.xy, points.base
-    spread = _spread(xy)
-    if spread < tol.min_spread:
-        raise CalibrationError(
-            f"the canvas points are (nearly) collinear: {spread * 1e3:.1f} mm RMS across "
-            f"their line (at least {tol.min_spread * 1e3:.0f} mm): touch points spread over "
-            "both directions of the canvas"
-        )
     flat = np.column_stack([xy, np.zeros(len(xy))])
     ratio = float(
         np.linalg.norm(base - base.mean(axis=0)) / np.linalg.norm(flat - flat.mean(axis=0))
@@ -300,6 +294,13 @@ def fit_canvas(
         raise CalibrationError(
             f"the touched points lie {ratio:.3g} times as far apart as their canvas points: "
             "both must be in mm (canvas_*_mm on the canvas, base_*_mm from the pendant)"
+        )
+    spread = _spread(xy)
+    if spread < tol.min_spread:
+        raise CalibrationError(
+            f"the canvas points are (nearly) collinear: {spread * 1e3:.1f} mm RMS across "
+            f"their line (at least {tol.min_spread * 1e3:.0f} mm): touch points spread over "
+            "both directions of the canvas"
         )
     notes: list[str] = []
     bounds = (
@@ -324,6 +325,7 @@ def fit_canvas(
             "three points: the frame passes through them exactly and nothing checks them; "
             "touch a fourth (or nine spread over the board for its surface) to check"
         )
+    _check_facing(T)
     res = _residuals(T, xy, z, base)
     condition = choice.condition if choice else None
     fit = CanvasFit(T, fitted, res, points.lines, xy, tuple(notes), evaluations, condition)
@@ -418,23 +420,28 @@ def _surface_degree_for(
     return choice
 
 
+def _check_facing(base_T_canvas: np.ndarray) -> None:
+    """Refuse a canvas whose painted side (canvas +z) faces away from the robot's shoulder:
+    the points were labelled mirrored (x and y swapped, or one of them reversed), which
+    a rigid fit to flat points turns into the board seen from behind."""
+    shoulder = np.array([0.0, 0.0, irb120.DH_D[0]])
+    if float((shoulder - base_T_canvas[:3, 3]) @ base_T_canvas[:3, 2]) <= 0.0:
+        raise CalibrationError(
+            "the points describe a canvas facing away from the robot (seen from behind): "
+            "canvas x must run to the painter's right and y up, as the painter sees the "
+            "canvas (are the x and y columns swapped, or one reversed?)"
+        )
+
+
 def _check_residuals(
     fit: CanvasFit, points: CanvasPoints, tol: CanvasTolerances, has_surface: bool
 ) -> None:
-    """Refuse a fit with a point beyond the tolerances, naming the worst one."""
+    """Refuse a fit with a point beyond the tolerances, naming the worst one's file line."""
     plane = fit.in_plane / tol.in_plane
     normal = np.abs(fit.normal) / tol.normal
     k = int(np.argmax(np.maximum(plane, normal)))
     if max(plane[k], normal[k]) <= 1.0:
         return
-    mirrored = CanvasPoints(points.xy * [1.0, -1.0], points.base, points.lines)
-    T = rigid_fit(np.column_stack([mirrored.xy, np.zeros(len(points))]), points.base)
-    res = _residuals(T, mirrored.xy, np.zeros(len(points)), points.base)
-    if float(np.linalg.norm(res[:, :2], axis=1).max()) <= tol.in_plane:
-        raise CalibrationError(
-            "the points fit a mirrored canvas: canvas x must point to the painter's right "
-            "and y up (are two columns swapped?)"
-        )
     x, y = points.xy[k] * 1e3
     where = f"line {fit.lines[k]} (canvas {x:.1f}, {y:.1f} mm)"
     if plane[k] >= normal[k]:

@@ -52,6 +52,8 @@ BESIDE_INK = 0.15
 #: Crosses are the least solid components; one with solidity above this is a stroke or a
 #: blot (a painted cross of 3 mm arms is about 0.6).
 CROSS_SOLIDITY = 0.8
+#: Least darkness of the crosses' ink (paper 0, black 1): below it the "marks" are noise.
+MIN_CONTRAST = 0.2
 
 
 @dataclass(frozen=True)
@@ -123,12 +125,20 @@ def _crosses(dark: np.ndarray) -> tuple[np.ndarray, list, float]:
             f"found {len(crosses)} of the sheet's 4 registration crosses in the scan: "
             "photograph the whole sheet, flat and evenly lit"
         )
+    inside = np.concatenate([dark[labels == r.label] for r in crosses])
+    ink = float(np.median(inside))
+    areas = [r.area for r in crosses]
+    if ink < MIN_CONTRAST or max(areas) > 4 * min(areas):
+        raise CalibrationError(
+            "found no registration crosses in the scan (no four dark marks of one size): "
+            "photograph the whole sheet, flat and evenly lit"
+        )
     centres = np.array([[r.centroid[1], r.centroid[0]] for r in crosses])
     mean = centres.mean(axis=0)
     order = np.argsort(np.arctan2(centres[:, 1] - mean[1], centres[:, 0] - mean[0]))
-    inside = np.concatenate([dark[labels == r.label] for r in crosses])
-    others = [r for r in regions if r not in crosses]
-    return centres[order], others, float(np.median(inside))
+    picked = {r.label for r in crosses}
+    others = [r for r in regions if r.label not in picked]
+    return centres[order], others, ink
 
 
 def _squarish(region: object) -> bool:
@@ -183,7 +193,8 @@ def measure(grey: np.ndarray, sheet: BrushSheet, widest: float) -> SheetScan:
     tf, key_error, ink = register(dark, sheet)
     corners = np.array([[0, 0], [sheet.width, 0], [sheet.width, sheet.height], [0, sheet.height]])
     quad = tf(corners * 1e3)
-    pixels = np.sqrt(0.5 * abs(np.cross(quad[2] - quad[0], quad[3] - quad[1])))
+    d1, d2 = quad[2] - quad[0], quad[3] - quad[1]
+    pixels = np.sqrt(0.5 * abs(d1[0] * d2[1] - d1[1] * d2[0]))
     pixel = float(np.sqrt(sheet.width * sheet.height) / pixels)
     if pixel > MAX_PIXEL:
         raise CalibrationError(
