@@ -13,7 +13,7 @@ from importlib import resources
 from pathlib import Path
 from typing import Any
 
-from robot.calibration import parse_brush_model, parse_calibration, parse_surface
+from robot.calibration_file import parse_brush_model, parse_calibration, parse_surface
 from robot.cell import PRESETS, Box, Canvas, Cell, Pot
 from robot.errors import ConfigError
 from robot.reach import check_cell_reachable

@@ -9,7 +9,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from robot.calibration import parse_brush_model, parse_calibration, surface_table
+from robot.calibration import surface_table
+from robot.calibration_file import parse_brush_model, parse_calibration
 from robot.cell import default_cell, easel_cell
 from robot.cell_file import cell_from_dict, default_cell_toml, load_cell
 from robot.errors import ConfigError
