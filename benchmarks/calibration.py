@@ -371,7 +371,7 @@ def run_all(quick: bool = False) -> bool:
         good = (d <= 1e-4 and a <= 0.05) if "grid" in name or "exact" in name else True
         ok &= good
         print(
-            f"  {name:28s} {d50 * 1e3:.4f} / {d * 1e3:.4f} mm  {a50:.5f} / {a:.5f} deg"
+            f"  {name:28s} {d50 * 1e3:.3g} / {d * 1e3:.3g} mm  {a50:.3g} / {a:.3g} deg"
             f"  {'' if good else 'FAILED'}"
         )
     print("bowed board +-3 mm, 4 x 4 points: press depth vs the true surface (demo picture)")
@@ -388,7 +388,54 @@ def run_all(quick: bool = False) -> bool:
         good = e <= 0.1e-3
         ok &= good
         print(f"  {name:22s} {e * 1e3:6.3f} mm  left out: {left}")
+    print("bad calibration data: exit code, the one line, the cell file untouched")
+    for name, (code, line, untouched) in bad_data_figures().items():
+        good = code == 2 and untouched and line.startswith("paintplan: error: ")
+        ok &= good
+        print(f"  {name:12s} exit {code}, untouched {untouched}: {line}")
     return ok
+
+
+def bad_data_figures() -> dict[str, tuple[int, str, bool]]:
+    """``paintplan calibrate canvas`` on bad points, updating a cell file in place: (exit
+    code, the stderr line (or lines, joined), whether the cell file is byte-identical)."""
+    import contextlib
+    import io
+
+    from planner.cli.main import main as cli
+    from robot.cell_file import default_cell_toml
+
+    T = true_pose()
+    width, height = 0.297, 0.210
+    xy = grid(width, height, 3, 3)
+    good = touch(T, xy)
+    typo = good.copy()
+    typo[4, 1] += 0.003
+    line = xy[:, :1] @ np.array([[1.0, 0.0]])
+    cases = {
+        "mistyped": points_csv(xy, typo),
+        "collinear": points_csv(line, touch(T, line)),
+        "out of reach": points_csv(xy, touch(true_pose(origin=(1.2, 0.0, 0.0)), xy)),
+        "mirrored": points_csv(xy[:, ::-1], good),
+        "bowed, few": points_csv(xy[:6], touch(T, xy[:6], bowed(width, height))),
+        "not a number": points_csv(xy, good).replace("10.000,", "ten,", 1),
+    }
+    out = {}
+    with tempfile.TemporaryDirectory() as tmp:
+        cell = Path(tmp) / "cell.toml"
+        cell.write_text(default_cell_toml())
+        before = cell.read_bytes()
+        for name, content in cases.items():
+            pts = Path(tmp) / "points.csv"
+            pts.write_text(content)
+            err = io.StringIO()
+            with contextlib.redirect_stderr(err), contextlib.redirect_stdout(io.StringIO()):
+                code = cli(
+                    ["calibrate", "canvas", str(pts), "-o", str(cell), "--config", str(cell)]
+                )
+            text = " | ".join(err.getvalue().strip().splitlines())
+            out[name] = (code, text, cell.read_bytes() == before)
+    return out
 
 
 def main(argv: list[str] | None = None) -> int:  # pragma: no cover - a script

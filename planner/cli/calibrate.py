@@ -26,13 +26,15 @@ FlexPendant shows in the base frame (wobj0). One row per point in POINTS.csv:
   canvas_x_mm,canvas_y_mm,base_x_mm,base_y_mm,base_z_mm
   10,10,265.2,138.1,5.1
 
-How many: three (the origin corner, a point along x, a point along y, as ABB's 3-point
-user frame) fix the pose but check nothing; four to eight check each other; nine or more
-spread over the board (a 3 x 3 or 4 x 4 grid, corners included) also fit its surface height
-map. Touch each lightly, the bristles just bending.
+How many, in which order: three (the origin corner, a point along x, a point along y, as
+ABB's 3-point user frame) fix the pose but check nothing; four to eight check each other;
+nine or more spread over the board (a 3 x 3 or 4 x 4 grid, corners included) also fit its
+surface height map. Touch the origin, x and y points first, then the rest; the order does
+not matter to the fit (each row names its canvas point). Touch lightly, the bristles just
+bending.
 
 The residuals are each point's distance from the fitted canvas, along it (dx, dy) and
-along its normal (dz): a few hundredths of a mm for good touches. A point beyond the
+along its normal (dz): under about 0.1 mm for good touches. A point beyond the
 tolerances (1 mm along, 0.3 mm across by default) is refused as mistyped or mis-touched; a
 board bowed beyond 0.3 mm needs nine points for its surface. Every other key of the base
 file (--config, else the built-in cell) is kept."""
@@ -62,8 +64,12 @@ def add_parser(subparsers: argparse._SubParsersAction[argparse.ArgumentParser]) 
     c.add_argument("-o", "--output", required=True, metavar="TOML", help="cell file to write")
     c.add_argument("--config", metavar="TOML", help="base cell file (default: built-in cell)")
     c.add_argument("--force", action="store_true", help="replace an existing cell file")
-    c.add_argument("--tolerance", default="1mm", help="largest residual along the canvas")
-    c.add_argument("--height-tolerance", default="0.3mm", help="largest residual across it")
+    c.add_argument(
+        "--tolerance", default="1mm", help="largest residual along the canvas (default 1mm)"
+    )
+    c.add_argument(
+        "--height-tolerance", default="0.3mm", help="largest residual across it (default 0.3mm)"
+    )
     c.set_defaults(func=_canvas)
     b = sub.add_parser(
         "brush",
