@@ -15,6 +15,7 @@ from dataclasses import asdict, dataclass, field
 from pathlib import Path
 from typing import Any
 
+import safeio
 from planner.check import ValidationSettings
 from planner.errors import SettingsError
 from planner.retime import RetimeSettings
@@ -134,7 +135,7 @@ class PlanJob:
 def file_hash(path: Path) -> str:
     """sha256 of the file's bytes, hex."""
     h = hashlib.sha256()
-    with open(path, "rb") as f:
+    with safeio.open_regular(path) as f:
         for block in iter(lambda: f.read(1 << 20), b""):
             h.update(block)
     return h.hexdigest()

@@ -7,7 +7,6 @@ raises the typed errors of :mod:`planner.errors` (and of strokes/robot) for bad 
 
 from __future__ import annotations
 
-import json
 import logging
 import os
 import time
@@ -19,6 +18,7 @@ from typing import Any, TypeVar
 
 import numpy as np
 
+import safeio
 import strokes
 from planner.check import ValidationReport, validate_plan
 from planner.errors import InputMismatchError, InputTooLargeError, OutputExistsError, PlannerError
@@ -456,9 +456,10 @@ def check_output(out: Path, force: bool) -> None:
 def is_plan_folder(path: Path) -> bool:
     """True when ``path/plan.json`` is a JSON object whose ``format`` is the plan format."""
     from planner.io.export import PLAN_FORMAT
+    from planner.io.plan import MAX_PLAN_BYTES
 
     try:
-        doc = json.loads((path / "plan.json").read_text(encoding="utf-8"))
-    except (OSError, UnicodeDecodeError, ValueError):
+        doc = safeio.parse_json(safeio.read_bytes(path / "plan.json", MAX_PLAN_BYTES))
+    except (OSError, ValueError):
         return False
     return isinstance(doc, dict) and doc.get("format") == PLAN_FORMAT

@@ -7,16 +7,19 @@ checked for reach (:func:`robot.reach.check_cell_reachable`) unless asked not to
 from __future__ import annotations
 
 import math
-import tomllib
 from dataclasses import fields, replace
 from importlib import resources
 from pathlib import Path
 from typing import Any
 
+import safeio
 from robot.cell import PRESETS, Box, Canvas, Cell, Pot
 from robot.errors import ConfigError
 from robot.reach import check_cell_reachable
 from robot.tool import Brush
+
+#: largest cell file read [bytes] (the bundled one, every key explained, is 2 kB)
+MAX_CELL_BYTES = 1_000_000
 
 
 def _check_keys(section: str, data: dict[str, Any], allowed: set[str]) -> None:
@@ -178,15 +181,17 @@ def load_cell(
         return _preset(preset or "table")
     p = Path(path)
     try:
-        text = p.read_text(encoding="utf-8")
+        text = safeio.read_text(p, MAX_CELL_BYTES, "cell file")
+    except safeio.RefusedFileError as exc:
+        raise ConfigError(str(p), str(exc.strerror)) from None
     except OSError as exc:
         raise ConfigError(str(p), f"cannot read cell file ({exc.strerror})") from None
     except UnicodeDecodeError:
         raise ConfigError(str(p), "not a UTF-8 text file (a cell file is TOML)") from None
     try:
-        data = tomllib.loads(text)
-    except tomllib.TOMLDecodeError as exc:
-        raise ConfigError(str(p), f"invalid TOML: {exc}") from None
+        data = safeio.parse_toml(text)
+    except safeio.DocumentError as exc:
+        raise ConfigError(str(p), str(exc)) from None
     if preset is not None:
         named = data.setdefault("preset", preset)
         if named != preset:  # one would be silently ignored

@@ -93,8 +93,19 @@ class PairDistance:
 
 
 def _z_to(direction: np.ndarray) -> np.ndarray:
-    """A rotation matrix whose z axis is the unit vector ``direction``."""
-    z = direction / np.linalg.norm(direction)
+    """A rotation matrix whose z axis is the unit vector ``direction`` (the identity for
+    a zero vector: a capsule of no length is a sphere, any axis will do; a NaN rotation
+    makes fcl's signed distance query crash the process).
+
+    Raises:
+        ValueError: ``direction`` is not finite.
+    """
+    norm = float(np.linalg.norm(direction))
+    if not np.isfinite(norm):
+        raise ValueError(f"axis direction is not finite: {direction}")
+    if norm < 1e-12:
+        return np.eye(3)
+    z = direction / norm
     helper = np.array([1.0, 0.0, 0.0]) if abs(z[0]) < 0.9 else np.array([0.0, 1.0, 0.0])
     x = np.cross(helper, z)
     x /= np.linalg.norm(x)

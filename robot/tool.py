@@ -2,10 +2,13 @@
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 from typing import ClassVar
 
 import numpy as np
+
+from robot.errors import ConfigError
 
 
 @dataclass(frozen=True)
@@ -32,6 +35,42 @@ class Brush:
     #: radius of the free bristles' capsule [m]: half the widest mark the planner's brush
     #: model paints (7 mm, planner.settings.BrushModel), so the splayed tuft is inside it
     bristle_radius: ClassVar[float] = 0.0035
+
+    def __post_init__(self) -> None:
+        """Refuse a brush whose geometry or mass is no brush's.
+
+        Raises:
+            ConfigError: a value that is not finite, a length or radius that is not
+                positive, a negative mass, ``com_fraction`` outside [0, 1], or a collision
+                capsule of no length: ``holder_length + bristle_length + radius`` must be
+                shorter than ``length`` (the capsule runs from the holder to the bristles,
+                a radius short of them).
+        """
+        for name in ("length", "mass", "radius", "com_fraction", "bristle_length", "holder_length"):
+            value = getattr(self, name)
+            if isinstance(value, bool) or not isinstance(value, int | float):
+                raise ConfigError(f"brush.{name}", f"expected a number, got {value!r}")
+            if not math.isfinite(value):
+                raise ConfigError(f"brush.{name}", f"must be finite, got {value!r}")
+        for name in ("length", "radius"):
+            if getattr(self, name) <= 0:
+                raise ConfigError(f"brush.{name}", f"must be positive, got {getattr(self, name)!r}")
+        for name in ("mass", "bristle_length", "holder_length"):
+            if getattr(self, name) < 0:
+                raise ConfigError(
+                    f"brush.{name}", f"must not be negative, got {getattr(self, name)!r}"
+                )
+        if not 0.0 <= self.com_fraction <= 1.0:
+            raise ConfigError("brush.com_fraction", f"must be in [0, 1], got {self.com_fraction!r}")
+        capsule = self.length - self.bristle_length - self.radius - self.holder_length
+        if capsule <= 0:
+            raise ConfigError(
+                "brush",
+                f"holder_length {self.holder_length:g} m + bristle_length "
+                f"{self.bristle_length:g} m + radius {self.radius:g} m must be shorter than "
+                f"length {self.length:g} m (the collision capsule runs between the holder "
+                "and the bristles, a radius short of them)",
+            )
 
     @property
     def flange_T_tcp(self) -> np.ndarray:

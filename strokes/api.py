@@ -12,6 +12,8 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
+import safeio
+
 from .brush import DEFAULT_BRUSH, BrushSpec
 from .errors import InputError, ModeError, NothingToDrawError
 from .geometry import GeometryOptions, postprocess
@@ -33,15 +35,20 @@ _SVG_SUFFIXES = (".svg",)
 
 
 def _is_svg(path: Path) -> bool:
+    """An ``.svg`` name, or a file that starts as XML text (after a byte-order mark and
+    white space) with ``<svg`` near its start. A picture is never taken for one: its
+    binary header comes first, whatever its text chunks hold."""
     if path.suffix.lower() in _SVG_SUFFIXES:
         return True
     try:
-        with path.open("rb") as handle:
-            head = handle.read(1024).lstrip()
+        with safeio.open_regular(path) as handle:  # never blocks on a FIFO
+            head = handle.read(1024)
     except OSError:
-        return False
-    head = head.removeprefix(b"\xef\xbb\xbf").lower()
-    return head.startswith(b"<?xml") or b"<svg" in head
+        return False  # the reader says why
+    if head.startswith((b"\xff\xfe", b"\xfe\xff")):  # UTF-16 text
+        head = head.decode("utf-16", errors="ignore").encode("utf-8")
+    head = head.removeprefix(b"\xef\xbb\xbf").lstrip().lower()
+    return head.startswith(b"<") and b"<svg" in head
 
 
 def default_mode(path: str | Path) -> str:

@@ -7,10 +7,20 @@ import os
 import tempfile
 from pathlib import Path
 
+import safeio
+
 from .errors import FormatError, InputError
 from .types import Drawing
 
-__all__ = ["read_strokes_json", "write_strokes_json", "atomic_write_bytes"]
+__all__ = [
+    "read_strokes_json",
+    "write_strokes_json",
+    "atomic_write_bytes",
+    "MAX_STROKES_JSON_BYTES",
+]
+
+#: largest strokes.json read [bytes]: ten times the 10,000 strokes of 250 points a plan takes
+MAX_STROKES_JSON_BYTES = 200_000_000
 
 log = logging.getLogger(__name__)
 
@@ -26,8 +36,14 @@ _FILE_MODE = _umask_mode()
 
 def atomic_write_bytes(path: str | Path, data: bytes) -> Path:
     """Write ``data`` to ``path`` through a temporary file in the same folder and
-    :func:`os.replace`, so that readers never see a partial file."""
+    :func:`os.replace`, so that readers never see a partial file.
+
+    Raises:
+        safeio.RefusedFileError: ``path`` exists and is not a regular file (a device node,
+            a FIFO: never replaced).
+    """
     target = Path(path)
+    safeio.check_output_file(target)
     fd, tmp = tempfile.mkstemp(prefix=f".{target.name}.", suffix=".tmp", dir=target.parent or ".")
     try:
         with os.fdopen(fd, "wb") as handle:
@@ -57,9 +73,9 @@ def read_strokes_json(path: str | Path) -> Drawing:
         FormatError: it is not a valid strokes document.
     """
     try:
-        data = Path(path).read_bytes()
+        data = safeio.read_bytes(path, MAX_STROKES_JSON_BYTES, "strokes.json")
     except OSError as error:
-        raise InputError(f"cannot read: {error.strerror or error}", path) from error
+        raise InputError(safeio.read_error(error), path) from error
     try:
         return Drawing.from_json(data)
     except FormatError as error:

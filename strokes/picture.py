@@ -12,10 +12,13 @@ import logging
 import warnings
 from dataclasses import dataclass
 from pathlib import Path
+from typing import BinaryIO
 
 import numpy as np
 from numpy.typing import NDArray
 from PIL import Image, ImageOps, UnidentifiedImageError
+
+import safeio
 
 from .errors import InputError, NothingToDrawError, PictureTooLargeError
 
@@ -29,6 +32,9 @@ log = logging.getLogger(__name__)
 MAX_PIXELS = 50_000_000
 #: longest side of the working copy [px]
 MAX_SIDE = 1024
+#: largest picture file read [bytes]: an uncompressed 50 Mpx RGBA picture at 16 bits a
+#: channel is 400 MB
+MAX_PICTURE_BYTES = 512_000_000
 
 FloatImage = NDArray[np.float32]
 
@@ -122,21 +128,21 @@ def _to_rgb_float(image: Image.Image) -> FloatImage:
     return np.asarray(image.convert("RGB"), dtype=np.float32) / 255.0
 
 
-def _header_size(path: Path) -> tuple[int, int]:
+def _header_size(fp: BinaryIO, path: Path) -> tuple[int, int]:
     """(width, height) from the file header without PIL's size guard, for diagnostics;
     (0, 0) when no format plugin recognises it."""
     Image.init()
-    with path.open("rb") as fp:
-        prefix = fp.read(16)
-        for fmt in Image.ID:
-            factory, accept = Image.OPEN[fmt]
-            if accept is not None and accept(prefix) is not True:
-                continue
-            fp.seek(0)
-            try:
-                return tuple(factory(fp, str(path)).size)  # type: ignore[return-value]
-            except Exception:  # noqa: BLE001 - any plugin failure means "not this format"
-                continue
+    fp.seek(0)
+    prefix = fp.read(16)
+    for fmt in Image.ID:
+        factory, accept = Image.OPEN[fmt]
+        if accept is not None and accept(prefix) is not True:
+            continue
+        fp.seek(0)
+        try:
+            return tuple(factory(fp, str(path)).size)  # type: ignore[return-value]
+        except Exception:  # noqa: BLE001 - any plugin failure means "not this format"
+            continue
     return (0, 0)
 
 
@@ -149,22 +155,27 @@ def read_picture(path: str | Path, max_side: int = MAX_SIDE) -> Picture:
         NothingToDrawError: the picture has no contrast (blank).
     """
     path = Path(path)
+    if path.is_dir():
+        raise InputError("is a directory, not a picture", path)
     try:
-        with warnings.catch_warnings():
-            warnings.simplefilter("error", Image.DecompressionBombWarning)
-            image = Image.open(path)
+        fp = safeio.open_regular(path, MAX_PICTURE_BYTES, "picture")
     except FileNotFoundError as error:
         raise InputError("no such file", path) from error
-    except IsADirectoryError as error:
-        raise InputError("is a directory, not a picture", path) from error
-    except UnidentifiedImageError as error:
-        raise InputError("not a picture PIL can read (PNG, JPEG, BMP, TIFF)", path) from error
-    except (Image.DecompressionBombError, Image.DecompressionBombWarning) as error:
-        raise PictureTooLargeError(_header_size(path), MAX_PIXELS, path) from error
     except OSError as error:
-        raise InputError(f"cannot read: {error}", path) from error
-    with image:
-        return _decode(image, path, max_side)
+        raise InputError(safeio.read_error(error), path) from error
+    with fp:
+        try:
+            with warnings.catch_warnings():
+                warnings.simplefilter("error", Image.DecompressionBombWarning)
+                image = Image.open(fp)
+        except UnidentifiedImageError as error:
+            raise InputError("not a picture PIL can read (PNG, JPEG, BMP, TIFF)", path) from error
+        except (Image.DecompressionBombError, Image.DecompressionBombWarning) as error:
+            raise PictureTooLargeError(_header_size(fp, path), MAX_PIXELS, path) from error
+        except OSError as error:
+            raise InputError(f"cannot read: {error}", path) from error
+        with image:
+            return _decode(image, path, max_side)
 
 
 def _decode(opened: Image.Image, path: Path, max_side: int) -> Picture:

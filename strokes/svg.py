@@ -23,6 +23,8 @@ from pathlib import Path
 import numpy as np
 from numpy.typing import NDArray
 
+import safeio
+
 from .errors import InputError, NothingToDrawError
 
 __all__ = [
@@ -237,12 +239,9 @@ def read_svg(path: str | Path) -> SvgDocument:
     """Read and parse an SVG file (size-capped; see :func:`parse_svg`)."""
     path = Path(path)
     try:
-        size = path.stat().st_size
-        if size > MAX_SVG_BYTES:
-            raise InputError(f"SVG too large: {size} bytes (limit {MAX_SVG_BYTES})", path)
-        data = path.read_bytes()
+        data = safeio.read_bytes(path, MAX_SVG_BYTES, "SVG")
     except FileNotFoundError as error:
         raise InputError("no such file", path) from error
     except OSError as error:
-        raise InputError(f"cannot read: {error.strerror or error}", path) from error
+        raise InputError(safeio.read_error(error), path) from error
     return parse_svg(data, path)

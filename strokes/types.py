@@ -16,6 +16,8 @@ from typing import Any
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+import safeio
+
 from .errors import FormatError
 
 __all__ = ["FORMAT", "Stroke", "Drawing", "normalize_color"]
@@ -292,7 +294,7 @@ class Drawing:
             FormatError: not JSON or not ``paintplan.strokes/1``.
         """
         try:
-            data = json.loads(text)
-        except (json.JSONDecodeError, UnicodeDecodeError) as error:
-            raise FormatError(f"not valid JSON: {error}") from error
+            data = safeio.parse_json(text)
+        except safeio.DocumentError as error:
+            raise FormatError(str(error)) from None
         return cls.from_dict(data)

@@ -8,7 +8,6 @@ would share its mistakes. Only what the checks need is read; every malformed par
 from __future__ import annotations
 
 import io
-import json
 import os
 from collections.abc import Mapping
 from pathlib import Path
@@ -16,7 +15,10 @@ from typing import Any
 
 import numpy as np
 
+import safeio
 from planner.errors import PlanFormatError
+from planner.io.plan import MAX_PLAN_BYTES
+from planner.io.trajectory import MAX_CSV_BYTES
 from planner.types import SkippedPart, Trajectory
 from strokes.types import Stroke
 
@@ -33,13 +35,15 @@ def read_plan(path: str | os.PathLike[str]) -> dict[str, Any]:
     """``plan.json`` as a dict; the format tag and the keys the checker reads are checked."""
     p = Path(path)
     try:
-        data = json.loads(p.read_text(encoding="utf-8"))
+        data = safeio.parse_json(safeio.read_bytes(p, MAX_PLAN_BYTES, "plan.json"))
     except FileNotFoundError:
         raise PlanFormatError(f"{p}: missing plan file") from None
-    except (OSError, UnicodeDecodeError) as exc:
+    except safeio.RefusedFileError as exc:
+        raise PlanFormatError(f"{p}: {exc.strerror}") from None
+    except OSError as exc:
         raise PlanFormatError(f"{p}: cannot read ({exc})") from None
-    except json.JSONDecodeError as exc:
-        raise PlanFormatError(f"{p}: not valid JSON ({exc})") from None
+    except safeio.DocumentError as exc:
+        raise PlanFormatError(f"{p}: {exc}") from None
     if not isinstance(data, dict):
         raise PlanFormatError(f"{p}: expected a JSON object")
     if data.get("format") != PLAN_FORMAT:
@@ -54,9 +58,11 @@ def read_trajectory(path: str | os.PathLike[str]) -> Trajectory:
     """``trajectory.csv``: a header row of the 26 columns, then one row a sample."""
     p = Path(path)
     try:
-        text = p.read_text(encoding="ascii")
+        text = safeio.read_text(p, MAX_CSV_BYTES, "trajectory.csv", encoding="ascii")
     except FileNotFoundError:
         raise PlanFormatError(f"{p}: missing trajectory file") from None
+    except safeio.RefusedFileError as exc:
+        raise PlanFormatError(f"{p}: {exc.strerror}") from None
     except (OSError, UnicodeDecodeError) as exc:
         raise PlanFormatError(f"{p}: cannot read ({exc})") from None
     lines = text.splitlines()

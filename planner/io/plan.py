@@ -8,7 +8,6 @@ the obstacles from the file alone.
 
 from __future__ import annotations
 
-import json
 import os
 from collections.abc import Mapping, Sequence
 from pathlib import Path
@@ -16,6 +15,7 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
+import safeio
 from planner.errors import PlanFormatError
 from planner.io.cell import cell_to_dict
 from planner.io.jsonfile import dumps_plan, plain
@@ -39,6 +39,9 @@ __all__ = [
 ]
 
 PLAN_FORMAT = "paintplan.plan/1"
+#: largest plan.json read [bytes]: a plan of the 10,000 strokes a plan takes, hours of
+#: painting, is tens of MB
+MAX_PLAN_BYTES = 200_000_000
 
 
 def strokes_from_plan(plan: Mapping[str, Any]) -> list[Stroke]:
@@ -221,13 +224,15 @@ def read_plan_json(path: str | os.PathLike[str]) -> dict[str, Any]:
     """Read ``plan.json``; checks the format tag and the top-level keys."""
     p = Path(path)
     try:
-        data = json.loads(p.read_text(encoding="utf-8"))
+        data = safeio.parse_json(safeio.read_bytes(p, MAX_PLAN_BYTES, "plan.json"))
     except FileNotFoundError:
         raise PlanFormatError(f"{p}: missing plan file") from None
-    except (OSError, UnicodeDecodeError) as exc:
+    except safeio.RefusedFileError as exc:
+        raise PlanFormatError(f"{p}: {exc.strerror}") from None
+    except OSError as exc:
         raise PlanFormatError(f"{p}: cannot read ({exc})") from None
-    except json.JSONDecodeError as exc:
-        raise PlanFormatError(f"{p}: not valid JSON ({exc})") from None
+    except safeio.DocumentError as exc:
+        raise PlanFormatError(f"{p}: {exc}") from None
     if not isinstance(data, dict):
         raise PlanFormatError(f"{p}: expected a JSON object")
     if data.get("format") != PLAN_FORMAT:

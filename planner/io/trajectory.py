@@ -17,6 +17,7 @@ from pathlib import Path
 
 import numpy as np
 
+import safeio
 from planner.errors import PlanFormatError
 from planner.types import Trajectory
 
@@ -60,6 +61,9 @@ def check_trajectory(tr: Trajectory) -> None:
 #: Decimals written per CSV column group: t 1e-9 s, q 1e-9 rad, qd 1e-9 rad/s,
 #: qdd 1e-6 rad/s^2, tau 1e-6 N m (far below what a controller or the checks resolve: the
 #: period check allows 1e-6 s, the torque model check 1 % of the limit).
+#: largest trajectory.csv read [bytes]: 8 hours of painting at 4.2 MB a minute
+MAX_CSV_BYTES = 2_000_000_000
+
 CSV_DECIMALS = {"t": 9, "q": 9, "qd": 9, "qdd": 6, "tau": 6}
 
 
@@ -162,9 +166,11 @@ def read_trajectory_csv(path: str | os.PathLike[str]) -> Trajectory:
     """
     p = Path(path)
     try:
-        text = p.read_text(encoding="ascii")
+        text = safeio.read_text(p, MAX_CSV_BYTES, "trajectory.csv", encoding="ascii")
     except FileNotFoundError:
         raise PlanFormatError(f"{p}: missing trajectory file") from None
+    except safeio.RefusedFileError as exc:
+        raise PlanFormatError(f"{p}: {exc.strerror}") from None
     except (OSError, UnicodeDecodeError) as exc:
         raise PlanFormatError(f"{p}: cannot read ({exc})") from None
     lines = text.splitlines()

@@ -47,7 +47,7 @@ def test_robot_modules_have_no_import_circles() -> None:
     order = list(graphlib.TopologicalSorter(g).static_order())  # raises CycleError on a circle
     assert set(order) >= set(g)
     # The data knows no loader, no model and no collision; the loader sits on top.
-    assert _reach(g, "robot.cell") <= {"robot.tool"}
+    assert _reach(g, "robot.cell") <= {"robot.tool", "robot.errors"}
     assert {"robot.cell", "robot.reach", "robot.collision"} <= _reach(g, "robot.cell_file")
     assert not any("robot.cell_file" in deps for deps in g.values())
 
