@@ -18,6 +18,7 @@ from __future__ import annotations
 
 import json
 import logging
+import os
 import time
 import traceback
 from collections.abc import Callable, Iterable
@@ -27,7 +28,7 @@ from pathlib import Path
 from typing import Any
 
 from planner.errors import BAD_INPUT, describe
-from planner.job import ExportOptions, PlanJob, Status
+from planner.job import PlanJob, Status
 from strokes.io import atomic_write_bytes
 
 log = logging.getLogger(__name__)
@@ -45,9 +46,13 @@ class BatchItem:
 
 
 def job_for(item: BatchItem, template: PlanJob) -> PlanJob:
-    """The template's job for ``item``: its input and folder; an existing plan is replaced."""
+    """The template's job for ``item``: its input and folder; an existing plan is replaced
+    (the template's other export options, e.g. ``rapid``, kept)."""
     return replace(
-        template, input=Path(item.input), out=Path(item.out), export=ExportOptions(force=True)
+        template,
+        input=Path(item.input),
+        out=Path(item.out),
+        export=replace(template.export, force=True),
     )
 
 
@@ -114,14 +119,25 @@ def write_json_atomic(path: Path, doc: dict[str, Any]) -> None:
 
 
 def items_for(inputs: Iterable[str], outdir: Path) -> list[BatchItem]:
-    """One output folder per input, named after the file (made unique on collisions)."""
-    seen: dict[str, int] = {}
+    """One output folder per distinct input, named after the file: ``a`` for ``a.png``,
+    then ``a-1``, ``a-2``... for the next inputs of that stem, skipping any name already
+    given (``a-1.json``'s own folder is ``a-1``). An input given twice (the same file,
+    however spelled) is one item, its first spelling."""
+    taken: set[str] = set()
+    seen: set[str] = set()
     items = []
     for inp in inputs:
+        real = os.path.realpath(inp)
+        if real in seen:
+            continue
+        seen.add(real)
         stem = Path(inp).stem or "input"
-        k = seen.get(stem, 0)
-        seen[stem] = k + 1
-        items.append(BatchItem(str(inp), str(outdir / (stem if k == 0 else f"{stem}-{k}"))))
+        name, k = stem, 0
+        while name in taken:
+            k += 1
+            name = f"{stem}-{k}"
+        taken.add(name)
+        items.append(BatchItem(str(inp), str(outdir / name)))
     return items
 
 

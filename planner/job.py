@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import enum
 import hashlib
+import json
 import math
 from collections.abc import Callable
 from dataclasses import asdict, dataclass, field
@@ -120,16 +121,29 @@ class PlanJob:
         return self.validation
 
     def record(self, source: Path) -> dict[str, Any]:
-        """The plan.json ``settings``: the input's name and sha256, the cell, every option."""
+        """The plan.json ``settings``: the input's name and sha256, the cell (its name and
+        the sha256 of its content, :func:`cell_hash`), every option."""
         return {
             "input": str(source.name),
             "input_sha256": file_hash(source),
             "cell": self.cell.name,
+            "cell_sha256": cell_hash(self.cell),
+            "export": {"rapid": self.export.rapid},
             "strokes": asdict(self.strokes),
             "plan": self.plan.to_dict(),
             "retime": {k: v for k, v in asdict(self.retime).items() if _jsonable(v)},
             "validation": self.checks.to_dict(),
         }
+
+
+def cell_hash(cell: Cell) -> str:
+    """sha256 of the cell's content (its plan.json ``cell`` section as canonical JSON), hex:
+    two cells of the same name but another pot, canvas or brush differ."""
+    from planner.io.cell import cell_to_dict
+    from planner.io.jsonfile import plain
+
+    text = json.dumps(plain(cell_to_dict(cell)), sort_keys=True, separators=(",", ":"))
+    return hashlib.sha256(text.encode("utf-8")).hexdigest()
 
 
 def file_hash(path: Path) -> str:

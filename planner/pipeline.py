@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import logging
 import os
+import tempfile
 import time
 from collections.abc import Callable
 from dataclasses import dataclass
@@ -243,7 +244,7 @@ class _Stages:
 
 def run(job: PlanJob, progress: Progress | None = None) -> PlanResult:
     """Plan ``job`` end to end and write its plan folder (unless validation fails)."""
-    check_output(job.out, job.export.force)
+    check_output(job.out, job.export.force, probe=True)
     stages = _Stages(progress)
     t0 = time.perf_counter()
     source = job.input or demo_input()
@@ -428,29 +429,57 @@ def _preview_writer(
     )
 
 
-def check_output(out: Path, force: bool) -> None:
+def check_output(out: Path, force: bool, probe: bool = False) -> None:
     """Refuse early (before any planning) an output folder that cannot be written.
 
-    ``force`` replaces only a plan folder (its plan.json says ``paintplan.plan/1``) or an
-    empty folder: a user's other files are never deleted.
+    ``force`` replaces only a plan folder (its plan.json says ``paintplan.plan/1``) holding
+    nothing but the files a plan writes, or an empty folder: a user's other files are never
+    deleted. The folder is replaced by a rename, so it can be neither the current folder
+    (or one holding it) nor a mount point. ``probe``: also make (and remove) an empty
+    folder where the plan's temporary goes, which finds what permission bits do not tell
+    (a read-only or virtual file system, such as ``/proc``).
 
     Raises:
-        OutputExistsError: ``out`` is not a folder, holds something other than a plan, or is
-            a non-empty plan folder and ``force`` is False.
+        OutputExistsError: ``out`` is not a folder, holds something other than a plan (the
+            message names what), is a non-empty plan folder and ``force`` is False, or is
+            the current folder, one of its parents or a mount point.
         PlannerError: no writable parent.
     """
+    from planner.io.export import foreign_files
+
     if out.exists() and not out.is_dir():
         raise OutputExistsError(out, "exists and is not a folder", replaceable=False)
+    where = Path(os.path.abspath(out))
+    here = Path.cwd()
+    if where == here or where in here.parents:
+        what = "the current folder" if where == here else "a folder holding the current one"
+        raise PlannerError(f"{out}: is {what}, which a plan cannot replace: name a new folder")
+    if out.exists() and os.path.ismount(out):
+        raise PlannerError(f"{out}: is a mount point, which a plan cannot replace")
     if out.exists() and any(out.iterdir()):
         if not is_plan_folder(out):
             raise OutputExistsError(out, "exists and is not a plan folder", replaceable=False)
+        others = foreign_files(out)
+        if others:
+            more = f" and {len(others) - 5} more" if len(others) > 5 else ""
+            raise OutputExistsError(
+                out,
+                "is a plan folder that also holds files paintplan did not write "
+                f"({', '.join(others[:5])}{more}); move them out first",
+                replaceable=False,
+            )
         if not force:
             raise OutputExistsError(out, "exists and is not empty", replaceable=True)
-    parent = out.resolve().parent
+    parent = where.parent
     while not parent.exists():
         parent = parent.parent
     if not os.access(parent, os.W_OK):
-        raise PlannerError(f"{parent}: not writable")
+        raise PlannerError(f"{out}: cannot write it ({parent} is not writable)")
+    if probe:
+        try:
+            os.rmdir(tempfile.mkdtemp(prefix=".paintplan-probe-", dir=parent))
+        except OSError as exc:
+            raise PlannerError(f"{out}: cannot write it ({parent}: {exc.strerror})") from None
 
 
 def is_plan_folder(path: Path) -> bool:

@@ -6,6 +6,7 @@ checked for reach (:func:`robot.reach.check_cell_reachable`) unless asked not to
 
 from __future__ import annotations
 
+import logging
 import math
 from dataclasses import fields, replace
 from importlib import resources
@@ -17,6 +18,8 @@ from robot.cell import PRESETS, Box, Canvas, Cell, Pot
 from robot.errors import ConfigError
 from robot.reach import check_cell_reachable
 from robot.tool import Brush
+
+log = logging.getLogger(__name__)
 
 #: largest cell file read [bytes] (the bundled one, every key explained, is 2 kB)
 MAX_CELL_BYTES = 1_000_000
@@ -163,11 +166,18 @@ def cell_from_dict(data: dict[str, Any], check_reach: bool = True) -> Cell:
         updates["pots"] = _parse_pots(data["pots"])
     if "obstacles" in data:
         updates["obstacles"] = _parse_obstacles(data["obstacles"])
-    if set(updates) - {"name"} and "name" not in updates:
-        # A preset changed is another cell: keep the preset's name for the preset itself, so
-        # that `paintplan check` holds a plan named after a preset to that preset's scene.
-        updates["name"] = f"{cell.name}-custom"
     cell = replace(cell, **updates)
+    # A preset changed is another cell: a preset's name is kept for the preset itself, so
+    # that `paintplan check` holds a plan named after a preset to that preset's scene (and a
+    # batch resume, which compares the cells' contents, sees a changed cell).
+    if cell.name in PRESETS and cell != PRESETS[cell.name]():
+        if "name" in updates:
+            log.warning(
+                "cell %r differs from the built-in preset of that name: planned as %r",
+                cell.name,
+                f"{cell.name}-custom",
+            )
+        cell = replace(cell, name=f"{cell.name}-custom")
     if check_reach:
         check_cell_reachable(cell)
     return cell

@@ -19,6 +19,7 @@ from typing import TypeAlias
 import numpy as np
 import pinocchio as pin
 
+import safeio
 from robot.errors import RobotError
 from robot.model import RobotModel, build_model
 from robot.tool import Brush
@@ -250,17 +251,28 @@ def write_urdf(
 
     The text goes to a temporary file in the same directory, is flushed to disk, then
     renamed over ``path`` (``os.replace``), so readers never see a half-written file and a
-    failed write leaves any previous file untouched.
+    failed write leaves any previous file untouched. Only a regular file is replaced.
+
+    Raises:
+        safeio.RefusedFileError: ``path`` exists and is not a regular file.
+        OSError: cannot be written (named after ``path``, never the temporary).
     """
     text = urdf_string(source, payload_mass, name=name, flange=flange)
     path = Path(path)
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
+    safeio.check_output_file(path)
+    try:
+        fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
+    except OSError as exc:
+        raise OSError(exc.errno, exc.strerror, str(path)) from None
     try:
         with os.fdopen(fd, "w", encoding="utf-8") as f:
             f.write(text)
             f.flush()
             os.fsync(f.fileno())
         os.replace(tmp, path)
+    except OSError as exc:
+        Path(tmp).unlink(missing_ok=True)
+        raise OSError(exc.errno, exc.strerror, str(path)) from None
     except BaseException:
         Path(tmp).unlink(missing_ok=True)
         raise

@@ -4,6 +4,7 @@
 - the library (anything outside ``planner/cli``) imports neither ``argparse``, ``planner.cli``
   nor rich's console, table or progress: the CLI parses, prints and draws bars;
 - ``strokes`` knows nothing of robots or planners, ``robot`` nothing of strokes or planners;
+- ``safeio`` (the reader of the user's files every package shares) imports none of ours;
 - ``planner/check`` imports nothing of the planner's own code paths (ik, path, retime).
 """
 
@@ -15,7 +16,7 @@ from functools import cache
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
-PACKAGES = ("robot", "strokes", "planner", "benchmarks")
+PACKAGES = ("safeio", "robot", "strokes", "planner", "benchmarks")
 
 
 def _module_name(path: Path) -> str:
@@ -156,6 +157,10 @@ def test_library_does_not_import_the_cli() -> None:
 def test_strokes_and_robot_stand_alone() -> None:
     assert offenders("strokes", ("robot", "planner")) == []
     assert offenders("robot", ("strokes", "planner")) == []
+
+
+def test_the_shared_reader_imports_none_of_ours() -> None:
+    assert offenders("safeio", ("robot", "strokes", "planner", "benchmarks")) == []
 
 
 def test_check_does_not_use_the_planners_code_paths() -> None:

@@ -46,7 +46,7 @@ def error_message(exc: BaseException) -> str:
     if isinstance(exc, OutputExistsError):
         if exc.replaceable:
             return f"{text} (use --force to replace it)"
-        if exc.path.is_dir():
+        if exc.path.is_dir() and "not a plan folder" in text:
             return f"{text} (--force replaces only a plan folder or an empty folder)"
     return text
 

@@ -8,14 +8,18 @@ parsed here and only here (see :mod:`strokes.units`). User mistakes print one li
 from __future__ import annotations
 
 import argparse
+import errno
 import logging
 import math
+import os
 import sys
+import tempfile
 import time
 from pathlib import Path
 
 import numpy as np
 
+import safeio
 from strokes.api import default_mode, load
 from strokes.errors import StrokesError
 from strokes.io import atomic_write_bytes, write_strokes_json
@@ -86,6 +90,25 @@ def add_parser(subparsers: argparse._SubParsersAction) -> None:  # type: ignore[
     p.set_defaults(func=run)
 
 
+def _check_writable(path: Path) -> None:
+    """Before any work: ``path`` is a regular file or missing, and its folder takes a new
+    file (a probe file is made and removed: permission bits do not tell a read-only or
+    virtual file system such as ``/proc``).
+
+    Raises:
+        OSError: named after ``path``.
+    """
+    safeio.check_output_file(path)
+    if path.is_dir():
+        raise IsADirectoryError(errno.EISDIR, "is a folder, not a file", str(path))
+    try:
+        fd, probe = tempfile.mkstemp(prefix=".paintplan-probe-", dir=path.parent)
+    except OSError as exc:
+        raise OSError(exc.errno, f"cannot write it ({exc.strerror})", str(path)) from None
+    os.close(fd)
+    os.unlink(probe)
+
+
 def _error(message: str) -> int:
     print(f"paintplan: error: {message}", file=sys.stderr)
     return EXIT_USAGE
@@ -117,6 +140,9 @@ def run(args: argparse.Namespace) -> int:
         preview = None if args.preview is None else Path(args.preview)
         if preview is not None and not preview.parent.is_dir():
             return _error(f"preview folder does not exist: {preview.parent}")
+        for target in (output, preview):
+            if target is not None:
+                _check_writable(target)
         mode = args.mode or default_mode(args.input)
         drawing = load(
             args.input,

@@ -462,6 +462,25 @@ def write_program(
     )
 
 
+#: what a plan folder holds (the parts of the Cartesian program: ``program_NNN.mod``)
+PLAN_FILES = frozenset(
+    {"trajectory.csv", "trajectory.npz", "plan.json", "program.mod", EGM_MODULE,
+     "preview.png", "joints.png", "replay.html"}
+)  # fmt: skip
+_PROGRAM_PART = re.compile(r"program_\d{3,}\.mod")
+
+
+def foreign_files(folder: Path) -> list[str]:
+    """Names in ``folder`` that no plan writes (sorted): what ``force`` must not delete."""
+    return sorted(
+        p.name
+        for p in folder.iterdir()
+        if not (p.name in PLAN_FILES or _PROGRAM_PART.fullmatch(p.name))
+        or not p.is_file()
+        or p.is_symlink()
+    )
+
+
 @contextlib.contextmanager
 def atomic_folder(out: Path, force: bool = False) -> Iterator[Path]:
     """A temporary sibling folder of ``out``, renamed to ``out`` when the block ends well.
@@ -476,9 +495,12 @@ def atomic_folder(out: Path, force: bool = False) -> Iterator[Path]:
     """
     if out.exists() and not force and (not out.is_dir() or any(out.iterdir())):
         raise FileExistsError(f"{out}: exists and is not empty (use force to replace it)")
-    out.parent.mkdir(parents=True, exist_ok=True)
-    remove_stale_temporaries(out)
-    tmp = Path(tempfile.mkdtemp(prefix=_temp_prefix(out), suffix=".tmp", dir=out.parent))
+    try:
+        out.parent.mkdir(parents=True, exist_ok=True)
+        remove_stale_temporaries(out)
+        tmp = Path(tempfile.mkdtemp(prefix=_temp_prefix(out), suffix=".tmp", dir=out.parent))
+    except OSError as exc:
+        raise _named(exc, out) from None
     try:
         yield tmp
         os.chmod(tmp, 0o755)  # mkdtemp makes it 0700
@@ -486,6 +508,11 @@ def atomic_folder(out: Path, force: bool = False) -> Iterator[Path]:
     except BaseException:
         shutil.rmtree(tmp, ignore_errors=True)
         raise
+
+
+def _named(exc: OSError, out: Path) -> OSError:
+    """``exc`` named after the user's folder ``out``, never after our temporary."""
+    return OSError(exc.errno, f"cannot write the plan folder ({exc.strerror})", str(out))
 
 
 def _temp_prefix(out: Path) -> str:
@@ -551,11 +578,14 @@ def _replace_dir(new: Path, out: Path, force: bool) -> None:
                 raise OutputExistsError(
                     out, "exists and is not empty", replaceable=out.is_dir()
                 ) from None
-            raise
+            raise _named(exc, out) from None
         return
     old = Path(tempfile.mkdtemp(prefix=_temp_prefix(out), suffix=".old", dir=out.parent))
     old.rmdir()
-    os.rename(out, old)
+    try:
+        os.rename(out, old)
+    except OSError as exc:
+        raise _named(exc, out) from None
     try:
         os.rename(new, out)
     except BaseException:
