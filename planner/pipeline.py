@@ -485,7 +485,7 @@ def check_output(out: Path, force: bool, probe: bool = False) -> None:
 def is_plan_folder(path: Path) -> bool:
     """True when ``path/plan.json`` is a JSON object whose ``format`` is the plan format."""
     from planner.io.export import PLAN_FORMAT
-    from planner.io.plan import MAX_PLAN_BYTES
+    from planner.io.limits import MAX_PLAN_BYTES
 
     try:
         doc = safeio.parse_json(safeio.read_bytes(path / "plan.json", MAX_PLAN_BYTES))

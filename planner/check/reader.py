@@ -17,8 +17,7 @@ import numpy as np
 
 import safeio
 from planner.errors import PlanFormatError
-from planner.io.plan import MAX_PLAN_BYTES
-from planner.io.trajectory import MAX_CSV_BYTES
+from planner.io.limits import MAX_CSV_BYTES, MAX_PLAN_BYTES
 from planner.types import SkippedPart, Trajectory
 from strokes.types import Stroke
 

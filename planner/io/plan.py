@@ -19,6 +19,7 @@ import safeio
 from planner.errors import PlanFormatError
 from planner.io.cell import cell_to_dict
 from planner.io.jsonfile import dumps_plan, plain
+from planner.io.limits import MAX_PLAN_BYTES
 from planner.types import SegmentTiming, SkippedPart, Trajectory
 from robot import irb120
 from robot.cell import Cell
@@ -39,9 +40,6 @@ __all__ = [
 ]
 
 PLAN_FORMAT = "paintplan.plan/1"
-#: largest plan.json read [bytes]: a plan of the 10,000 strokes a plan takes, hours of
-#: painting, is tens of MB
-MAX_PLAN_BYTES = 200_000_000
 
 
 def strokes_from_plan(plan: Mapping[str, Any]) -> list[Stroke]:

@@ -19,6 +19,7 @@ import numpy as np
 
 import safeio
 from planner.errors import PlanFormatError
+from planner.io.limits import MAX_CSV_BYTES
 from planner.types import Trajectory
 
 __all__ = [
@@ -61,9 +62,6 @@ def check_trajectory(tr: Trajectory) -> None:
 #: Decimals written per CSV column group: t 1e-9 s, q 1e-9 rad, qd 1e-9 rad/s,
 #: qdd 1e-6 rad/s^2, tau 1e-6 N m (far below what a controller or the checks resolve: the
 #: period check allows 1e-6 s, the torque model check 1 % of the limit).
-#: largest trajectory.csv read [bytes]: 8 hours of painting at 4.2 MB a minute
-MAX_CSV_BYTES = 2_000_000_000
-
 CSV_DECIMALS = {"t": 9, "q": 9, "qd": 9, "qdd": 6, "tau": 6}
 
 
