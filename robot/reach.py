@@ -12,6 +12,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from robot import irb120
 from robot.cell import Cell
 from robot.collision import CollisionModel
 from robot.errors import ConfigError
@@ -190,3 +191,36 @@ def check_cell_reachable(cell: Cell, grid: int = 7, hover: float = 0.03) -> None
             raise ConfigError(
                 f"pots[{i}].base", f"pot {pot.color} at {list(pot.base)} is out of reach"
             )
+
+
+def paint_speed_limit(cell: Cell, grid: int = 3, directions: int = 8) -> float:
+    """The TCP speed [m/s] the arm keeps along the canvas everywhere on it: the least, over
+    a ``grid`` x ``grid`` of canvas points (the tool upright, from 10 % to 90 % of each side)
+    and ``directions`` directions in the canvas plane, of the fastest the joints allow.
+
+    At a point, a TCP velocity ``v u`` along unit ``u`` with the tool axis kept (spin free)
+    needs the joint rates ``qd = v J5^+ [u; 0; 0]``, ``J5`` the TCP position rows and the
+    tool's x and y angular rows of the Jacobian; the joint limits allow
+    ``v <= min_j vmax_j / |(J5^+ [u; 0; 0])_j|``. A paint speed above this limit is one the
+    arm cannot hold along every stroke.
+    """
+    from robot.kinematics import fk_jacobian
+
+    robot = RobotModel.for_cell(cell)
+    vmax = np.asarray(irb120.VELOCITY_LIMITS, dtype=float)
+    R = cell.base_T_canvas[:3, :3]
+    angles = np.linspace(0.0, np.pi, directions, endpoint=False)  # +u and -u alike
+    along = (R @ np.stack([np.cos(angles), np.sin(angles), np.zeros_like(angles)])).T
+    tcp = robot.model.getFrameId("tcp")
+    best = math.inf
+    for fx in np.linspace(0.1, 0.9, grid):
+        for fy in np.linspace(0.1, 0.9, grid):
+            point = np.array([fx * cell.canvas.width, fy * cell.canvas.height])
+            q = reachable_configuration(robot, cell.base_T_canvas, point, 0.0)
+            if q is None:
+                continue
+            T, J = fk_jacobian(robot, q, tcp)
+            J5 = np.vstack([J[:3], (T[:3, :3].T @ J[3:])[:2]])
+            rates = np.linalg.pinv(J5)[:, :3] @ along.T  # (6, directions) per unit speed
+            best = min(best, float(np.min(np.min(vmax[:, None] / np.abs(rates), axis=0))))
+    return best

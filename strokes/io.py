@@ -50,7 +50,7 @@ def atomic_write_bytes(path: str | Path, data: bytes) -> Path:
             prefix=f".{target.name}.", suffix=".tmp", dir=target.parent or "."
         )
     except OSError as exc:
-        raise OSError(exc.errno, exc.strerror, str(target)) from None
+        raise OSError(exc.errno, exc.strerror or str(exc), str(target)) from None
     try:
         with os.fdopen(fd, "wb") as handle:
             handle.write(data)
@@ -60,7 +60,7 @@ def atomic_write_bytes(path: str | Path, data: bytes) -> Path:
         os.replace(tmp, target)
     except OSError as exc:
         Path(tmp).unlink(missing_ok=True)
-        raise OSError(exc.errno, exc.strerror, str(target)) from None
+        raise OSError(exc.errno, exc.strerror or str(exc), str(target)) from None
     except BaseException:
         Path(tmp).unlink(missing_ok=True)
         raise

@@ -12,6 +12,7 @@ from pathlib import Path
 from typing import Any
 
 from planner.batch import BatchItem, items_for, run_batch
+from planner.cli import bounds as B
 from planner.cli.common import EXIT_BY_BATCH_STATUS, EXIT_OK
 from planner.cli.plan import add_job_options, job_from_args
 from planner.errors import SettingsError
@@ -26,7 +27,12 @@ def add_parser(subparsers: argparse._SubParsersAction[argparse.ArgumentParser]) 
         "-o", "--output", required=True, metavar="OUTDIR", help="folder for the plan folders"
     )
     p.add_argument(
-        "--jobs", type=int, default=1, metavar="N", help="local worker processes (default 1)"
+        "--jobs",
+        type=int,
+        default=1,
+        metavar="N",
+        help="local worker processes, 1 to the cores this process may use "
+        f"({B.usable_cores()} here) (default 1)",
     )
     p.add_argument(
         "--scheduler", metavar="ADDRESS", help="run on this Dask scheduler (tcp://host:port)"
@@ -36,8 +42,8 @@ def add_parser(subparsers: argparse._SubParsersAction[argparse.ArgumentParser]) 
 
 
 def run(args: argparse.Namespace) -> int:
-    if args.jobs < 1:
-        raise SettingsError("--jobs must be at least 1")
+    cores = B.usable_cores()
+    B.integer("--jobs", args.jobs, B.Range(1, cores), why="the cores this process may use")
     outdir = Path(args.output)
     if outdir.exists() and not outdir.is_dir():
         raise SettingsError(f"{outdir}: exists and is not a folder")

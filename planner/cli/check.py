@@ -16,6 +16,7 @@ from dataclasses import replace
 from typing import Any
 
 from planner.check import ValidationReport, ValidationSettings, validate_files
+from planner.cli import bounds as B
 from planner.io.jsonfile import plain
 from strokes.units import parse_angle, parse_length
 
@@ -27,12 +28,18 @@ def add_parser(subparsers: argparse._SubParsersAction[argparse.ArgumentParser]) 
     )
     p.add_argument("plan_dir", metavar="PLAN_DIR", help="folder written by `paintplan plan`")
     p.add_argument(
-        "-n", "--max-violations", type=int, default=10, help="violations to list (default 10)"
+        "-n",
+        "--max-violations",
+        type=int,
+        default=10,
+        help=f"violations to list, {B.MAX_VIOLATIONS} (default 10)",
     )
     p.add_argument("--json", action="store_true", help="print metrics and violations as JSON")
-    p.add_argument("--tolerance", help="check with this TCP tracking tolerance (e.g. 0.2mm)")
-    p.add_argument("--tilt", help="check with this tool tilt tolerance (e.g. 8deg)")
-    p.add_argument("--clearance", help="check with this clearance (e.g. 5mm)")
+    p.add_argument(
+        "--tolerance", help=f"check with this TCP tracking tolerance, {B.TOLERANCE} (e.g. 0.2mm)"
+    )
+    p.add_argument("--tilt", help=f"check with this tool tilt tolerance, {B.TILT} (e.g. 8deg)")
+    p.add_argument("--clearance", help=f"check with this clearance, {B.CLEARANCE} (e.g. 5mm)")
     p.set_defaults(func=run)
 
 
@@ -89,15 +96,16 @@ def _settings(args: argparse.Namespace) -> ValidationSettings | None:
     """The tolerances given on the command line (None when none is)."""
     given: dict[str, float] = {}
     if args.tolerance:
-        given["tracking_tolerance"] = parse_length(args.tolerance)
+        given["tracking_tolerance"] = B.TOLERANCE.check("--tolerance", parse_length(args.tolerance))
     if args.tilt:
-        given["tilt_tolerance"] = parse_angle(args.tilt)
+        given["tilt_tolerance"] = B.TILT.check("--tilt", parse_angle(args.tilt))
     if args.clearance:
-        given["clearance"] = parse_length(args.clearance)
+        given["clearance"] = B.CLEARANCE.check("--clearance", parse_length(args.clearance))
     return replace(ValidationSettings(), **given) if given else None  # type: ignore[arg-type]
 
 
 def run(args: argparse.Namespace) -> int:
+    B.integer("--max-violations", args.max_violations, B.MAX_VIOLATIONS)
     report = validate_files(args.plan_dir, _settings(args))
     if args.json:
         doc = {

@@ -6,6 +6,7 @@ import argparse
 import logging
 from pathlib import Path
 
+from planner.cli import bounds as B
 from planner.cli.common import EXIT_BY_STATUS, EXIT_INVALID, error, progress_bar, warn
 from planner.errors import SettingsError
 from planner.job import ExportOptions, PlanJob, Status, StrokeOptions
@@ -48,7 +49,7 @@ def job_option_names() -> list[str]:
 
 
 def add_job_options(p: argparse.ArgumentParser) -> None:
-    """Options shared by ``plan`` and ``batch``."""
+    """Options shared by ``plan`` and ``batch`` (each number's range in its help)."""
     p.add_argument("--config", metavar="TOML", help="cell file (default: built-in table cell)")
     p.add_argument("--preset", choices=["table", "easel"], help="built-in cell preset")
     p.add_argument(
@@ -56,44 +57,69 @@ def add_job_options(p: argparse.ArgumentParser) -> None:
         choices=["outline", "centerline", "hatch", "sketch", "paint", "svg"],
         help="stroke mode (default: svg for SVG input, else sketch)",
     )
-    p.add_argument("--colors", type=int, default=4, metavar="K", help="paint colours (paint mode)")
+    p.add_argument(
+        "--colors",
+        type=int,
+        default=4,
+        metavar="K",
+        help=f"paint colours (paint mode), {B.COLORS} (default 4)",
+    )
     p.add_argument(
         "--palette",
         default=None,
         metavar="COLOURS",
         help="pots to paint with, e.g. '#000000,#d62728' (default: every pot of the cell)",
     )
-    p.add_argument("--margin", default="10mm", help="free canvas border (default 10mm)")
-    p.add_argument("--width", default=None, help="brush width (default 2mm)")
-    p.add_argument("--spacing", default=None, help="hatch spacing (default 2x width)")
-    p.add_argument("--angle", default="45deg", help="hatch angle (default 45deg)")
-    p.add_argument("--tolerance", default="0.1mm", help="TCP tracking tolerance (default 0.1mm)")
-    p.add_argument("--tilt", default="5deg", help="tool tilt tolerance (default 5deg)")
+    p.add_argument(
+        "--margin",
+        default="10mm",
+        help="free canvas border, 0 to under half the canvas' short side (default 10mm)",
+    )
+    p.add_argument("--width", default=None, help=f"brush width, {_brush_widths()} (default 2mm)")
+    p.add_argument(
+        "--spacing",
+        default=None,
+        help=f"hatch spacing, a quarter of the width to {B.SPACING.show(B.SPACING.hi)} "
+        "(default 2x width)",
+    )
+    p.add_argument("--angle", default="45deg", help=f"hatch angle, {B.ANGLE} (default 45deg)")
+    p.add_argument(
+        "--tolerance",
+        default="0.1mm",
+        help=f"TCP tracking tolerance, {B.TOLERANCE} (default 0.1mm)",
+    )
+    p.add_argument("--tilt", default="5deg", help=f"tool tilt tolerance, {B.TILT} (default 5deg)")
     p.add_argument("--backend", choices=["daqp", "cvxpy"], default="daqp", help="QP backend")
     p.add_argument(
-        "--paint-speed", default="50mm/s", help="TCP speed while painting (default 50mm/s)"
+        "--paint-speed",
+        default="50mm/s",
+        help=f"TCP speed while painting, from {B.PAINT_SPEED.show(B.PAINT_SPEED.lo)} to what "
+        "the arm keeps along the whole canvas (0.78 m/s on the table cell, 0.17 m/s on the "
+        "easel) (default 50mm/s)",
     )
     m = p.add_argument_group("motion (the continuous timing)")
     m.add_argument(
         "--contact-zone",
         default="3mm",
-        help="height above the paper where the brush sinks at the contact speed (default 3mm)",
+        help="height above the paper where the brush sinks at the contact speed, "
+        f"{B.CONTACT_ZONE} (default 3mm)",
     )
     m.add_argument(
         "--contact-speed",
         default="100mm/s",
-        help="speed along the canvas normal sinking through the contact zone, and in a dip "
-        "(default 100mm/s)",
+        help="speed along the canvas normal sinking through the contact zone, and in a dip, "
+        f"{B.CONTACT_SPEED} (default 100mm/s)",
     )
     m.add_argument(
         "--tcp-accel",
         default="2m/s^2",
-        help="TCP acceleration limit per axis while painting (default 2m/s^2)",
+        help=f"TCP acceleration limit per axis while painting, {B.TCP_ACCEL} (default 2m/s^2)",
     )
     m.add_argument(
         "--stop-angle",
         default="60deg",
-        help="a stroke turn above this is a corner the brush stops on (default 60deg)",
+        help=f"a stroke turn above this is a corner the brush stops on, {B.STOP_ANGLE} "
+        "(default 60deg)",
     )
     m.add_argument(
         "--touchdown",
@@ -114,31 +140,55 @@ def add_job_options(p: argparse.ArgumentParser) -> None:
 
 
 def job_from_args(args: argparse.Namespace, input_path: Path | None, out: Path) -> PlanJob:
-    """The :class:`PlanJob` the options ask for (units parsed here, SI from here on)."""
+    """The :class:`PlanJob` the options ask for (units parsed here, SI from here on; every
+    number checked against its range, :mod:`planner.cli.bounds`)."""
+    from robot.reach import paint_speed_limit
+
     cell = load_cell(args.config, preset=args.preset)
-    if args.colors < 1:
-        raise SettingsError(f"--colors: must be at least 1, got {args.colors}")
+    c = cell.canvas
+    margin = parse_length(args.margin)
+    room = B.Range(0.0, min(c.width, c.height) / 2, "mm", B.MM)
+    if margin >= room.hi:
+        raise SettingsError(
+            f"--margin: must be under half the canvas' short side ({room.show(room.hi)}), "
+            f"got {room.show(margin)}"
+        )
+    room.check("--margin", margin)
+    width = None
+    if args.width:
+        width = _brush_widths().check("--width", parse_length(args.width), why="what it paints")
     opts = StrokeOptions(
         mode=args.mode,
-        margin=parse_length(args.margin),
-        width=parse_length(args.width) if args.width else None,
-        spacing=parse_length(args.spacing) if args.spacing else None,
-        angle=parse_angle(args.angle),
-        colors=args.colors,
+        margin=margin,
+        width=width,
+        spacing=B.SPACING.check("--spacing", parse_length(args.spacing)) if args.spacing else None,
+        angle=B.ANGLE.check("--angle", parse_angle(args.angle)),
+        colors=B.integer("--colors", args.colors, B.COLORS),
         palette=parse_palette(args.palette) if getattr(args, "palette", None) else None,
     )
     settings = PlanSettings(
-        tracking_tolerance=parse_length(args.tolerance),
-        tilt_tolerance=parse_angle(args.tilt),
+        tracking_tolerance=B.TOLERANCE.check("--tolerance", parse_length(args.tolerance)),
+        tilt_tolerance=B.TILT.check("--tilt", parse_angle(args.tilt)),
         qp_backend=args.backend,
         refine=bool(getattr(args, "refine", False)),
     )
+    speed = _rate("--paint-speed", args.paint_speed, "/s", "50mm/s")
+    arm = paint_speed_limit(cell)
     retime = RetimeSettings(
-        tcp_speed=_rate("--paint-speed", args.paint_speed, "/s", "50mm/s"),
-        contact_speed=_rate("--contact-speed", args.contact_speed, "/s", "100mm/s"),
-        tcp_acceleration=_rate("--tcp-accel", args.tcp_accel, "/s^2", "2m/s^2"),
-        contact_zone=_positive("--contact-zone", parse_length(args.contact_zone)),
-        stop_angle=parse_angle(args.stop_angle),
+        tcp_speed=B.PAINT_SPEED.check(
+            "--paint-speed",
+            speed,
+            arm,
+            f"what the arm keeps along the canvas of {cell.name!r}",
+        ),
+        contact_speed=B.CONTACT_SPEED.check(
+            "--contact-speed", _rate("--contact-speed", args.contact_speed, "/s", "100mm/s")
+        ),
+        tcp_acceleration=B.TCP_ACCEL.check(
+            "--tcp-accel", _rate("--tcp-accel", args.tcp_accel, "/s^2", "2m/s^2")
+        ),
+        contact_zone=B.CONTACT_ZONE.check("--contact-zone", parse_length(args.contact_zone)),
+        stop_angle=B.STOP_ANGLE.check("--stop-angle", parse_angle(args.stop_angle)),
         touchdown=args.touchdown,
     )
     export = ExportOptions(
@@ -147,10 +197,10 @@ def job_from_args(args: argparse.Namespace, input_path: Path | None, out: Path) 
     return PlanJob(input_path, out, cell, opts, settings, retime, export=export)
 
 
-def _positive(option: str, value: float) -> float:
-    if not value > 0:
-        raise SettingsError(f"{option}: must be positive, got {value!r}")
-    return value
+def _brush_widths() -> B.Range:
+    """The widths the planner's brush model paints, tip to deepest press [m]."""
+    brush = PlanSettings().brush
+    return B.Range(brush.tip_width, brush.width_at_depth(brush.max_depth), "mm", B.MM)
 
 
 def _rate(option: str, text: str, per: str, example: str) -> float:
@@ -158,7 +208,7 @@ def _rate(option: str, text: str, per: str, example: str) -> float:
     text = str(text).strip()
     if not text.endswith(per) or (per == "/s" and text.endswith("/s^2")):
         raise SettingsError(f"{option}: expected a value like {example}, got {text!r}")
-    return _positive(option, parse_length(text[: -len(per)]))
+    return parse_length(text[: -len(per)])
 
 
 def _plan(args: argparse.Namespace) -> int:

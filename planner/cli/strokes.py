@@ -20,7 +20,10 @@ from pathlib import Path
 import numpy as np
 
 import safeio
+from planner.cli import bounds as B
+from planner.errors import SettingsError
 from strokes.api import default_mode, load
+from strokes.brush import DEFAULT_BRUSH
 from strokes.errors import StrokesError
 from strokes.io import atomic_write_bytes, write_strokes_json
 from strokes.modes import MODES
@@ -66,28 +69,56 @@ def add_parser(subparsers: argparse._SubParsersAction) -> None:  # type: ignore[
         type=int,
         default=None,
         metavar="K",
-        help="print cell TOML [[pots]] for K paint colours that suit the picture, and exit",
+        help=f"print cell TOML [[pots]] for K paint colours that suit the picture ({B.COLORS}), "
+        "and exit",
     )
     p.add_argument("--mode", choices=sorted(MODES), default=None, help="stroke mode")
-    p.add_argument("--canvas", default="A4", help="canvas size (default A4 landscape)")
-    p.add_argument("--margin", default="10mm", help="free border on each side (default 10mm)")
-    p.add_argument("--colors", type=int, default=4, metavar="K", help="paint colours (default 4)")
     p.add_argument(
-        "--spacing", default=None, help="hatch spacing at full darkness (default 2x width)"
+        "--canvas",
+        default="A4",
+        help=f"canvas size, each side {B.CANVAS_SIDE} (default A4 landscape)",
+    )
+    p.add_argument(
+        "--margin",
+        default="10mm",
+        help="free border on each side, 0 to under half the short side (default 10mm)",
+    )
+    p.add_argument(
+        "--colors", type=int, default=4, metavar="K", help=f"paint colours, {B.COLORS} (default 4)"
+    )
+    p.add_argument(
+        "--spacing",
+        default=None,
+        help=f"hatch spacing at full darkness, up to {B.SPACING.show(B.SPACING.hi)} "
+        "(default 2x width)",
     )
     p.add_argument(
         "--width",
         default=None,
-        help="brush width (default 2mm; svg: its own; paint: finest of 4w, 2w, w, default 4mm)",
+        help=f"brush width, {_WIDTHS} (default 2mm; svg: its own; paint: finest of 4w, 2w, w, "
+        "default 4mm)",
     )
-    p.add_argument("--angle", default="45deg", help="hatch angle (default 45deg)")
-    p.add_argument("--step", default="1mm", help="resampling step along strokes (default 1mm)")
-    p.add_argument("--max-length", default="250mm", help="longest stroke per paint dip, or 'none'")
+    p.add_argument("--angle", default="45deg", help=f"hatch angle, {B.ANGLE} (default 45deg)")
+    p.add_argument(
+        "--step",
+        default="1mm",
+        help=f"resampling step along strokes, {B.STEP}, or 0: the simplified vertices "
+        "(default 1mm)",
+    )
+    p.add_argument(
+        "--max-length",
+        default="250mm",
+        help=f"longest stroke per paint dip, {B.MAX_LENGTH}, or 'none' (default 250mm)",
+    )
     p.add_argument("--no-fit", action="store_true", help="keep an SVG's physical size")
     p.add_argument("--no-order", action="store_true", help="keep the mode's stroke order")
-    p.add_argument("--seed", type=int, default=0, help="random seed (paint mode)")
+    p.add_argument("--seed", type=int, default=0, help=f"random seed (paint mode), {B.SEED}")
     p.add_argument("--preview", default=None, metavar="PNG", help="also write a rendering")
     p.set_defaults(func=run)
+
+
+#: the widths the default brush paints (strokes.brush.DEFAULT_BRUSH)
+_WIDTHS = B.Range(DEFAULT_BRUSH.min_width, DEFAULT_BRUSH.max_width, "mm", B.MM)
 
 
 def _check_writable(path: Path) -> None:
@@ -118,22 +149,32 @@ def run(args: argparse.Namespace) -> int:
     """Run ``paintplan strokes``; returns the exit code (0, or 2 on a user mistake)."""
     try:
         if args.suggest_pots is not None:
-            return _suggest(args.input, args.suggest_pots)
+            return _suggest(args.input, B.integer("--suggest-pots", args.suggest_pots, B.COLORS))
         if not args.output:
             return _error("the following arguments are required: -o/--output")
         t0 = time.perf_counter()
         palette = DEFAULT_POTS if args.palette is None else parse_palette(args.palette)
         canvas = parse_canvas(args.canvas)
+        for side in canvas:
+            B.CANVAS_SIDE.check("--canvas", side)
         margin = parse_length(args.margin)
-        width = None if args.width is None else parse_length(args.width)
-        spacing = None if args.spacing is None else parse_length(args.spacing)
-        angle = parse_angle(args.angle)
-        step = parse_length(args.step)
-        max_length = (
-            None if str(args.max_length).lower() == "none" else parse_length(args.max_length)
-        )
         if not math.isfinite(margin) or margin < 0:
             return _error(f"margin must not be negative: {args.margin}")
+        width = None if args.width is None else _WIDTHS.check("--width", parse_length(args.width))
+        spacing = None if args.spacing is None else parse_length(args.spacing)
+        if spacing is not None:
+            B.SPACING.check("--spacing", spacing)
+        angle = B.ANGLE.check("--angle", parse_angle(args.angle))
+        step = 0.0 if str(args.step).strip() == "0" else parse_length(args.step)
+        if step != 0:
+            B.STEP.check("--step", step)
+        max_length = (
+            None
+            if str(args.max_length).lower() == "none"
+            else B.MAX_LENGTH.check("--max-length", parse_length(args.max_length))
+        )
+        B.integer("--colors", args.colors, B.COLORS)
+        B.integer("--seed", args.seed, B.SEED)
         output = Path(args.output)
         if not output.parent.is_dir():
             return _error(f"output folder does not exist: {output.parent}")
@@ -186,7 +227,7 @@ def run(args: argparse.Namespace) -> int:
             t2 - t1,
             time.perf_counter() - t2,
         )
-    except StrokesError as error:
+    except (StrokesError, SettingsError) as error:
         return _error(str(error))
     except OSError as error:  # e.g. output not writable
         return _error(

@@ -192,10 +192,10 @@ def test_force_replaces_a_plan_folder(tmp_path: Path) -> None:
     out = tmp_path / "out"
     out.mkdir()
     (out / "plan.json").write_text('{"format": "paintplan.plan/1"}')
-    (out / "old.txt").write_text("old")
+    (out / "program_007.mod").write_text("old")  # a part of an older, longer plan
     assert main(["-q", "plan", str(src), "-o", str(out)]) == 2
     assert main(["-q", "plan", str(src), "-o", str(out), "--force"]) == 0
-    assert not (out / "old.txt").exists() and (out / "trajectory.csv").exists()
+    assert not (out / "program_007.mod").exists() and (out / "trajectory.csv").exists()
 
 
 def _template(outdir: Path) -> PlanJob:
@@ -279,11 +279,11 @@ def test_motion_options_reach_the_timing_in_si(tmp_path: Path) -> None:
 @pytest.mark.parametrize(
     ("option", "value", "says"),
     [
-        ("--contact-zone", "-1mm", "--contact-zone: must be positive"),
-        ("--contact-speed", "0mm/s", "--contact-speed: must be positive"),
+        ("--contact-zone", "-1mm", "--contact-zone: must be 0.5 mm to 15 mm, got -1 mm"),
+        ("--contact-speed", "0mm/s", "--contact-speed: must be 5 mm/s to 250 mm/s"),
         ("--tcp-accel", "2m/s", "--tcp-accel: expected a value like 2m/s^2"),
         ("--paint-speed", "2m/s^2", "--paint-speed: expected a value like 50mm/s"),
-        ("--stop-angle", "0deg", "stop_angle"),
+        ("--stop-angle", "0deg", "--stop-angle: must be 1 deg to 180 deg"),
     ],
 )
 def test_bad_motion_option_is_one_line_exit_2(

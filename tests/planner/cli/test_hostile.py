@@ -273,7 +273,7 @@ def test_an_svg_of_more_shapes_than_supported_is_refused_before_parsing(
 @pytest.mark.parametrize(
     ("extra", "cell_text", "words"),
     [
-        (["--tilt", "90deg"], None, "at most 30 deg"),
+        (["--tilt", "90deg"], None, "--tilt: must be 0.5 deg to 30 deg"),
         (["--mode", "hatch", "--spacing", "0.001mm"], None, "far below the line width"),
         ([], "payload_mass = 1000.0\n", "carries at most 3 kg"),
         (["--preset", "easel"], 'preset = "table"\n', "give one or the other"),
