@@ -116,8 +116,12 @@ def _to_rgb_float(image: Image.Image) -> FloatImage:
         grey = np.clip(data / top, 0.0, 1.0).astype(np.float32)
         return np.repeat(grey[:, :, None], 3, axis=2)
     if mode == "F":
-        data = np.nan_to_num(np.asarray(image, dtype=np.float64), nan=1.0)
-        top = 1.0 if data.max(initial=0) <= 1.0 else 255.0
+        data = np.asarray(image, dtype=np.float64)
+        finite = data[np.isfinite(data)]
+        peak = float(finite.max(initial=0.0))
+        # the scale from the finite pixels: one inf pixel must not turn the picture dark
+        top = 1.0 if peak <= 1.0 else 255.0 if peak <= 255.0 else 65535.0
+        data = np.nan_to_num(data, nan=top, posinf=top, neginf=0.0)  # nan: the paper
         grey = np.clip(data / top, 0.0, 1.0).astype(np.float32)
         return np.repeat(grey[:, :, None], 3, axis=2)
     has_alpha = mode in ("RGBA", "LA", "PA", "La", "RGBa") or "transparency" in image.info

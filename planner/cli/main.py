@@ -41,14 +41,25 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
+class _Formatter(logging.Formatter):
+    """Our packages' warnings as the CLI's own (``paintplan: warning: ...``); the rest (the
+    per-stage timing of -v, libraries' lines) as ``logger: message``."""
+
+    def format(self, record: logging.LogRecord) -> str:
+        ours = record.name.split(".")[0] in ("planner", "strokes", "robot", "safeio")
+        if ours and record.levelno == logging.WARNING:
+            return f"paintplan: warning: {record.getMessage()}"
+        return f"{record.name}: {record.getMessage()}"
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     """Entry point of the console script; returns the exit code (see planner.cli.common)."""
     parser = build_parser()
     args = parser.parse_args(argv)
     # -v: our packages' INFO lines (per-stage timing); libraries stay at WARNING.
-    logging.basicConfig(
-        level=logging.ERROR if args.quiet else logging.WARNING, format="%(name)s: %(message)s"
-    )
+    handler = logging.StreamHandler()
+    handler.setFormatter(_Formatter())
+    logging.basicConfig(level=logging.ERROR if args.quiet else logging.WARNING, handlers=[handler])
     if args.verbose:
         for name in ("planner", "strokes", "robot"):
             logging.getLogger(name).setLevel(logging.INFO)

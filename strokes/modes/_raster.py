@@ -13,10 +13,26 @@ __all__ = ["ink_threshold", "ink_mask", "is_line_art", "remove_small"]
 
 
 def ink_threshold(picture: Picture, threshold: float | None) -> float:
-    """Grey level below which a pixel is ink: the given one, else Otsu's on the picture."""
+    """Grey level below which a pixel is ink: the given one, else Otsu's split of the
+    picture, placed in the middle of the gap between the two classes.
+
+    skimage returns the centre of the last histogram bin of the dark class (256 bins over
+    the picture's range), so grey values in the upper half of that bin belong to the dark
+    class but lie above the threshold: a grey of 30 next to one of 10 on white fell on the
+    wrong side of ``grey < t``. The class boundary is the bin's upper edge; the threshold
+    returned is midway between the darkest grey above it and the lightest below.
+    """
     if threshold is not None:
         return float(threshold)
-    return float(filters.threshold_otsu(np.asarray(picture.grey)))
+    grey = np.asarray(picture.grey, dtype=np.float64)
+    nbins = 256
+    centre = float(filters.threshold_otsu(grey, nbins=nbins))
+    lo, hi = float(grey.min()), float(grey.max())
+    edge = centre + (hi - lo) / nbins / 2
+    dark, light = grey[grey < edge], grey[grey >= edge]
+    if not dark.size or not light.size:
+        return edge
+    return (float(dark.max()) + float(light.min())) / 2
 
 
 def remove_small(mask: NDArray[np.bool_], min_area: float) -> NDArray[np.bool_]:
