@@ -264,3 +264,185 @@ def test_fuzz_strokes_json(tmp_path: Path, capsys: pytest.CaptureFixture[str], t
     work = _fresh(tmp_path)
     (work / "s.json").write_text(text)
     _run(work, ["plan", str(work / "s.json"), "-o", str(work / "out")], work / "out", capsys)
+
+
+# ---------------------------------------------------------------------------------------------
+# Issue 23: inputs that are no regular file, <use> expansion, deep documents, option bounds
+
+
+@FUZZ
+@given(
+    what=st.sampled_from(["in.png", "in.svg", "s.json", "cell.toml"]),
+    kind=st.sampled_from(["fifo", "zero", "null", "dir"]),
+)
+def test_fuzz_inputs_that_are_no_regular_file(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str], what: str, kind: str
+) -> None:
+    """Every input the tool reads is refused at once when it is no regular file (main: a
+    FIFO blocked for ever, /dev/zero grew past 8 GB)."""
+    import os
+    import signal
+
+    work = _fresh(tmp_path)
+    path = work / what
+    if kind == "fifo":
+        os.mkfifo(path)
+    elif kind == "dir":
+        path.mkdir()
+    else:
+        path.symlink_to(f"/dev/{kind}")
+    (work / "ok.json").write_text(json.dumps(STROKES))
+    if what == "cell.toml":
+        argv = ["plan", str(work / "ok.json"), "--config", str(path), "-o", str(work / "out")]
+    else:
+        argv = ["plan", str(path), "-o", str(work / "out")]
+    from tests.planner.cli.test_hostile_inputs import _blocked
+
+    old = signal.signal(signal.SIGALRM, _blocked)  # a read that blocks fails, never hangs
+    signal.setitimer(signal.ITIMER_REAL, 10, 1)
+    try:
+        _run(work, argv, work / "out", capsys)
+    finally:
+        signal.setitimer(signal.ITIMER_REAL, 0)
+        signal.signal(signal.SIGALRM, old)
+
+
+@FUZZ
+@given(depth=st.integers(1, 40), fan=st.integers(1, 4), shapes=st.integers(1, 3))
+def test_fuzz_svg_use_expansion(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str], depth: int, fan: int, shapes: int
+) -> None:
+    """Nested <use> of <use>: planned when the expansion is small, refused at once when it
+    passes the 20,000-shape limit (main: exponential expansion, 8 GB)."""
+    from strokes.svg import MAX_SVG_SHAPES
+
+    body = ["<defs>", '<g id="u0">']
+    body += [f'<path d="M {i} 1 L {i + 5} 6" stroke="black"/>' for i in range(shapes)]
+    body.append("</g>")
+    for i in range(1, depth + 1):
+        uses = "".join(f'<use xlink:href="#u{i - 1}" x="{k * 0.01}"/>' for k in range(fan))
+        body.append(f'<g id="u{i}">{uses}</g>')
+    body.append(f'</defs><use xlink:href="#u{depth}"/>')
+    svg = SVG.replace(b"<path", b"".join(b.encode() for b in body) + b"<path", 1).replace(
+        b"<svg ", b'<svg xmlns:xlink="http://www.w3.org/1999/xlink" ', 1
+    )
+    work = _fresh(tmp_path)
+    (work / "in.svg").write_bytes(svg)
+    code = main(["-q", "strokes", str(work / "in.svg"), "-o", str(work / "s.json")])
+    err = capsys.readouterr().err
+    if shapes * fan**depth + 2 > MAX_SVG_SHAPES:
+        assert code == 2 and "with every <use> expanded" in err, err
+        assert not (work / "s.json").exists()
+    else:
+        assert code in (0, 3), err
+
+
+DEEP = st.integers(900, 120_000)
+
+
+@FUZZ
+@given(depth=DEEP, where=st.sampled_from(["strokes.json", "plan.json", "cell.toml"]))
+@example(depth=100_000, where="strokes.json")
+@example(depth=100_000, where="cell.toml")
+def test_fuzz_deep_documents(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str], depth: int, where: str
+) -> None:
+    """Nesting beyond the parsers' recursion, in every document the tool parses (main:
+    RecursionError, exit 4)."""
+    work = _fresh(tmp_path)
+    deep = "[" * depth + "]" * depth
+    if where == "cell.toml":
+        (work / "cell.toml").write_text(f"x = {deep}\n")
+        (work / "s.json").write_text(json.dumps(STROKES))
+        argv = ["plan", str(work / "s.json"), "--config", str(work / "cell.toml")]
+        _run(work, [*argv, "-o", str(work / "out")], work / "out", capsys)
+    elif where == "strokes.json":
+        (work / "s.json").write_text(json.dumps({**STROKES, "strokes": json.loads("[]")})[:-1]
+                                     + f", \"x\": {deep}}}")  # fmt: skip
+        _run(work, ["plan", str(work / "s.json"), "-o", str(work / "out")], work / "out", capsys)
+    else:
+        plan = work / "P"
+        plan.mkdir()
+        (plan / "plan.json").write_text(f'{{"format": "paintplan.plan/1", "x": {deep}}}')
+        code = main(["-q", "check", str(plan)])
+        err = capsys.readouterr().err
+        assert code == 2 and err.startswith("paintplan: error:") and err.count("\n") == 1, err
+
+
+#: (option, a value beyond its range) for plan's, strokes' and check's numeric options
+BEYOND = {
+    "plan": [
+        ("--paint-speed", ["1um/s", "100m/s", "0mm/s", "-5mm/s", "1e300m/s"]),
+        ("--tolerance", ["1m", "0.001mm", "0mm", "-1mm"]),
+        ("--tilt", ["0deg", "31deg", "-5deg", "1e6deg"]),
+        ("--contact-speed", ["1um/s", "10m/s"]),
+        ("--contact-zone", ["0mm", "1m", "-3mm"]),
+        ("--tcp-accel", ["0m/s^2", "1e6m/s^2"]),
+        ("--stop-angle", ["0deg", "200deg"]),
+        ("--margin", ["1m", "-1mm"]),
+        ("--width", ["0.1mm", "1m"]),
+        ("--angle", ["1e9deg"]),
+        ("--spacing", ["1m"]),
+        ("--colors", ["0", "100000", "-3"]),
+    ],
+    "strokes": [
+        ("--step", ["0.00001mm", "1m", "-1mm"]),
+        ("--max-length", ["0.001mm", "0mm", "1e9m"]),
+        ("--canvas", ["100000x100000m", "1x1mm"]),
+        ("--colors", ["0", "1000000"]),
+        ("--seed", ["-1", "99999999999"]),
+        ("--suggest-pots", ["0", "1000000"]),
+        ("--spacing", ["1m"]),
+        ("--width", ["100mm"]),
+    ],
+    "check": [
+        ("--clearance", ["-1m", "1m"]),
+        ("--tolerance", ["1m", "0mm"]),
+        ("--tilt", ["90deg", "0deg"]),
+        ("--max-violations", ["-1", "99999999"]),
+    ],
+    "batch": [("--jobs", ["0", "100000"])],
+}
+CASES = [(cmd, opt, v) for cmd, opts in BEYOND.items() for opt, values in opts for v in values]
+
+
+@pytest.mark.parametrize("case", CASES, ids=["{} {}={}".format(*c) for c in CASES])
+def test_fuzz_option_bounds(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str], case: tuple[str, str, str]
+) -> None:
+    """A value beyond an option's range is one line naming the option, exit 2, before any
+    work (main: ``--paint-speed 100m/s`` wrote ``vPaint := [100000,...]``, ``--step
+    0.00001mm`` never ended, ``check --clearance=-1m`` passed; every case, not a sample)."""
+    from planner.pipeline import demo_input
+
+    command, option, value = case
+    work = _fresh(tmp_path)
+    (work / "s.json").write_text(json.dumps(STROKES))
+    argv = {
+        "plan": ["plan", str(work / "s.json"), "-o", str(work / "out")],
+        "batch": ["batch", str(work / "s.json"), "-o", str(work / "out")],
+        "strokes": ["strokes", str(demo_input()), "-o", str(work / "out")],
+        "check": ["check", str(work / "no-such-plan")],
+    }[command]
+    code = main(["-q", *argv, f"{option}={value}"])
+    err = capsys.readouterr().err
+    assert code == 2 and err.startswith(f"paintplan: error: {option}: must be"), err
+    assert err.count("\n") == 1 and not (work / "out").exists()
+    assert option in (a.split("=")[0] for a in _help(command))
+
+
+def _help(command: str) -> list[str]:
+    """The options whose help states a range ("... to ...") in ``paintplan COMMAND -h``."""
+    import contextlib
+    import io as _io
+
+    buffer = _io.StringIO()
+    with contextlib.redirect_stdout(buffer), contextlib.suppress(SystemExit):
+        main([command, "-h"])
+    text = " ".join(buffer.getvalue().split())
+    found = []
+    for chunk in text.split(" --")[1:]:
+        name, _, rest = chunk.partition(" ")
+        if " to " in rest.split(" --")[0]:
+            found.append("--" + name.split("=")[0])
+    return found
