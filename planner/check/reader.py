@@ -17,7 +17,6 @@ import numpy as np
 
 import safeio
 from planner.errors import PlanFormatError
-from planner.io.limits import MAX_CSV_BYTES, MAX_PLAN_BYTES
 from planner.types import SkippedPart, Trajectory
 from strokes.types import Stroke
 
@@ -28,6 +27,10 @@ _COLUMNS = (
     ["t"] + [f"{name}{i}" for name in ("q", "qd", "qdd", "tau") for i in range(1, 7)] + ["stroke"]
 )
 _REQUIRED = ("format", "robot", "tool", "canvas", "strokes", "cell")
+#: the largest plan.json and trajectory.csv read [bytes]: the checker's own (it imports
+#: nothing of planner.io), the writer's limits of planner.io.limits
+MAX_PLAN_BYTES = 200_000_000
+MAX_CSV_BYTES = 2_000_000_000
 
 
 def read_plan(path: str | os.PathLike[str]) -> dict[str, Any]:
