@@ -97,6 +97,21 @@ def add_job_options(p: argparse.ArgumentParser) -> None:
         "the arm keeps along the whole canvas (0.78 m/s on the table cell, 0.17 m/s on the "
         "easel) (default 50mm/s)",
     )
+    _add_motion_options(p)
+    p.add_argument(
+        "--rapid",
+        choices=["cartesian", "joint"],
+        default="cartesian",
+        help="RAPID program: MoveL robtargets (default) or timed MoveAbsJ",
+    )
+    p.add_argument(
+        "--refine", action="store_true", help="also smooth strokes with the casadi/ipopt NLP"
+    )
+    p.add_argument("--force", action="store_true", help="replace an existing output folder")
+
+
+def _add_motion_options(p: argparse.ArgumentParser) -> None:
+    """The continuous timing's options (a group of their own in --help)."""
     m = p.add_argument_group("motion (the continuous timing)")
     m.add_argument(
         "--contact-zone",
@@ -127,16 +142,6 @@ def add_job_options(p: argparse.ArgumentParser) -> None:
         default="rest",
         help="the brush lands and lifts off at rest (default) or moving",
     )
-    p.add_argument(
-        "--rapid",
-        choices=["cartesian", "joint"],
-        default="cartesian",
-        help="RAPID program: MoveL robtargets (default) or timed MoveAbsJ",
-    )
-    p.add_argument(
-        "--refine", action="store_true", help="also smooth strokes with the casadi/ipopt NLP"
-    )
-    p.add_argument("--force", action="store_true", help="replace an existing output folder")
 
 
 def job_from_args(args: argparse.Namespace, input_path: Path | None, out: Path) -> PlanJob:

@@ -117,6 +117,38 @@ def add_parser(subparsers: argparse._SubParsersAction) -> None:  # type: ignore[
     p.set_defaults(func=run)
 
 
+def _options(
+    args: argparse.Namespace,
+) -> tuple[tuple[float, float], float, float | None, float | None, float, float, float | None]:
+    """(canvas, margin, width, spacing, angle, step, max_length) in SI, each in its range.
+
+    Raises:
+        SettingsError, UnitsError: a value that does not parse or lies outside its range.
+    """
+    canvas = parse_canvas(args.canvas)
+    for side in canvas:
+        B.CANVAS_SIDE.check("--canvas", side)
+    margin = parse_length(args.margin)
+    if not math.isfinite(margin) or margin < 0:
+        raise SettingsError(f"--margin: must not be negative, got {args.margin}")
+    width = None if args.width is None else _WIDTHS.check("--width", parse_length(args.width))
+    spacing = None if args.spacing is None else parse_length(args.spacing)
+    if spacing is not None:
+        B.SPACING.check("--spacing", spacing)
+    angle = B.ANGLE.check("--angle", parse_angle(args.angle))
+    step = 0.0 if str(args.step).strip() == "0" else parse_length(args.step)
+    if step != 0:
+        B.STEP.check("--step", step)
+    max_length = (
+        None
+        if str(args.max_length).lower() == "none"
+        else B.MAX_LENGTH.check("--max-length", parse_length(args.max_length))
+    )
+    B.integer("--colors", args.colors, B.COLORS)
+    B.integer("--seed", args.seed, B.SEED)
+    return canvas, margin, width, spacing, angle, step, max_length
+
+
 #: the widths the default brush paints (strokes.brush.DEFAULT_BRUSH)
 _WIDTHS = B.Range(DEFAULT_BRUSH.min_width, DEFAULT_BRUSH.max_width, "mm", B.MM)
 
@@ -154,27 +186,7 @@ def run(args: argparse.Namespace) -> int:
             return _error("the following arguments are required: -o/--output")
         t0 = time.perf_counter()
         palette = DEFAULT_POTS if args.palette is None else parse_palette(args.palette)
-        canvas = parse_canvas(args.canvas)
-        for side in canvas:
-            B.CANVAS_SIDE.check("--canvas", side)
-        margin = parse_length(args.margin)
-        if not math.isfinite(margin) or margin < 0:
-            return _error(f"margin must not be negative: {args.margin}")
-        width = None if args.width is None else _WIDTHS.check("--width", parse_length(args.width))
-        spacing = None if args.spacing is None else parse_length(args.spacing)
-        if spacing is not None:
-            B.SPACING.check("--spacing", spacing)
-        angle = B.ANGLE.check("--angle", parse_angle(args.angle))
-        step = 0.0 if str(args.step).strip() == "0" else parse_length(args.step)
-        if step != 0:
-            B.STEP.check("--step", step)
-        max_length = (
-            None
-            if str(args.max_length).lower() == "none"
-            else B.MAX_LENGTH.check("--max-length", parse_length(args.max_length))
-        )
-        B.integer("--colors", args.colors, B.COLORS)
-        B.integer("--seed", args.seed, B.SEED)
+        canvas, margin, width, spacing, angle, step, max_length = _options(args)
         output = Path(args.output)
         if not output.parent.is_dir():
             return _error(f"output folder does not exist: {output.parent}")
