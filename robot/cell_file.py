@@ -6,18 +6,24 @@ checked for reach (:func:`robot.reach.check_cell_reachable`) unless asked not to
 
 from __future__ import annotations
 
+import logging
 import math
-import tomllib
 from dataclasses import fields, replace
 from importlib import resources
 from pathlib import Path
 from typing import Any
 
+import safeio
 from robot.calibration_file import parse_brush_model, parse_calibration, parse_surface
 from robot.cell import PRESETS, Box, Canvas, Cell, Pot
 from robot.errors import ConfigError
 from robot.reach import check_cell_reachable
 from robot.tool import Brush
+
+log = logging.getLogger(__name__)
+
+#: largest cell file read [bytes] (the bundled one, every key explained, is 2 kB)
+MAX_CELL_BYTES = 1_000_000
 
 
 def _check_keys(section: str, data: dict[str, Any], allowed: set[str]) -> None:
@@ -164,11 +170,18 @@ def cell_from_dict(data: dict[str, Any], check_reach: bool = True) -> Cell:
     if "obstacles" in data:
         updates["obstacles"] = _parse_obstacles(data["obstacles"])
     updates.update(_calibrated(data, updates.get("canvas", cell.canvas)))
-    if set(updates) - {"name"} and "name" not in updates:
-        # A preset changed is another cell: keep the preset's name for the preset itself, so
-        # that `paintplan check` holds a plan named after a preset to that preset's scene.
-        updates["name"] = f"{cell.name}-custom"
     cell = replace(cell, **updates)
+    # A preset changed is another cell: a preset's name is kept for the preset itself, so
+    # that `paintplan check` holds a plan named after a preset to that preset's scene (and a
+    # batch resume, which compares the cells' contents, sees a changed cell).
+    if cell.name in PRESETS and cell != PRESETS[cell.name]():
+        if "name" in updates:
+            log.warning(
+                "cell %r differs from the built-in preset of that name: planned as %r",
+                cell.name,
+                f"{cell.name}-custom",
+            )
+        cell = replace(cell, name=f"{cell.name}-custom")
     if check_reach:
         check_cell_reachable(cell)
     return cell
@@ -194,15 +207,17 @@ def load_cell(
         return _preset(preset or "table")
     p = Path(path)
     try:
-        text = p.read_text(encoding="utf-8")
+        text = safeio.read_text(p, MAX_CELL_BYTES, "cell file")
+    except safeio.RefusedFileError as exc:
+        raise ConfigError(str(p), str(exc.strerror)) from None
     except OSError as exc:
         raise ConfigError(str(p), f"cannot read cell file ({exc.strerror})") from None
     except UnicodeDecodeError:
         raise ConfigError(str(p), "not a UTF-8 text file (a cell file is TOML)") from None
     try:
-        data = tomllib.loads(text)
-    except tomllib.TOMLDecodeError as exc:
-        raise ConfigError(str(p), f"invalid TOML: {exc}") from None
+        data = safeio.parse_toml(text)
+    except safeio.DocumentError as exc:
+        raise ConfigError(str(p), str(exc)) from None
     if preset is not None:
         named = data.setdefault("preset", preset)
         if named != preset:  # one would be silently ignored

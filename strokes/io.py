@@ -7,10 +7,20 @@ import os
 import tempfile
 from pathlib import Path
 
+import safeio
+
 from .errors import FormatError, InputError
 from .types import Drawing
 
-__all__ = ["read_strokes_json", "write_strokes_json", "atomic_write_bytes"]
+__all__ = [
+    "read_strokes_json",
+    "write_strokes_json",
+    "atomic_write_bytes",
+    "MAX_STROKES_JSON_BYTES",
+]
+
+#: largest strokes.json read [bytes]: ten times the 10,000 strokes of 250 points a plan takes
+MAX_STROKES_JSON_BYTES = 200_000_000
 
 log = logging.getLogger(__name__)
 
@@ -26,9 +36,21 @@ _FILE_MODE = _umask_mode()
 
 def atomic_write_bytes(path: str | Path, data: bytes) -> Path:
     """Write ``data`` to ``path`` through a temporary file in the same folder and
-    :func:`os.replace`, so that readers never see a partial file."""
+    :func:`os.replace`, so that readers never see a partial file.
+
+    Raises:
+        safeio.RefusedFileError: ``path`` exists and is not a regular file (a device node,
+            a FIFO: never replaced).
+        OSError: cannot be written; named after ``path``, never after the temporary.
+    """
     target = Path(path)
-    fd, tmp = tempfile.mkstemp(prefix=f".{target.name}.", suffix=".tmp", dir=target.parent or ".")
+    safeio.check_output_file(target)
+    try:
+        fd, tmp = tempfile.mkstemp(
+            prefix=f".{target.name}.", suffix=".tmp", dir=target.parent or "."
+        )
+    except OSError as exc:
+        raise OSError(exc.errno, exc.strerror or str(exc), str(target)) from None
     try:
         with os.fdopen(fd, "wb") as handle:
             handle.write(data)
@@ -36,6 +58,9 @@ def atomic_write_bytes(path: str | Path, data: bytes) -> Path:
             os.fsync(handle.fileno())
         os.chmod(tmp, _FILE_MODE)  # mkstemp makes it 0600; give the usual umask mode
         os.replace(tmp, target)
+    except OSError as exc:
+        Path(tmp).unlink(missing_ok=True)
+        raise OSError(exc.errno, exc.strerror or str(exc), str(target)) from None
     except BaseException:
         Path(tmp).unlink(missing_ok=True)
         raise
@@ -57,9 +82,9 @@ def read_strokes_json(path: str | Path) -> Drawing:
         FormatError: it is not a valid strokes document.
     """
     try:
-        data = Path(path).read_bytes()
+        data = safeio.read_bytes(path, MAX_STROKES_JSON_BYTES, "strokes.json")
     except OSError as error:
-        raise InputError(f"cannot read: {error.strerror or error}", path) from error
+        raise InputError(safeio.read_error(error), path) from error
     try:
         return Drawing.from_json(data)
     except FormatError as error:
