@@ -199,6 +199,27 @@ def _calibrated(data: dict[str, Any], canvas: Canvas) -> dict[str, Any]:
     return out
 
 
+def read_cell_file(path: Path) -> tuple[str, dict[str, Any]]:
+    """A cell file's text and its TOML table, read as every input is (a regular file of at
+    most ``MAX_CELL_BYTES``, UTF-8, TOML within ``safeio``'s nesting and number limits).
+
+    Raises:
+        ConfigError: naming the file and what is wrong with it.
+    """
+    try:
+        text = safeio.read_text(path, MAX_CELL_BYTES, "cell file")
+    except safeio.RefusedFileError as exc:
+        raise ConfigError(str(path), str(exc.strerror)) from None
+    except OSError as exc:
+        raise ConfigError(str(path), f"cannot read cell file ({exc.strerror})") from None
+    except UnicodeDecodeError:
+        raise ConfigError(str(path), "not a UTF-8 text file (a cell file is TOML)") from None
+    try:
+        return text, safeio.parse_toml(text)
+    except safeio.DocumentError as exc:
+        raise ConfigError(str(path), str(exc)) from None
+
+
 def load_cell(
     path: str | Path | None = None, preset: str | None = None, check_reach: bool = True
 ) -> Cell:
@@ -206,18 +227,7 @@ def load_cell(
     if path is None:
         return _preset(preset or "table")
     p = Path(path)
-    try:
-        text = safeio.read_text(p, MAX_CELL_BYTES, "cell file")
-    except safeio.RefusedFileError as exc:
-        raise ConfigError(str(p), str(exc.strerror)) from None
-    except OSError as exc:
-        raise ConfigError(str(p), f"cannot read cell file ({exc.strerror})") from None
-    except UnicodeDecodeError:
-        raise ConfigError(str(p), "not a UTF-8 text file (a cell file is TOML)") from None
-    try:
-        data = safeio.parse_toml(text)
-    except safeio.DocumentError as exc:
-        raise ConfigError(str(p), str(exc)) from None
+    _, data = read_cell_file(p)
     if preset is not None:
         named = data.setdefault("preset", preset)
         if named != preset:  # one would be silently ignored

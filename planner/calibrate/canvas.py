@@ -27,6 +27,7 @@ import numpy as np
 from scipy.optimize import least_squares
 from scipy.spatial.transform import Rotation
 
+import safeio
 from planner.calibrate.errors import CalibrationError
 from robot import irb120
 from robot.surface import MAX_DEGREE, CanvasSurface, basis, monomials
@@ -135,10 +136,9 @@ def read_points(path: Path) -> CanvasPoints:
             is not a finite number, fewer than three or more than :data:`MAX_POINTS` rows.
     """
     try:
-        size = path.stat().st_size
-        if size > MAX_FILE_BYTES:
-            raise CalibrationError(f"{path}: {size:,} bytes, more than a points file holds")
-        text = path.read_bytes().decode("utf-8-sig")
+        text = safeio.read_bytes(path, MAX_FILE_BYTES, "points file").decode("utf-8-sig")
+    except safeio.RefusedFileError as exc:
+        raise CalibrationError(f"{path}: {exc.strerror}") from None
     except OSError as exc:
         raise CalibrationError(f"{path}: cannot read ({exc.strerror})") from None
     except UnicodeDecodeError:

@@ -23,7 +23,7 @@ from planner.calibrate.errors import CalibrationError
 from planner.job import file_hash
 from robot.calibration import CalibrationRecord
 from robot.cell import Cell
-from robot.cell_file import cell_from_dict, default_cell_toml
+from robot.cell_file import cell_from_dict, default_cell_toml, read_cell_file
 from robot.errors import ConfigError
 from strokes.io import atomic_write_bytes
 
@@ -31,8 +31,6 @@ from strokes.io import atomic_write_bytes
 #: far corner of an A4 canvas), far below any touch; the file stays readable.
 ORIGIN_DECIMALS = 7
 ANGLE_DECIMALS = 6
-#: Largest cell file read [bytes].
-MAX_CELL_BYTES = 1_000_000
 
 
 def read_base(config: Path | None) -> tuple[str, Cell]:
@@ -40,25 +38,12 @@ def read_base(config: Path | None) -> tuple[str, Cell]:
     and its cell (without the reach check: the calibration moves the canvas).
 
     Raises:
-        CalibrationError: unreadable or not a cell file; ConfigError for a bad key.
+        ConfigError: unreadable or not a cell file, or a bad key.
     """
     if config is None:
         text = default_cell_toml()
-    else:
-        try:
-            if config.stat().st_size > MAX_CELL_BYTES:
-                raise CalibrationError(f"{config}: larger than a cell file")
-            text = config.read_text(encoding="utf-8")
-        except OSError as exc:
-            raise CalibrationError(f"{config}: cannot read cell file ({exc.strerror})") from None
-        except UnicodeDecodeError:
-            raise CalibrationError(
-                f"{config}: not a UTF-8 text file (a cell file is TOML)"
-            ) from None
-    try:
-        data = tomllib.loads(text)
-    except tomllib.TOMLDecodeError as exc:
-        raise CalibrationError(f"{config}: invalid TOML: {exc}") from None
+        return text, cell_from_dict(tomllib.loads(text), check_reach=False)
+    text, data = read_cell_file(config)
     return text, cell_from_dict(data, check_reach=False)
 
 

@@ -61,8 +61,10 @@ class BrushCalibration:
 
 def _own_name(base: Cell) -> dict[str, str]:
     """A name for the calibrated cell when the base is named after a preset (the checker
-    holds a cell with a preset's name to that preset)."""
-    return {"name": f"{base.name}-calibrated"} if base.name in PRESETS else {}
+    holds a cell with a preset's name to that preset; the loader names a changed preset
+    ``<preset>-custom``, :func:`robot.cell_file.cell_from_dict`)."""
+    preset = base.name.removesuffix("-custom")
+    return {"name": f"{preset}-calibrated"} if preset in PRESETS else {}
 
 
 def calibrate_canvas(
