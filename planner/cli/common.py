@@ -1,6 +1,6 @@
 """What every command shares: exit codes, the wording of errors, the progress bar.
 
-Exit codes (README "Exit codes"): 0 a complete, valid plan; 1 the plan failed validation;
+Exit codes (docs/usage.md): 0 a complete, valid plan; 1 the plan failed validation;
 2 bad input; 3 a valid plan with unpaintable parts; 4 an internal error (a bug); 5 the
 stream to the controller failed (``stream``); 130 stopped with Ctrl-C. The checking
 commands (``check``, ``simulate``) exit 1 when their verdict is negative.
