@@ -9,12 +9,14 @@ from __future__ import annotations
 
 import enum
 import hashlib
+import json
 import math
 from collections.abc import Callable, Mapping
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
 from typing import Any
 
+import safeio
 from planner.check import ValidationSettings
 from planner.errors import SettingsError
 from planner.retime import RetimeSettings
@@ -124,25 +126,41 @@ class PlanJob:
         return self.validation
 
     def record(self, source: Path) -> dict[str, Any]:
-        """The plan.json ``settings``: the input's name and sha256, the cell, every option
-        (and ``origin`` when set)."""
+        """The plan.json ``settings``: the input's name and sha256, the cell (its name and
+        the sha256 of its content, :func:`cell_hash`), every option, ``origin`` when set,
+        and (for a calibrated cell) ``calibration``: where its canvas and brush came from."""
         origin = {} if self.origin is None else {"origin": dict(self.origin)}
-        return {
+        settings: dict[str, Any] = {
             **origin,
             "input": str(source.name),
             "input_sha256": file_hash(source),
             "cell": self.cell.name,
+            "cell_sha256": cell_hash(self.cell),
+            "export": {"rapid": self.export.rapid},
             "strokes": asdict(self.strokes),
             "plan": self.plan.to_dict(),
             "retime": {k: v for k, v in asdict(self.retime).items() if _jsonable(v)},
             "validation": self.checks.to_dict(),
         }
+        if self.cell.calibration:
+            settings["calibration"] = {r.kind: r.to_dict() for r in self.cell.calibration}
+        return settings
+
+
+def cell_hash(cell: Cell) -> str:
+    """sha256 of the cell's content (its plan.json ``cell`` section as canonical JSON), hex:
+    two cells of the same name but another pot, canvas or brush differ."""
+    from planner.io.cell import cell_to_dict
+    from planner.io.jsonfile import plain
+
+    text = json.dumps(plain(cell_to_dict(cell)), sort_keys=True, separators=(",", ":"))
+    return hashlib.sha256(text.encode("utf-8")).hexdigest()
 
 
 def file_hash(path: Path) -> str:
     """sha256 of the file's bytes, hex."""
     h = hashlib.sha256()
-    with open(path, "rb") as f:
+    with safeio.open_regular(path) as f:
         for block in iter(lambda: f.read(1 << 20), b""):
             h.update(block)
     return h.hexdigest()

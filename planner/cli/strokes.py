@@ -8,15 +8,22 @@ parsed here and only here (see :mod:`strokes.units`). User mistakes print one li
 from __future__ import annotations
 
 import argparse
+import errno
 import logging
 import math
+import os
 import sys
+import tempfile
 import time
 from pathlib import Path
 
 import numpy as np
 
+import safeio
+from planner.cli import bounds as B
+from planner.errors import SettingsError
 from strokes.api import default_mode, load
+from strokes.brush import DEFAULT_BRUSH
 from strokes.errors import StrokesError
 from strokes.io import atomic_write_bytes, write_strokes_json
 from strokes.modes import MODES
@@ -62,28 +69,107 @@ def add_parser(subparsers: argparse._SubParsersAction) -> None:  # type: ignore[
         type=int,
         default=None,
         metavar="K",
-        help="print cell TOML [[pots]] for K paint colours that suit the picture, and exit",
+        help=f"print cell TOML [[pots]] for K paint colours that suit the picture ({B.COLORS}), "
+        "and exit",
     )
     p.add_argument("--mode", choices=sorted(MODES), default=None, help="stroke mode")
-    p.add_argument("--canvas", default="A4", help="canvas size (default A4 landscape)")
-    p.add_argument("--margin", default="10mm", help="free border on each side (default 10mm)")
-    p.add_argument("--colors", type=int, default=4, metavar="K", help="paint colours (default 4)")
     p.add_argument(
-        "--spacing", default=None, help="hatch spacing at full darkness (default 2x width)"
+        "--canvas",
+        default="A4",
+        help=f"canvas size, each side {B.CANVAS_SIDE} (default A4 landscape)",
+    )
+    p.add_argument(
+        "--margin",
+        default="10mm",
+        help="free border on each side, 0 to under half the short side (default 10mm)",
+    )
+    p.add_argument(
+        "--colors", type=int, default=4, metavar="K", help=f"paint colours, {B.COLORS} (default 4)"
+    )
+    p.add_argument(
+        "--spacing",
+        default=None,
+        help=f"hatch spacing at full darkness, up to {B.SPACING.show(B.SPACING.hi)} "
+        "(default 2x width)",
     )
     p.add_argument(
         "--width",
         default=None,
-        help="brush width (default 2mm; svg: its own; paint: finest of 4w, 2w, w, default 4mm)",
+        help=f"brush width, {_WIDTHS} (default 2mm; svg: its own; paint: finest of 4w, 2w, w, "
+        "default 4mm)",
     )
-    p.add_argument("--angle", default="45deg", help="hatch angle (default 45deg)")
-    p.add_argument("--step", default="1mm", help="resampling step along strokes (default 1mm)")
-    p.add_argument("--max-length", default="250mm", help="longest stroke per paint dip, or 'none'")
+    p.add_argument("--angle", default="45deg", help=f"hatch angle, {B.ANGLE} (default 45deg)")
+    p.add_argument(
+        "--step",
+        default="1mm",
+        help=f"resampling step along strokes, {B.STEP}, or 0: the simplified vertices "
+        "(default 1mm)",
+    )
+    p.add_argument(
+        "--max-length",
+        default="250mm",
+        help=f"longest stroke per paint dip, {B.MAX_LENGTH}, or 'none' (default 250mm)",
+    )
     p.add_argument("--no-fit", action="store_true", help="keep an SVG's physical size")
     p.add_argument("--no-order", action="store_true", help="keep the mode's stroke order")
-    p.add_argument("--seed", type=int, default=0, help="random seed (paint mode)")
+    p.add_argument("--seed", type=int, default=0, help=f"random seed (paint mode), {B.SEED}")
     p.add_argument("--preview", default=None, metavar="PNG", help="also write a rendering")
     p.set_defaults(func=run)
+
+
+def _options(
+    args: argparse.Namespace,
+) -> tuple[tuple[float, float], float, float | None, float | None, float, float, float | None]:
+    """(canvas, margin, width, spacing, angle, step, max_length) in SI, each in its range.
+
+    Raises:
+        SettingsError, UnitsError: a value that does not parse or lies outside its range.
+    """
+    canvas = parse_canvas(args.canvas)
+    for side in canvas:
+        B.CANVAS_SIDE.check("--canvas", side)
+    margin = parse_length(args.margin)
+    if not math.isfinite(margin) or margin < 0:
+        raise SettingsError(f"--margin: must not be negative, got {args.margin}")
+    width = None if args.width is None else _WIDTHS.check("--width", parse_length(args.width))
+    spacing = None if args.spacing is None else parse_length(args.spacing)
+    if spacing is not None:
+        B.SPACING.check("--spacing", spacing)
+    angle = B.ANGLE.check("--angle", parse_angle(args.angle))
+    step = 0.0 if str(args.step).strip() == "0" else parse_length(args.step)
+    if step != 0:
+        B.STEP.check("--step", step)
+    max_length = (
+        None
+        if str(args.max_length).lower() == "none"
+        else B.MAX_LENGTH.check("--max-length", parse_length(args.max_length))
+    )
+    B.integer("--colors", args.colors, B.COLORS)
+    B.integer("--seed", args.seed, B.SEED)
+    return canvas, margin, width, spacing, angle, step, max_length
+
+
+#: the widths the default brush paints (strokes.brush.DEFAULT_BRUSH)
+_WIDTHS = B.Range(DEFAULT_BRUSH.min_width, DEFAULT_BRUSH.max_width, "mm", B.MM)
+
+
+def _check_writable(path: Path) -> None:
+    """Before any work: ``path`` is a regular file or missing, and its folder takes a new
+    file (a probe file is made and removed: permission bits do not tell a read-only or
+    virtual file system such as ``/proc``).
+
+    Raises:
+        OSError: named after ``path``.
+    """
+    safeio.check_output_file(path)
+    if path.is_dir():
+        raise IsADirectoryError(errno.EISDIR, "is a folder, not a file", str(path))
+    try:
+        fd, probe = tempfile.mkstemp(prefix=".paintplan-probe-", dir=path.parent)
+    except OSError as exc:
+        raise OSError(exc.errno, f"cannot write it ({exc.strerror})", str(path)) from None
+    os.close(fd)
+    os.unlink(probe)
 
 
 def _error(message: str) -> int:
@@ -95,28 +181,21 @@ def run(args: argparse.Namespace) -> int:
     """Run ``paintplan strokes``; returns the exit code (0, or 2 on a user mistake)."""
     try:
         if args.suggest_pots is not None:
-            return _suggest(args.input, args.suggest_pots)
+            return _suggest(args.input, B.integer("--suggest-pots", args.suggest_pots, B.COLORS))
         if not args.output:
             return _error("the following arguments are required: -o/--output")
         t0 = time.perf_counter()
         palette = DEFAULT_POTS if args.palette is None else parse_palette(args.palette)
-        canvas = parse_canvas(args.canvas)
-        margin = parse_length(args.margin)
-        width = None if args.width is None else parse_length(args.width)
-        spacing = None if args.spacing is None else parse_length(args.spacing)
-        angle = parse_angle(args.angle)
-        step = parse_length(args.step)
-        max_length = (
-            None if str(args.max_length).lower() == "none" else parse_length(args.max_length)
-        )
-        if not math.isfinite(margin) or margin < 0:
-            return _error(f"margin must not be negative: {args.margin}")
+        canvas, margin, width, spacing, angle, step, max_length = _options(args)
         output = Path(args.output)
         if not output.parent.is_dir():
             return _error(f"output folder does not exist: {output.parent}")
         preview = None if args.preview is None else Path(args.preview)
         if preview is not None and not preview.parent.is_dir():
             return _error(f"preview folder does not exist: {preview.parent}")
+        for target in (output, preview):
+            if target is not None:
+                _check_writable(target)
         mode = args.mode or default_mode(args.input)
         drawing = load(
             args.input,
@@ -160,7 +239,7 @@ def run(args: argparse.Namespace) -> int:
             t2 - t1,
             time.perf_counter() - t2,
         )
-    except StrokesError as error:
+    except (StrokesError, SettingsError) as error:
         return _error(str(error))
     except OSError as error:  # e.g. output not writable
         return _error(

@@ -12,7 +12,9 @@ from dataclasses import fields
 from typing import Any
 
 from planner.errors import PlanFormatError
+from robot.calibration import surface_table
 from robot.cell import Box, Canvas, Cell, Pot
+from robot.surface import CanvasSurface
 from robot.tool import Brush
 
 __all__ = ["CANVAS_SIDE_RANGE", "canvas_size", "cell_to_dict", "cell_from_dict", "cell_from_plan"]
@@ -23,11 +25,13 @@ CANVAS_SIDE_RANGE = (1e-3, 2.0)
 
 
 def cell_to_dict(cell: Cell) -> dict[str, Any]:
-    """The ``plan.json`` ``cell`` section: everything to rebuild the cell's shapes."""
+    """The ``plan.json`` ``cell`` section: everything to rebuild the cell's shapes (and its
+    canvas surface, when it is not flat)."""
     brush = {f.name: getattr(cell.brush, f.name) for f in fields(Brush)}
     b0, b1 = cell.brush.capsule_segment
     brush["capsule"] = {"radius": cell.brush.radius, "p0": b0.tolist(), "p1": b1.tolist()}
     c = cell.canvas
+    surface = {} if cell.surface.flat else {"surface": surface_table(cell.surface)}
     return {
         "name": cell.name,
         "canvas": {
@@ -46,6 +50,7 @@ def cell_to_dict(cell: Cell) -> dict[str, Any]:
         "brush": brush,
         "payload_mass": cell.payload_mass,
         "clearance": cell.clearance,
+        **surface,
     }
 
 
@@ -109,9 +114,27 @@ def cell_from_dict(d: Mapping[str, Any], width: float, height: float) -> Cell:
             brush=Brush(**{f.name: _num(d["brush"][f.name]) for f in fields(Brush)}),
             payload_mass=_num(d["payload_mass"]),
             clearance=_num(d["clearance"]),
+            surface=_surface(d.get("surface")),
         )
     except (KeyError, TypeError, ValueError, IndexError) as exc:
         raise PlanFormatError(f"plan.json: malformed cell: {exc!r}") from exc
+
+
+def _surface(d: Any) -> CanvasSurface:
+    """The ``surface`` of a :func:`cell_to_dict` dict (flat when absent)."""
+    if d is None:
+        return CanvasSurface()
+    degree = d["degree"]
+    if isinstance(degree, bool) or not isinstance(degree, int):
+        raise ValueError(f"surface degree: expected an integer, got {degree!r}")
+    b = d["bounds"]
+    if len(b) != 4:
+        raise ValueError(f"surface bounds: expected 4 numbers, got {b!r}")
+    return CanvasSurface(
+        degree,
+        tuple(_num(c) for c in d["coefficients"]),
+        (_num(b[0]), _num(b[1]), _num(b[2]), _num(b[3])),
+    )
 
 
 def cell_from_plan(plan: Mapping[str, Any]) -> Cell:

@@ -17,7 +17,9 @@ from pathlib import Path
 
 import numpy as np
 
+import safeio
 from planner.errors import PlanFormatError
+from planner.io.limits import MAX_CSV_BYTES
 from planner.types import Trajectory
 
 __all__ = [
@@ -162,9 +164,11 @@ def read_trajectory_csv(path: str | os.PathLike[str]) -> Trajectory:
     """
     p = Path(path)
     try:
-        text = p.read_text(encoding="ascii")
+        text = safeio.read_text(p, MAX_CSV_BYTES, "trajectory.csv", encoding="ascii")
     except FileNotFoundError:
         raise PlanFormatError(f"{p}: missing trajectory file") from None
+    except safeio.RefusedFileError as exc:
+        raise PlanFormatError(f"{p}: {exc.strerror}") from None
     except (OSError, UnicodeDecodeError) as exc:
         raise PlanFormatError(f"{p}: cannot read ({exc})") from None
     lines = text.splitlines()
