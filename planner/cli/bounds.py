@@ -13,6 +13,7 @@ import os
 from dataclasses import dataclass
 
 from planner.errors import SettingsError
+from planner.settings import MAX_STROKES
 
 
 @dataclass(frozen=True)
@@ -86,6 +87,9 @@ CANVAS_SIDE = Range(10 * MM, 2.0, "mm", MM)
 SEED = Range(0, 2**32 - 1)
 #: violations listed by ``paintplan check``
 MAX_VIOLATIONS = Range(0, 100_000)
+#: the stroke ``resume`` and ``stream --from-stroke`` start at (plan.json's ``index``; the
+#: upper bound also follows the plan: its last stroke)
+FROM_STROKE = Range(0, MAX_STROKES - 1)
 
 
 def usable_cores() -> int:

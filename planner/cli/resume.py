@@ -13,6 +13,7 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
+from planner.cli import bounds as B
 from planner.cli.common import progress_bar
 from planner.errors import SettingsError
 
@@ -29,7 +30,8 @@ def add_parser(subparsers: argparse._SubParsersAction[argparse.ArgumentParser]) 
         "--from-stroke",
         required=True,
         metavar="N",
-        help="the first stroke not painted to its end (the program's nStroke)",
+        help=f"the first stroke not painted to its end (the program's nStroke), "
+        f"{B.FROM_STROKE} and one of the plan's",
     )
     p.add_argument("-o", "--output", required=True, metavar="DIR", help="plan folder to write")
     p.add_argument("--force", action="store_true", help="replace an existing plan folder")
@@ -37,11 +39,17 @@ def add_parser(subparsers: argparse._SubParsersAction[argparse.ArgumentParser]) 
 
 
 def stroke_number(text: str) -> int:
-    """``--from-stroke``'s value as an integer (its range is the plan's to check)."""
+    """``--from-stroke``'s value as an integer in :data:`planner.cli.bounds.FROM_STROKE`
+    (whether the plan has that stroke is :func:`planner.resume.resume_job`'s to check).
+
+    Raises:
+        SettingsError: not an integer, or outside the range.
+    """
     try:
-        return int(text, 10)
+        n = int(text, 10)
     except ValueError:
         raise SettingsError(f"--from-stroke: expected a stroke index, got {text!r}") from None
+    return B.integer("--from-stroke", n, B.FROM_STROKE)
 
 
 def run(args: argparse.Namespace) -> int:

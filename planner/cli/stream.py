@@ -32,6 +32,7 @@ from dataclasses import replace
 from pathlib import Path
 from typing import Any
 
+from planner.cli import bounds as B
 from planner.cli.common import EXIT_INVALID, EXIT_OK, EXIT_STREAM, error, warn
 from planner.errors import SettingsError
 
@@ -72,7 +73,7 @@ def add_parser(subparsers: argparse._SubParsersAction[argparse.ArgumentParser]) 
         "--from-stroke",
         metavar="N",
         help="after a stop: stream the plan of strokes N (plan.json's index) to the end, "
-        "planned again from the rest pose with a dip first",
+        f"planned again from the rest pose with a dip first ({B.FROM_STROKE})",
     )
     p.set_defaults(func=run)
 

@@ -36,6 +36,8 @@ SEARCH_PX_PER_M = 500.0
 MIN_AGREEMENT = 0.5
 #: Most pixels a photo may have (a 50-megapixel camera).
 MAX_PIXELS = 60_000_000
+#: Largest photo file read [bytes] (an uncompressed 60-megapixel TIFF is 180 MB).
+MAX_PHOTO_BYTES = 512_000_000
 
 
 @dataclass(frozen=True)
@@ -63,20 +65,31 @@ class TouchupResult:
 
 
 def read_photo(path: Path) -> np.ndarray:
-    """The photo as float sRGB (h, w, 3) in [0, 1] (EXIF orientation applied).
+    """The photo as float sRGB (h, w, 3) in [0, 1] (EXIF orientation applied), read through
+    :func:`safeio.open_regular` (a regular file of at most :data:`MAX_PHOTO_BYTES`).
 
     Raises:
-        PhotoError: not a readable picture, or larger than :data:`MAX_PIXELS`.
+        PhotoError: not a regular readable file, too large, not a picture, or more than
+            :data:`MAX_PIXELS` pixels.
     """
     from PIL import Image, ImageOps, UnidentifiedImageError
 
+    import safeio
+
     try:
-        with Image.open(path) as im:
-            if im.width * im.height > MAX_PIXELS:
-                raise PhotoError(f"{path}: {im.width} x {im.height} px, more than {MAX_PIXELS:,}")
-            rgb = ImageOps.exif_transpose(im).convert("RGB")
-    except (UnidentifiedImageError, OSError, ValueError) as exc:
-        raise PhotoError(f"{path}: not a picture ({exc})") from None
+        fp = safeio.open_regular(path, MAX_PHOTO_BYTES, "photo")
+    except OSError as exc:
+        raise PhotoError(f"{path}: {safeio.read_error(exc)}") from None
+    with fp:
+        try:
+            with Image.open(fp) as im:
+                if im.width * im.height > MAX_PIXELS:
+                    raise PhotoError(
+                        f"{path}: {im.width} x {im.height} px, more than {MAX_PIXELS:,}"
+                    )
+                rgb = ImageOps.exif_transpose(im).convert("RGB")
+        except (UnidentifiedImageError, Image.DecompressionBombError, OSError, ValueError) as exc:
+            raise PhotoError(f"{path}: not a picture ({exc})") from None
     return np.asarray(rgb, float) / 255.0
 
 
@@ -165,7 +178,7 @@ def touchup(
     if not d.is_dir():
         raise PlanFormatError(f"{d}: not a plan folder (no such directory)")
     plan = read_plan_json(d / "plan.json")
-    check_output(out_dir, force)
+    check_output(out_dir, force, probe=True)
     drawing = drawing_from_plan(plan)
     rgb = read_photo(photo_path)
     given = None if corners is None else parse_corners(corners, rgb.shape[:2])

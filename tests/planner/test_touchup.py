@@ -6,6 +6,8 @@ colour cast, blur, noise) with two strokes removed and one smudged."""
 from __future__ import annotations
 
 import json
+import os
+import signal
 from pathlib import Path
 
 import numpy as np
@@ -181,6 +183,39 @@ def test_bad_photos_are_one_line_exit_2_and_nothing_written(
     img, _ = synthetic_photo(np.asarray(strokes.render(other, 4000.0)), rng, size=(1000, 760))
     assert "another painting" in _refused(plan_dir, img, tmp_path, capsys)
     assert "--corners" in _refused(plan_dir, good, tmp_path, capsys, "--corners", "1,2,3")
+
+
+class _Blocked(Exception):
+    """The photo's read blocked (not an OSError, so no reader's ``except OSError`` eats it)."""
+
+
+def _blocked(signum: int, frame: object) -> None:
+    raise _Blocked("the touch-up blocked reading its photo")
+
+
+def test_a_photo_that_is_no_regular_file_or_no_picture_is_refused_at_once(
+    plan_dir: Path, tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    """Read through safeio: a FIFO neither blocks nor /dev/zero runs on; nothing written."""
+    fifo, zero, text = tmp_path / "fifo.png", tmp_path / "zero.png", tmp_path / "notes.png"
+    os.mkfifo(fifo)
+    zero.symlink_to("/dev/zero")
+    text.write_text("not a picture\n")
+    cases = [(fifo, "a FIFO"), (zero, "a character device"), (tmp_path, "a directory")]
+    cases.append((text, "not a picture"))
+    old = signal.signal(signal.SIGALRM, _blocked)
+    signal.setitimer(signal.ITIMER_REAL, 30)
+    try:
+        for path, says in cases:
+            out = tmp_path / "t"
+            code = main(["touchup", str(plan_dir), str(path), "-o", str(out)])
+            err = capsys.readouterr().err
+            assert code == 2 and err.startswith("paintplan: error:"), (path, err)
+            assert err.count("\n") == 1 and says in err, err
+            assert not out.exists()
+    finally:
+        signal.setitimer(signal.ITIMER_REAL, 0)
+        signal.signal(signal.SIGALRM, old)
 
 
 # ---------------------------------------------------------------------------------------------

@@ -151,7 +151,14 @@ def test_a_plan_folder_whose_plan_json_is_a_fifo_is_refused(
     plan.mkdir()
     os.mkfifo(plan / "plan.json")
     (plan / "trajectory.csv").write_text("t\n")
-    for argv in (["check", str(plan)], ["render", str(plan)]):
+    out, photo = str(tmp_path / "out"), str(tmp_path / "photo.png")
+    resume = ["resume", str(plan), "--from-stroke", "0", "-o", out]
+    for argv in (
+        ["check", str(plan)],
+        ["render", str(plan)],
+        resume,
+        ["touchup", str(plan), photo, "-o", out],
+    ):
         code = main(argv)
         err = capsys.readouterr().err
         assert refused(code, err, "plan.json", "a FIFO"), (argv, err)
@@ -253,7 +260,14 @@ def test_a_plan_json_that_python_cannot_parse_is_bad_input(
     plan = tmp_path / "P"
     plan.mkdir()
     (plan / "plan.json").write_text(text)
-    for argv in (["check", str(plan)], ["render", str(plan)]):
+    out, photo = str(tmp_path / "out"), str(tmp_path / "photo.png")
+    resume = ["resume", str(plan), "--from-stroke", "0", "-o", out]
+    for argv in (
+        ["check", str(plan)],
+        ["render", str(plan)],
+        resume,
+        ["touchup", str(plan), photo, "-o", out],
+    ):
         code = main(argv)
         assert refused(code, capsys.readouterr().err, "plan.json", "not valid JSON"), argv
 
