@@ -196,13 +196,11 @@ def run_case(cache: Path, seed: int = RNG_SEED) -> dict[str, Any]:
     import strokes
     from benchmarks.resume import CASES, plan_case
     from planner.check import check_folder
-    from planner.io.cell import cell_from_plan
     from planner.io.export import read_plan_folder
-    from planner.io.plan import brush_model_from_plan, drawing_from_plan
+    from planner.io.plan import drawing_from_plan
     from planner.touchup import intended_painting, registration_error, touchup
     from planner.touchup.compare import to_lab
     from planner.touchup.run import PX_PER_M
-    from planner.view.preview import painted_image
 
     rng = np.random.default_rng(seed)
     folder = plan_case(next(c for c in CASES if c.name == "paint_2000"), cache)
@@ -213,15 +211,7 @@ def run_case(cache: Path, seed: int = RNG_SEED) -> dict[str, Any]:
     bad = damaged(drawing, removed, smudged)
     fine = np.asarray(strokes.render(bad, RENDER_PX_PER_M))
     photo, H_fine = synthetic_photo(fine, rng)
-    scale = np.diag([RENDER_PX_PER_M / PX_PER_M, RENDER_PX_PER_M / PX_PER_M, 1.0])
-    shift = np.array(
-        [
-            [1, 0, 0.5 * (RENDER_PX_PER_M / PX_PER_M - 1)],
-            [0, 1, 0.5 * (RENDER_PX_PER_M / PX_PER_M - 1)],
-            [0, 0, 1],
-        ]
-    )
-    H_true = H_fine @ shift @ scale  # comparison raster -> photo
+    H_true = H_fine @ _fine_T_comparison(PX_PER_M)  # comparison raster -> photo
     tmp = cache / "touchup"
     tmp.mkdir(exist_ok=True)
     photo_path = tmp / "photo.png"
@@ -236,9 +226,7 @@ def run_case(cache: Path, seed: int = RNG_SEED) -> dict[str, Any]:
     gt &= intended.owner >= 0
     removed_area = gt & np.isin(intended.owner, sorted(removed))
     out_dir = Path(result.plan.out)
-    tdoc, ttr = read_plan_folder(out_dir)
-    tdrawing, cell = drawing_from_plan(tdoc), cell_from_plan(tdoc)
-    paint = np.asarray(painted_image(ttr, tdrawing, cell, brush_model_from_plan(tdoc), PX_PER_M))
+    tdrawing, ttr, paint = _painted(out_dir, PX_PER_M)
     touched = np.any(paint < 255, axis=2)
     final = clean.copy()
     final[touched] = paint[touched]
@@ -250,13 +238,7 @@ def run_case(cache: Path, seed: int = RNG_SEED) -> dict[str, Any]:
         for i in sorted(smudged)
     ]
     check = check_folder(out_dir).report
-    other_drawing = damaged(drawing, set(range(0, len(drawing.strokes), 2)), set())
-    other = Drawing(
-        drawing.width, drawing.height, tuple(reversed(other_drawing.strokes)), drawing.palette
-    )
-    other_photo, _ = synthetic_photo(
-        np.asarray(strokes.render(_recolour(other), RENDER_PX_PER_M)), rng
-    )
+    other_photo = _other_photo(drawing, rng)
     row = {
         "seed": seed,
         "strokes": len(drawing.strokes),
@@ -282,6 +264,38 @@ def run_case(cache: Path, seed: int = RNG_SEED) -> dict[str, Any]:
         "bad_photos": bad_photos(folder, photo, other_photo, tmp),
     }
     return row
+
+
+def _fine_T_comparison(px_per_m: float) -> np.ndarray:
+    """The homography from the comparison raster (``px_per_m``) to the fine rendering's
+    pixels (:data:`RENDER_PX_PER_M`), pixel centres at integers in both."""
+    r = RENDER_PX_PER_M / px_per_m
+    shift = np.array([[1, 0, 0.5 * (r - 1)], [0, 1, 0.5 * (r - 1)], [0, 0, 1]])
+    return shift @ np.diag([r, r, 1.0])
+
+
+def _painted(folder: Path, px_per_m: float) -> tuple[Drawing, Any, np.ndarray]:
+    """A plan folder's drawing, trajectory and painting rendered from the trajectory."""
+    from planner.io.cell import cell_from_plan
+    from planner.io.export import read_plan_folder
+    from planner.io.plan import brush_model_from_plan, drawing_from_plan
+    from planner.view.preview import painted_image
+
+    doc, tr = read_plan_folder(folder)
+    drawing, cell = drawing_from_plan(doc), cell_from_plan(doc)
+    paint = painted_image(tr, drawing, cell, brush_model_from_plan(doc), px_per_m)
+    return drawing, tr, np.asarray(paint)
+
+
+def _other_photo(drawing: Drawing, rng: np.random.Generator) -> np.ndarray:
+    """A photo of another painting: every other stroke left out, the rest in the reverse
+    order, each pot's colour turned to the next."""
+    import strokes
+
+    kept = damaged(drawing, set(range(0, len(drawing.strokes), 2)), set())
+    other = Drawing(drawing.width, drawing.height, tuple(reversed(kept.strokes)), drawing.palette)
+    photo, _ = synthetic_photo(np.asarray(strokes.render(_recolour(other), RENDER_PX_PER_M)), rng)
+    return photo
 
 
 def _recolour(drawing: Drawing) -> Drawing:
