@@ -11,7 +11,7 @@ import enum
 import hashlib
 import json
 import math
-from collections.abc import Callable
+from collections.abc import Callable, Mapping
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
 from typing import Any
@@ -99,6 +99,10 @@ class PlanJob:
     retime: RetimeSettings = field(default_factory=RetimeSettings)
     validation: ValidationSettings | None = None
     export: ExportOptions = field(default_factory=ExportOptions)
+    #: where the strokes came from when not from ``input``'s picture (a resumed plan: its
+    #: source plan and stroke numbering, :func:`planner.resume.resume_job`); JSON-able,
+    #: recorded as ``settings.origin``
+    origin: Mapping[str, Any] | None = field(default=None, compare=False)
 
     def __post_init__(self) -> None:
         payload = self.cell.payload_mass + self.cell.brush.mass  # the brush is payload too
@@ -123,9 +127,11 @@ class PlanJob:
 
     def record(self, source: Path) -> dict[str, Any]:
         """The plan.json ``settings``: the input's name and sha256, the cell (its name and
-        the sha256 of its content, :func:`cell_hash`), every option, and (for a calibrated
-        cell) ``calibration``: where its canvas and brush came from."""
-        settings = {
+        the sha256 of its content, :func:`cell_hash`), every option, ``origin`` when set,
+        and (for a calibrated cell) ``calibration``: where its canvas and brush came from."""
+        origin = {} if self.origin is None else {"origin": dict(self.origin)}
+        settings: dict[str, Any] = {
+            **origin,
             "input": str(source.name),
             "input_sha256": file_hash(source),
             "cell": self.cell.name,

@@ -25,21 +25,25 @@ def build_parser() -> argparse.ArgumentParser:
     from planner.cli.calibrate import add_parser as add_calibrate
     from planner.cli.check import add_parser as add_check
     from planner.cli.plan import add_parser as add_plan
+    from planner.cli.resume import add_parser as add_resume
     from planner.cli.robot import add_parser as add_robot
     from planner.cli.simulate import add_parser as add_simulate
     from planner.cli.stream import add_parser as add_stream
     from planner.cli.strokes import add_parser as add_strokes
+    from planner.cli.touchup import add_parser as add_touchup
     from planner.cli.view import add_parser as add_view
 
     add_plan(sub)
     add_batch(sub)
     add_check(sub)
+    add_resume(sub)
     add_simulate(sub)
     add_view(sub)
     add_strokes(sub)
     add_robot(sub)
     add_stream(sub)
     add_calibrate(sub)
+    add_touchup(sub)
     return parser
 
 
