@@ -16,11 +16,14 @@ The checks, at every controller sample ``k`` (tolerances: :class:`ValidationSett
 * :func:`torque_model`: ``|tau - (M(q) qdd + C(q, qd) qd + g(q))| <= torque_model_tolerance
   tau_max`` with the thesis' Lagrangian;
 * :func:`stroke_index`: the ``stroke`` column is ``-1`` or a valid stroke index;
-* :func:`contact`: canvas ``z >= -contact_tolerance`` over the canvas rectangle where
-  ``stroke < 0``; :func:`lift`: labelled samples no higher than ``max_lift``;
+* :func:`contact`: the tip's height above the painted surface (the calibrated height map,
+  :mod:`planner.check.surface`, or the plane) ``>= -contact_tolerance`` over the canvas
+  rectangle where ``stroke < 0``; :func:`lift`: labelled samples no higher than ``max_lift``;
 * :func:`tilt`: on labelled samples, ``acos(-z_tcp . z_canvas) <= tilt_tolerance``;
 * :func:`tracking`: on labelled samples, the in-plane distance of the TCP (canvas x, y) to its
-  stroke's polyline ``<= tracking_tolerance`` (the press depth is the brush model's business);
+  stroke's polyline ``<= tracking_tolerance``;
+* :func:`press_depth`: each stroke's deepest painting sample below the surface within
+  ``tracking_tolerance`` of the depth its width asks for (given the brush's width model);
 * :func:`coverage`: each stroke covered end to end by samples carrying its index (every point
   within ``coverage_gap / 2 + tracking_tolerance`` of one, both ends within
   ``coverage_end_tolerance``); parts declared skipped are excused;
@@ -112,11 +115,14 @@ class Samples:
 class Pose:
     """Kinematics of every sample: DH ``frames`` (6, N, 4, 4; or (1, N, 4, 4), the flange
     alone, see :func:`tcp_pose`), the TCP position in canvas
-    coordinates ``p_canvas`` (N, 3) and the tool z axis in canvas axes ``z_tool`` (N, 3)."""
+    coordinates ``p_canvas`` (N, 3), the tool z axis in canvas axes ``z_tool`` (N, 3) and
+    the tip's ``height`` above the painted surface along the canvas normal (N,) [m]:
+    ``p_canvas z - h(p_canvas x, y)`` (the canvas z itself on a flat canvas)."""
 
     frames: np.ndarray
     p_canvas: np.ndarray
     z_tool: np.ndarray
+    height: np.ndarray
 
 
 @dataclass(frozen=True)
@@ -233,7 +239,8 @@ def tcp_pose(x: Samples, scene: ValidationScene, frames: bool = True) -> Pose:
     base_T_tcp = dh[-1] @ scene.flange_T_tcp
     Rc, oc = scene.base_T_canvas[:3, :3], scene.base_T_canvas[:3, 3]
     p_canvas = (base_T_tcp[:, :3, 3] - oc) @ Rc
-    return Pose(dh, p_canvas, base_T_tcp[:, :3, 2] @ Rc)
+    height = p_canvas[:, 2] - scene.surface.height(p_canvas[:, :2])
+    return Pose(dh, p_canvas, base_T_tcp[:, :3, 2] @ Rc, height)
 
 
 def stroke_index(stroke: np.ndarray, n_strokes: int, out: Collector) -> Labels:
@@ -253,14 +260,14 @@ def contact(
     width, height = scene.canvas_size
     over = (p[:, 0] >= 0) & (p[:, 0] <= width) & (p[:, 1] >= 0)
     over &= p[:, 1] <= height
-    z = p[:, 2]
+    z = pose.height
     bad = ~labels.painting & labels.valid & over & (z < -s.contact_tolerance)
     out.runs("contact", bad, z, -s.contact_tolerance, None)
 
 
 def lift(pose: Pose, labels: Labels, s: ValidationSettings, out: Collector) -> None:
     """Labelled samples at most ``max_lift`` above the surface ("lifted")."""
-    z = pose.p_canvas[:, 2]
+    z = pose.height
     out.runs("lifted", labels.painting & (z > s.max_lift), z, s.max_lift, None)
 
 
@@ -292,6 +299,26 @@ def tracking(
         mask = np.zeros(len(track), dtype=bool)
         mask[far] = True
         out.runs("tracking", mask, track, s.tracking_tolerance, f"stroke {i}")
+
+
+def press_depth(
+    i: int, idx: np.ndarray, pose: Pose, want: float, s: ValidationSettings, out: Collector
+) -> float:
+    """Stroke ``i``'s painting samples ``idx`` reach the press depth its width asks for:
+    ``|max(-height) - want| <= tracking_tolerance`` ("press_depth"), the depth measured
+    below the painted surface (``want`` [m] from the brush's width model). Returns that
+    error [m] (0 when the stroke has no painting sample)."""
+    if not len(idx):
+        return 0.0
+    depth = -pose.height[idx]
+    k = int(np.argmax(depth))
+    err = abs(float(depth[k]) - want)
+    if err > s.tracking_tolerance:
+        at = int(idx[k])
+        out.add(
+            Violation("press_depth", float(out.t[at]), at, f"stroke {i}", err, s.tracking_tolerance)
+        )
+    return err
 
 
 def coverage(

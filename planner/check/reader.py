@@ -8,8 +8,10 @@ would share its mistakes. Only what the checks need is read; every malformed par
 from __future__ import annotations
 
 import io
+import math
 import os
 from collections.abc import Mapping
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
@@ -20,7 +22,15 @@ from planner.errors import PlanFormatError
 from planner.types import SkippedPart, Trajectory
 from strokes.types import Stroke
 
-__all__ = ["PLAN_FORMAT", "read_plan", "read_trajectory", "read_strokes", "read_skipped"]
+__all__ = [
+    "PLAN_FORMAT",
+    "WidthModel",
+    "read_plan",
+    "read_skipped",
+    "read_strokes",
+    "read_trajectory",
+    "read_width_model",
+]
 
 PLAN_FORMAT = "paintplan.plan/1"
 _COLUMNS = (
@@ -119,3 +129,41 @@ def read_skipped(plan: Mapping[str, Any]) -> list[SkippedPart]:
         ]
     except (KeyError, TypeError, ValueError) as exc:
         raise PlanFormatError(f"plan.json: malformed skipped: {exc!r}") from exc
+
+
+@dataclass(frozen=True)
+class WidthModel:
+    """The brush's mark width against press depth, ``w = tip_width + slope * depth`` for
+    ``0 <= depth <= max_depth`` [m]."""
+
+    tip_width: float
+    slope: float
+    max_depth: float
+
+    def depth(self, width: float) -> float:
+        """The press depth [m] that paints ``width`` [m], clipped to ``[0, max_depth]``."""
+        return min(max((width - self.tip_width) / self.slope, 0.0), self.max_depth)
+
+
+def read_width_model(plan: Mapping[str, Any]) -> WidthModel | None:
+    """The width model plan.json's ``settings.plan.brush`` records (None when it records
+    none: then press depths are not checked).
+
+    Raises:
+        PlanFormatError: the model is not three finite numbers with ``slope > 0`` and
+            ``max_depth >= 0``.
+    """
+    try:
+        brush = plan["settings"]["plan"]["brush"]
+    except (KeyError, TypeError):
+        return None
+    try:
+        model = WidthModel(
+            float(brush["tip_width"]), float(brush["slope"]), float(brush["max_depth"])
+        )
+    except (KeyError, TypeError, ValueError) as exc:
+        raise PlanFormatError(f"plan.json: malformed settings.plan.brush: {exc!r}") from exc
+    values = (model.tip_width, model.slope, model.max_depth)
+    if not all(math.isfinite(v) for v in values) or model.slope <= 0 or model.max_depth < 0:
+        raise PlanFormatError(f"plan.json: settings.plan.brush is not a width model: {brush}")
+    return model

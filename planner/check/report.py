@@ -75,7 +75,8 @@ class Violation:
     Attributes:
         kind: the check ("position", "velocity", "acceleration", "torque", "torque_model",
             "jump", "velocity_jump", "derivative", "time", "period", "nonfinite",
-            "stroke_index", "contact", "lifted", "tracking", "tilt", "clearance", "coverage";
+            "stroke_index", "contact", "lifted", "tracking", "press_depth", "tilt",
+            "clearance", "coverage";
             from a plan folder also "robot", "robot_limits", "tool", "scene", "tolerance",
             "program" (the exported RAPID and egm.mod against the samples),
             "trajectory_npz", "replay" (those files against the samples), "speed_scale"
@@ -129,6 +130,7 @@ class ValidationReport:
     max_tracking_error: float = 0.0
     rms_tracking_error: float = 0.0
     max_tilt: float = 0.0
+    max_depth_error: float = 0.0
     min_clearance: float = math.inf
     min_clearance_pair: tuple[str, str] | None = None
     max_velocity_ratio: float = 0.0
@@ -163,6 +165,7 @@ class ValidationReport:
             "max_tracking_error": self.max_tracking_error,
             "rms_tracking_error": self.rms_tracking_error,
             "max_tilt": self.max_tilt,
+            "max_depth_error": self.max_depth_error,
             "min_clearance": self.min_clearance,
             "min_clearance_pair": pair,
             "max_velocity_ratio": self.max_velocity_ratio,

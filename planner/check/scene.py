@@ -10,6 +10,7 @@ from typing import Any
 import numpy as np
 
 from planner.check.limits import JointLimits
+from planner.check.surface import SurfaceMap
 from planner.errors import PlanFormatError
 from robot.cell import Cell
 from robot.tool import Brush
@@ -44,6 +45,7 @@ class ValidationScene:
         limits: joint limits.
         shapes: fixed obstacles (table, canvas board, pots, obstacles).
         clearance: minimum distance of every checked pair [m].
+        surface: the painted surface's heights above the canvas plane (flat by default).
     """
 
     base_T_canvas: np.ndarray
@@ -54,6 +56,7 @@ class ValidationScene:
     limits: JointLimits
     shapes: tuple[Shape, ...]
     clearance: float
+    surface: SurfaceMap = SurfaceMap()
 
     @classmethod
     def from_cell(cls, cell: Cell, limits: JointLimits | None = None) -> ValidationScene:
@@ -71,6 +74,9 @@ class ValidationScene:
             [(p.base, p.radius, p.height) for p in cell.pots],
             [(o.name, o.center, o.size) for o in cell.obstacles],
             cell.clearance,
+            SurfaceMap.from_coefficients(
+                cell.surface.degree, cell.surface.coefficients, cell.surface.bounds
+            ),
         )
 
     @classmethod
@@ -96,6 +102,7 @@ class ValidationScene:
                 [(tuple(p["base"]), float(p["radius"]), float(p["height"])) for p in cell["pots"]],
                 [(str(o["name"]), tuple(o["center"]), tuple(o["size"])) for o in cell["obstacles"]],
                 float(cell["clearance"]),
+                SurfaceMap.from_table(cell.get("surface")),
             )
         except (KeyError, TypeError, ValueError) as exc:
             raise PlanFormatError(f"plan.json: malformed robot/tool/canvas/cell: {exc!r}") from exc
@@ -114,6 +121,7 @@ class ValidationScene:
         pots: Sequence[tuple[Sequence[float], float, float]],
         boxes: Sequence[tuple[str, Sequence[float], Sequence[float]]],
         clearance: float,
+        surface: SurfaceMap,
     ) -> ValidationScene:
         def box(name: str, center: Sequence[float], size: Sequence[float]) -> Shape:
             T = np.eye(4)
@@ -142,4 +150,5 @@ class ValidationScene:
             limits,
             tuple(shapes),
             float(clearance),
+            surface,
         )

@@ -28,7 +28,14 @@ from planner.check.checks import Labels, Pose, Samples
 from planner.check.geometry import capsules_of
 from planner.check.limits import JointLimits
 from planner.check.program import check_program
-from planner.check.reader import read_plan, read_skipped, read_strokes, read_trajectory
+from planner.check.reader import (
+    WidthModel,
+    read_plan,
+    read_skipped,
+    read_strokes,
+    read_trajectory,
+    read_width_model,
+)
 from planner.check.report import Collector, ValidationReport, ValidationSettings, Violation
 from planner.check.scene import ValidationScene
 from planner.check.shipped import check_shipped
@@ -80,6 +87,7 @@ def validate(
     scene: ValidationScene,
     settings: ValidationSettings | None = None,
     skipped: Sequence[SkippedPart] = (),
+    width_model: WidthModel | None = None,
 ) -> ValidationReport:
     """Check a sampled trajectory against the strokes, the cell and the robot's limits.
 
@@ -90,6 +98,8 @@ def validate(
         scene: canvas pose, tool, brush, limits and obstacles (:class:`ValidationScene`).
         settings: tolerances (defaults: :class:`ValidationSettings`).
         skipped: stroke parts the planner declared unpaintable (excused from coverage).
+        width_model: the brush's mark width against press depth; with it (and strokes
+            that carry a width) each stroke's press depth below the surface is checked.
 
     Returns:
         The :class:`ValidationReport`; ``.ok`` is True when every check passed.
@@ -135,7 +145,8 @@ def validate(
         max_tilt = checks.tilt(pose, labels, s, out)
         if max_tilt is not None:
             report.max_tilt = max_tilt
-        _check_strokes(report, pose, labels, polylines, skipped, s, out)
+        depths = _intended_depths(strokes, width_model)
+        _check_strokes(report, pose, labels, polylines, skipped, s, out, depths)
         if pending is None:
             report.min_clearance, report.min_clearance_pair = checks.clearance(pose, scene, s, out)
         else:
@@ -159,8 +170,10 @@ def _check_strokes(
     skipped: Sequence[SkippedPart],
     s: ValidationSettings,
     out: Collector,
+    depths: Sequence[float] | None = None,
 ) -> None:
-    """Tracking and coverage, stroke by stroke, with the summary figures."""
+    """Tracking, coverage and (given ``depths``) press depth, stroke by stroke, with the
+    summary figures."""
     n = len(labels.index)
     track = np.zeros(n)
     covered: list[int] = []
@@ -175,6 +188,9 @@ def _check_strokes(
         checks.tracking(i, poly, idx, xy, track, s, out)
         if checks.coverage(i, poly, xy, skipped_by.get(i, []), s, out):
             covered.append(i)
+        if depths is not None:
+            err = checks.press_depth(i, idx, pose, depths[i], s, out)
+            report.max_depth_error = max(report.max_depth_error, err)
     report.covered_strokes = tuple(covered)
     if labels.painting.any():
         report.max_tracking_error = float(track[labels.painting].max())
@@ -189,7 +205,11 @@ def validate_plan(
 ) -> ValidationReport:
     """:func:`validate` with the drawing, cell and skipped parts of a :class:`JointPlan`."""
     scene = ValidationScene.from_cell(plan.cell, limits)
-    return validate(trajectory, plan.drawing, scene, settings, skipped=plan.skipped)
+    b = plan.settings.brush
+    model = WidthModel(b.tip_width, b.slope, b.max_depth)
+    return validate(
+        trajectory, plan.drawing, scene, settings, skipped=plan.skipped, width_model=model
+    )
 
 
 @dataclass(frozen=True)
@@ -228,7 +248,12 @@ def check_folder(
     trajectory = read_trajectory(d / "trajectory.csv")
     audit = audit_plan(plan, settings)
     report = validate(
-        trajectory, read_strokes(plan), audit.scene, audit.settings, skipped=read_skipped(plan)
+        trajectory,
+        read_strokes(plan),
+        audit.scene,
+        audit.settings,
+        skipped=read_skipped(plan),
+        width_model=read_width_model(plan),
     )
     report.violations[:0] = audit.violations
     # the exported RAPID program, read back from its files, against the samples
@@ -263,6 +288,17 @@ def _as_polylines(strokes: Drawing | Sequence[Stroke] | Sequence[np.ndarray]) ->
     return [
         np.asarray(s.points if isinstance(s, Stroke) else s, float).reshape(-1, 2) for s in items
     ]
+
+
+def _intended_depths(
+    strokes: Drawing | Sequence[Stroke] | Sequence[np.ndarray], model: WidthModel | None
+) -> list[float] | None:
+    """Each stroke's press depth below the surface [m] from its width, or None (no model,
+    or strokes without widths)."""
+    items = strokes.strokes if isinstance(strokes, Drawing) else strokes
+    if model is None or not all(isinstance(s, Stroke) for s in items):
+        return None
+    return [model.depth(float(s.width)) for s in items if isinstance(s, Stroke)]
 
 
 def _finish(report: ValidationReport, out: Collector, started: float) -> ValidationReport:

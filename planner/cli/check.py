@@ -67,6 +67,7 @@ def format_report(report: ValidationReport, max_violations: int = 10) -> str:
         ("max tracking error", _fmt(report.max_tracking_error, "mm", 1e3)),
         ("rms tracking error", _fmt(report.rms_tracking_error, "mm", 1e3)),
         ("max tilt", _fmt(report.max_tilt, "deg", 180.0 / math.pi)),
+        ("max press depth error", _fmt(report.max_depth_error, "mm", 1e3)),
         ("min clearance", f"{_fmt(report.min_clearance, 'mm', 1e3)} ({m['min_clearance_pair']})"),
         ("max velocity ratio", _fmt(report.max_velocity_ratio, "")),
         ("max acceleration ratio", _fmt(report.max_acceleration_ratio, "")),

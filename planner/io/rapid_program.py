@@ -360,6 +360,10 @@ def cartesian_moves(
     for c in range(0, len(idx), _CHUNK):
         k = idx[c : c + _CHUNK]
         tcp[k] = (canvas_T_base @ (fk_batch(q9[k])[5] @ tip)[..., None])[:, :3, 0]
+    # The tip's height above the painted surface (a calibrated board's, else the plane).
+    height = tcp[:, 2].copy()
+    if not cell.surface.flat:
+        height[idx] -= cell.surface.height(tcp[idx, :2])
     # The paper crossing of every approach and retreat is a target of its own: above the
     # paper the brush lands at vContact, below it it presses into (or out of) the bristles
     # at vPress, the retiming's two speed limits.
@@ -368,7 +372,7 @@ def cartesian_moves(
     )
     cuts = [cart]
     for a, b in cart[press_kinds] if len(cart) else []:
-        below = np.flatnonzero(tcp[a : b + 1, 2] <= _PAPER) + a
+        below = np.flatnonzero(height[a : b + 1] <= _PAPER) + a
         for c in {int(below[0]), int(below[-1])} if len(below) else ():
             if a < c < b:
                 cuts.append(np.array([[a, c], [c, b]]))
@@ -404,7 +408,7 @@ def cartesian_moves(
                 speed = "vPaint"
             else:  # pressed at both ends of the move: into or out of the bristles
                 prev = kept_cart[i - 1] if i > 0 else a
-                pressed = max(tcp[prev, 2], tcp[kept_cart[i], 2]) <= _PAPER
+                pressed = max(height[prev], height[kept_cart[i]]) <= _PAPER
                 speed = "vPress" if pressed else "vContact"
             zone = "zPaint" if kind == "paint" else "z1"
             if i == hi - 1 and kind in ("paint", "approach"):

@@ -40,7 +40,8 @@ def painted_image(
     """Rasterise what the brush paints along ``trajectory`` (canvas frame, y up).
 
     Each run of samples pressed on one stroke is a polyline of tip positions whose
-    footprint radius at each sample is ``brush.width_at_depth(depth) / 2``, swept by
+    footprint radius at each sample is ``brush.width_at_depth(depth) / 2``, the depth below
+    the cell's surface (``h(x, y) - z``, the canvas z on a flat canvas), swept by
     :func:`strokes.footprint.sweep_pixels` (the renderer of :func:`strokes.render`, so a
     stroke and the trajectory that paints it render alike). ``supersample`` as there.
     """
@@ -67,7 +68,9 @@ def painted_image(
         if stroke < 0:
             continue
         tip = tips[run]
-        radius = brush.widths_at_depths(-tip[:, 2]) * (0.5 * k)
+        # the depth below the painted surface (a calibrated board's, else the plane)
+        depth = -tip[:, 2] if cell.surface.flat else cell.surface.height(tip[:, :2]) - tip[:, 2]
+        radius = brush.widths_at_depths(depth) * (0.5 * k)
         uv = np.column_stack([tip[:, 0] * k, (drawing.height - tip[:, 1]) * k])
         rgb = ImageColor.getrgb(colors[stroke])
         paint_sweep(canvas, uv, radius, (rgb[0], rgb[1], rgb[2]), compiled)

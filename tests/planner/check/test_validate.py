@@ -26,6 +26,7 @@ from tests.conftest import random_q
 DT = 0.004
 HOVER = 0.03  # [m] above the canvas
 PRESS = 0.0005  # [m] below the surface while painting
+WIDTH = 0.0015  # [m] the strokes' width: what the default brush model paints at PRESS
 
 
 @dataclass
@@ -49,14 +50,15 @@ def _smooth(u: np.ndarray) -> np.ndarray:
 def make_case(tilt_deg: float = 0.0, cell: Cell | None = None) -> Case:
     """Approach, paint, retreat for two straight strokes, with travel between, sampled at 4 ms.
 
-    Each segment is a straight TCP line (canvas frame) with a quintic rest-to-rest profile;
-    joints by closed-form IK, ``qd`` and ``qdd`` by differentiation, ``tau`` by pinocchio RNEA.
+    Each segment is a straight TCP line (canvas frame, heights above the cell's surface)
+    with a quintic rest-to-rest profile; joints by closed-form IK, ``qd`` and ``qdd`` by
+    differentiation, ``tau`` by pinocchio RNEA.
     ``tilt_deg`` tilts the brush about the canvas x axis throughout.
     """
     cell = cell or default_cell()
     strokes = (
-        Stroke(np.array([[0.10, 0.10], [0.16, 0.10]]), 0.004),
-        Stroke(np.array([[0.16, 0.13], [0.13, 0.13], [0.10, 0.12]]), 0.004),
+        Stroke(np.array([[0.10, 0.10], [0.16, 0.10]]), WIDTH),
+        Stroke(np.array([[0.16, 0.13], [0.13, 0.13], [0.10, 0.12]]), WIDTH),
     )
     drawing = Drawing(cell.canvas.width, cell.canvas.height, strokes)
     # (kind, stroke, start xyz, end xyz, duration) in the canvas frame.
@@ -92,7 +94,8 @@ def make_case(tilt_deg: float = 0.0, cell: Cell | None = None) -> Case:
         kind, stroke, a, b, dur = plan[j]
         u = _smooth(np.clip((tk - bounds[j]) / dur, 0.0, 1.0))
         p = a + u * (b - a)
-        pose = tool_down_poses(base_T_canvas, p[:2], p[2])[0]
+        height = p[2] + float(cell.surface.height(p[None, :2])[0])  # above the surface
+        pose = tool_down_poses(base_T_canvas, p[:2], height)[0]
         if tilt_deg:
             pose = pose.copy()
             pose[:3, :3] = (

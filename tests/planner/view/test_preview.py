@@ -43,3 +43,29 @@ def test_painted_panel_the_same_with_the_compiled_sweep(monkeypatch) -> None:  #
         images.append(np.asarray(preview.painted_image(traj, plan.drawing, cell, BrushModel())))
     assert (images[0] != 255).any()  # something painted
     assert np.array_equal(images[0], images[1])
+
+
+def test_a_bowed_board_is_painted_at_the_widths_its_depths_below_the_surface_give() -> None:
+    """The same strokes pressed to the same depth below a bowed surface and below a flat
+    canvas render alike (the width comes from the depth below the surface, not the plane)."""
+    from dataclasses import replace
+
+    from planner.settings import BrushModel
+    from planner.view.preview import painted_image
+    from robot.surface import CanvasSurface, monomials
+    from tests.planner.check.test_validate import make_case
+
+    c = np.zeros(len(monomials(2)))
+    c[0], c[3] = 0.0015, -0.0020  # up to 3.5 mm off the plane
+    flat = make_case()
+    surface = CanvasSurface(2, tuple(c), (0.0, 0.297, 0.0, 0.21))
+    bowed = make_case(cell=replace(default_cell(), surface=surface))
+    brush = BrushModel()
+    a = np.asarray(painted_image(flat.trajectory, flat.drawing, flat.cell, brush))
+    b = np.asarray(painted_image(bowed.trajectory, bowed.drawing, bowed.cell, brush))
+    ink_a, ink_b = (a < 128).all(axis=2).sum(), (b < 128).all(axis=2).sum()
+    assert ink_a > 100
+    assert abs(int(ink_b) - int(ink_a)) <= 0.03 * ink_a
+    # measured against the plane instead, the same painting comes out at other widths
+    plane = np.asarray(painted_image(bowed.trajectory, bowed.drawing, flat.cell, brush))
+    assert abs(int((plane < 128).all(axis=2).sum()) - int(ink_a)) > 0.2 * ink_a
