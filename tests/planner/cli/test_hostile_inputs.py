@@ -32,7 +32,9 @@ def no_hang() -> Iterator[None]:
     """A read that blocks (a FIFO opened for reading) fails the test instead of hanging it."""
 
     old = signal.signal(signal.SIGALRM, _blocked)
-    signal.setitimer(signal.ITIMER_REAL, 10, 1)  # again every second: a catch-all may eat one
+    # 60 s: far beyond any of these commands (4-6 s alone, 10+ s on a loaded 2-core machine),
+    # far short of a hang; again every second: a catch-all may eat one
+    signal.setitimer(signal.ITIMER_REAL, 60, 1)
     try:
         yield
     finally:
