@@ -9,12 +9,14 @@ from __future__ import annotations
 
 import enum
 import hashlib
+import json
 import math
-from collections.abc import Callable
+from collections.abc import Callable, Mapping
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
 from typing import Any
 
+import safeio
 from planner.check import ValidationSettings
 from planner.errors import SettingsError
 from planner.retime import RetimeSettings
@@ -24,8 +26,9 @@ from robot.cell import Cell
 from strokes.modes import DEFAULT_WIDTH
 
 #: ``progress(stage, done, total)``: the library's progress interface. ``stage`` names the
-#: running stage ("strokes", "plan", "refine", "retime", "validate", "export"); ``total`` is
-#: None while the amount of work is unknown. Front ends draw it (the CLI: a rich bar).
+#: running stage ("strokes", "plan", "refine", "retime", "validate", "export"); each stage
+#: counts on its own: ``done`` of its ``total`` (None while the amount of work is unknown),
+#: and its last call has ``done == total``. Front ends draw it (the CLI: a bar a stage).
 Progress = Callable[[str, int, int | None], None]
 
 
@@ -101,6 +104,10 @@ class PlanJob:
     retime: RetimeSettings = field(default_factory=RetimeSettings)
     validation: ValidationSettings | None = None
     export: ExportOptions = field(default_factory=ExportOptions)
+    #: where the strokes came from when not from ``input``'s picture (a resumed plan: its
+    #: source plan and stroke numbering, :func:`planner.resume.resume_job`); JSON-able,
+    #: recorded as ``settings.origin``
+    origin: Mapping[str, Any] | None = field(default=None, compare=False)
 
     def __post_init__(self) -> None:
         payload = self.cell.payload_mass + self.cell.brush.mass  # the brush is payload too
@@ -124,22 +131,41 @@ class PlanJob:
         return self.validation
 
     def record(self, source: Path) -> dict[str, Any]:
-        """The plan.json ``settings``: the input's name and sha256, the cell, every option."""
-        return {
+        """The plan.json ``settings``: the input's name and sha256, the cell (its name and
+        the sha256 of its content, :func:`cell_hash`), every option, ``origin`` when set,
+        and (for a calibrated cell) ``calibration``: where its canvas and brush came from."""
+        origin = {} if self.origin is None else {"origin": dict(self.origin)}
+        settings: dict[str, Any] = {
+            **origin,
             "input": str(source.name),
             "input_sha256": file_hash(source),
             "cell": self.cell.name,
+            "cell_sha256": cell_hash(self.cell),
+            "export": {"rapid": self.export.rapid},
             "strokes": asdict(self.strokes),
             "plan": self.plan.to_dict(),
             "retime": {k: v for k, v in asdict(self.retime).items() if _jsonable(v)},
             "validation": self.checks.to_dict(),
         }
+        if self.cell.calibration:
+            settings["calibration"] = {r.kind: r.to_dict() for r in self.cell.calibration}
+        return settings
+
+
+def cell_hash(cell: Cell) -> str:
+    """sha256 of the cell's content (its plan.json ``cell`` section as canonical JSON), hex:
+    two cells of the same name but another pot, canvas or brush differ."""
+    from planner.io.cell import cell_to_dict
+    from planner.io.jsonfile import plain
+
+    text = json.dumps(plain(cell_to_dict(cell)), sort_keys=True, separators=(",", ":"))
+    return hashlib.sha256(text.encode("utf-8")).hexdigest()
 
 
 def file_hash(path: Path) -> str:
     """sha256 of the file's bytes, hex."""
     h = hashlib.sha256()
-    with open(path, "rb") as f:
+    with safeio.open_regular(path) as f:
         for block in iter(lambda: f.read(1 << 20), b""):
             h.update(block)
     return h.hexdigest()

@@ -3,12 +3,17 @@
 from __future__ import annotations
 
 import math
-from dataclasses import asdict, dataclass, field
-from typing import Any
+import re
+from collections.abc import Mapping
+from dataclasses import asdict, dataclass, field, fields
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
 from planner.errors import SettingsError
+
+if TYPE_CHECKING:
+    from robot.cell import Cell
 
 #: largest tool-axis tilt the planner accepts [rad]: beyond it the bristles paint sideways
 MAX_TILT_TOLERANCE = math.radians(30.0)
@@ -19,6 +24,11 @@ MAX_TILT_TOLERANCE = math.radians(30.0)
 #: 4 min and 1.7 GB (README "Limits"); time and memory grow linearly, so the limit means
 #: about 13 min and 6 GB (extrapolated); more is refused rather than run for longer
 MAX_STROKES = 10_000
+
+#: most controller samples one timed trajectory may have (2 h 46 min at the 4 ms period): a
+#: whole plan peaks at a few kB a sample (its arrays, the validation, the export), so this
+#: keeps the largest plan within ~10 GB; the retiming refuses more before it samples
+MAX_SAMPLES = 2_500_000
 
 
 @dataclass(frozen=True)
@@ -34,6 +44,13 @@ class BrushModel:
     tip_width: float = 0.001
     slope: float = 1.0
     max_depth: float = 0.006
+
+    @classmethod
+    def for_cell(cls, cell: Cell) -> BrushModel:
+        """The cell's calibrated width model (``[brush_model]`` of its file, written by
+        ``paintplan calibrate brush``), or the default when it has none."""
+        m = cell.brush_model
+        return cls() if m is None else cls(m.tip_width, m.slope, m.max_depth)
 
     def depth_for_width(self, width: float) -> float:
         """Press depth that paints ``width`` [m], clipped to ``[0, max_depth]``."""
@@ -75,6 +92,9 @@ class PlanSettings:
     #: processes planning runs of strokes (same plan as serial, see planner.path.plan);
     #: 0: one per core this process may use, or 1 in a child process
     workers: int = 0
+    #: paint the brush carries when the plan starts ("#rrggbb"; None: a clean brush): a
+    #: first stroke of another colour rinses first (a plan resumed after a stop)
+    brush_paint: str | None = None
 
     def __post_init__(self) -> None:
         for name in (
@@ -96,6 +116,37 @@ class PlanSettings:
             )
         if self.travel_height < self.hover_height:
             raise SettingsError("travel_height must not be below hover_height")
+        paint = self.brush_paint
+        if paint is not None and not (
+            isinstance(paint, str) and re.fullmatch(r"#[0-9a-fA-F]{6}", paint)
+        ):
+            raise SettingsError(f"brush_paint must be a colour #rrggbb or None, got {paint!r}")
+
+    @classmethod
+    def from_dict(cls, data: Mapping[str, Any]) -> PlanSettings:
+        """The settings :meth:`to_dict` recorded (missing keys take their defaults).
+
+        Raises:
+            SettingsError: an unknown key or a malformed value.
+        """
+        names = {f.name for f in fields(cls)}
+        unknown = sorted(set(data) - names)
+        if unknown:
+            raise SettingsError(f"unknown plan setting {unknown[0]!r}")
+        values = dict(data)
+        if "brush" in values:
+            brush = values["brush"]
+            if not isinstance(brush, Mapping) or set(brush) - {f.name for f in fields(BrushModel)}:
+                raise SettingsError(f"malformed brush setting {brush!r}")
+            values["brush"] = BrushModel(**brush)
+        try:
+            return cls(**values)
+        except TypeError as exc:
+            raise SettingsError(f"malformed plan settings: {exc}") from None
 
     def to_dict(self) -> dict[str, Any]:
-        return asdict(self)
+        """Every setting (``brush_paint`` only when set: a clean brush records nothing)."""
+        out = asdict(self)
+        if out["brush_paint"] is None:
+            del out["brush_paint"]
+        return out

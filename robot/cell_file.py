@@ -6,17 +6,24 @@ checked for reach (:func:`robot.reach.check_cell_reachable`) unless asked not to
 
 from __future__ import annotations
 
+import logging
 import math
-import tomllib
 from dataclasses import fields, replace
 from importlib import resources
 from pathlib import Path
 from typing import Any
 
+import safeio
+from robot.calibration_file import parse_brush_model, parse_calibration, parse_surface
 from robot.cell import PRESETS, Box, Canvas, Cell, Pot
 from robot.errors import ConfigError
 from robot.reach import check_cell_reachable
 from robot.tool import Brush
+
+log = logging.getLogger(__name__)
+
+#: largest cell file read [bytes] (the bundled one, every key explained, is 2 kB)
+MAX_CELL_BYTES = 1_000_000
 
 
 def _check_keys(section: str, data: dict[str, Any], allowed: set[str]) -> None:
@@ -102,6 +109,8 @@ CELL_KEYS = {
     "preset", "name", "canvas", "table", "pots", "obstacles", "brush", "payload_mass",
     "clearance",
 }  # fmt: skip
+#: Top-level tables ``paintplan calibrate`` writes (robot.calibration).
+CALIBRATION_KEYS = {"surface", "brush_model", "calibration"}
 
 
 def _parse_pots(data: Any) -> tuple[Pot, ...]:
@@ -136,7 +145,7 @@ def cell_from_dict(data: dict[str, Any], check_reach: bool = True) -> Cell:
     with overrides and no ``name`` of its own is named ``"<preset>-custom"``. With
     ``check_reach`` the result must pass :func:`robot.reach.check_cell_reachable`.
     """
-    _check_keys("", data, CELL_KEYS)
+    _check_keys("", data, CELL_KEYS | CALIBRATION_KEYS)
     cell = _preset(data.get("preset", "table"))
     updates: dict[str, Any] = {}
     if "name" in data:
@@ -160,14 +169,55 @@ def cell_from_dict(data: dict[str, Any], check_reach: bool = True) -> Cell:
         updates["pots"] = _parse_pots(data["pots"])
     if "obstacles" in data:
         updates["obstacles"] = _parse_obstacles(data["obstacles"])
-    if set(updates) - {"name"} and "name" not in updates:
-        # A preset changed is another cell: keep the preset's name for the preset itself, so
-        # that `paintplan check` holds a plan named after a preset to that preset's scene.
-        updates["name"] = f"{cell.name}-custom"
+    updates.update(_calibrated(data, updates.get("canvas", cell.canvas)))
     cell = replace(cell, **updates)
+    # A preset changed is another cell: a preset's name is kept for the preset itself, so
+    # that `paintplan check` holds a plan named after a preset to that preset's scene (and a
+    # batch resume, which compares the cells' contents, sees a changed cell).
+    if cell.name in PRESETS and cell != PRESETS[cell.name]():
+        if "name" in updates:
+            log.warning(
+                "cell %r differs from the built-in preset of that name: planned as %r",
+                cell.name,
+                f"{cell.name}-custom",
+            )
+        cell = replace(cell, name=f"{cell.name}-custom")
     if check_reach:
         check_cell_reachable(cell)
     return cell
+
+
+def _calibrated(data: dict[str, Any], canvas: Canvas) -> dict[str, Any]:
+    """The cell fields of the calibration tables in ``data`` (:data:`CALIBRATION_KEYS`)."""
+    out: dict[str, Any] = {}
+    if "surface" in data:
+        out["surface"] = parse_surface(data["surface"], canvas.width, canvas.height)
+    if "brush_model" in data:
+        out["brush_model"] = parse_brush_model(data["brush_model"])
+    if "calibration" in data:
+        out["calibration"] = parse_calibration(data["calibration"])
+    return out
+
+
+def read_cell_file(path: Path) -> tuple[str, dict[str, Any]]:
+    """A cell file's text and its TOML table, read as every input is (a regular file of at
+    most ``MAX_CELL_BYTES``, UTF-8, TOML within ``safeio``'s nesting and number limits).
+
+    Raises:
+        ConfigError: naming the file and what is wrong with it.
+    """
+    try:
+        text = safeio.read_text(path, MAX_CELL_BYTES, "cell file")
+    except safeio.RefusedFileError as exc:
+        raise ConfigError(str(path), str(exc.strerror)) from None
+    except OSError as exc:
+        raise ConfigError(str(path), f"cannot read cell file ({exc.strerror})") from None
+    except UnicodeDecodeError:
+        raise ConfigError(str(path), "not a UTF-8 text file (a cell file is TOML)") from None
+    try:
+        return text, safeio.parse_toml(text)
+    except safeio.DocumentError as exc:
+        raise ConfigError(str(path), str(exc)) from None
 
 
 def load_cell(
@@ -177,16 +227,7 @@ def load_cell(
     if path is None:
         return _preset(preset or "table")
     p = Path(path)
-    try:
-        text = p.read_text(encoding="utf-8")
-    except OSError as exc:
-        raise ConfigError(str(p), f"cannot read cell file ({exc.strerror})") from None
-    except UnicodeDecodeError:
-        raise ConfigError(str(p), "not a UTF-8 text file (a cell file is TOML)") from None
-    try:
-        data = tomllib.loads(text)
-    except tomllib.TOMLDecodeError as exc:
-        raise ConfigError(str(p), f"invalid TOML: {exc}") from None
+    _, data = read_cell_file(p)
     if preset is not None:
         named = data.setdefault("preset", preset)
         if named != preset:  # one would be silently ignored

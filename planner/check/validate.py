@@ -16,24 +16,34 @@ import os
 import time
 from collections.abc import Sequence
 from concurrent.futures import Future, ProcessPoolExecutor
+from dataclasses import dataclass
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
 from planner.check import checks
-from planner.check.audit import audit_plan
+from planner.check.audit import audit_plan, speed_claims
 from planner.check.checks import Labels, Pose, Samples
 from planner.check.geometry import capsules_of
 from planner.check.limits import JointLimits
 from planner.check.program import check_program
-from planner.check.reader import read_plan, read_skipped, read_strokes, read_trajectory
+from planner.check.reader import (
+    WidthModel,
+    read_plan,
+    read_skipped,
+    read_strokes,
+    read_trajectory,
+    read_width_model,
+)
 from planner.check.report import Collector, ValidationReport, ValidationSettings, Violation
 from planner.check.scene import ValidationScene
+from planner.check.shipped import check_shipped
 from planner.errors import PlanFormatError
 from planner.types import JointPlan, SkippedPart, Trajectory
 from strokes.types import Drawing, Stroke
 
-__all__ = ["validate", "validate_plan", "validate_files"]
+__all__ = ["CheckedFolder", "check_folder", "validate", "validate_plan", "validate_files"]
 
 log = logging.getLogger(__name__)
 
@@ -77,6 +87,7 @@ def validate(
     scene: ValidationScene,
     settings: ValidationSettings | None = None,
     skipped: Sequence[SkippedPart] = (),
+    width_model: WidthModel | None = None,
 ) -> ValidationReport:
     """Check a sampled trajectory against the strokes, the cell and the robot's limits.
 
@@ -87,6 +98,8 @@ def validate(
         scene: canvas pose, tool, brush, limits and obstacles (:class:`ValidationScene`).
         settings: tolerances (defaults: :class:`ValidationSettings`).
         skipped: stroke parts the planner declared unpaintable (excused from coverage).
+        width_model: the brush's mark width against press depth; with it (and strokes
+            that carry a width) each stroke's press depth below the surface is checked.
 
     Returns:
         The :class:`ValidationReport`; ``.ok`` is True when every check passed.
@@ -132,7 +145,8 @@ def validate(
         max_tilt = checks.tilt(pose, labels, s, out)
         if max_tilt is not None:
             report.max_tilt = max_tilt
-        _check_strokes(report, pose, labels, polylines, skipped, s, out)
+        depths = _intended_depths(strokes, width_model)
+        _check_strokes(report, pose, labels, polylines, skipped, s, out, depths)
         if pending is None:
             report.min_clearance, report.min_clearance_pair = checks.clearance(pose, scene, s, out)
         else:
@@ -156,8 +170,10 @@ def _check_strokes(
     skipped: Sequence[SkippedPart],
     s: ValidationSettings,
     out: Collector,
+    depths: Sequence[float] | None = None,
 ) -> None:
-    """Tracking and coverage, stroke by stroke, with the summary figures."""
+    """Tracking, coverage and (given ``depths``) press depth, stroke by stroke, with the
+    summary figures."""
     n = len(labels.index)
     track = np.zeros(n)
     covered: list[int] = []
@@ -172,6 +188,9 @@ def _check_strokes(
         checks.tracking(i, poly, idx, xy, track, s, out)
         if checks.coverage(i, poly, xy, skipped_by.get(i, []), s, out):
             covered.append(i)
+        if depths is not None:
+            err = checks.press_depth(i, idx, pose, depths[i], s, out)
+            report.max_depth_error = max(report.max_depth_error, err)
     report.covered_strokes = tuple(covered)
     if labels.painting.any():
         report.max_tracking_error = float(track[labels.painting].max())
@@ -186,21 +205,41 @@ def validate_plan(
 ) -> ValidationReport:
     """:func:`validate` with the drawing, cell and skipped parts of a :class:`JointPlan`."""
     scene = ValidationScene.from_cell(plan.cell, limits)
-    return validate(trajectory, plan.drawing, scene, settings, skipped=plan.skipped)
+    b = plan.settings.brush
+    model = WidthModel(b.tip_width, b.slope, b.max_depth)
+    return validate(
+        trajectory, plan.drawing, scene, settings, skipped=plan.skipped, width_model=model
+    )
 
 
-def validate_files(
+@dataclass(frozen=True)
+class CheckedFolder:
+    """A plan folder checked from its files: the report, plan.json as read, the CSV's
+    trajectory (what the checks ran on) and ``trajectory.npz``'s arrays (checked equal to
+    it; None when unreadable), the arrays ``paintplan stream`` sends."""
+
+    report: ValidationReport
+    plan: dict[str, Any]
+    trajectory: Trajectory
+    npz: Trajectory | None
+
+
+def check_folder(
     plan_dir: str | os.PathLike[str], settings: ValidationSettings | None = None
-) -> ValidationReport:
-    """Validate a plan folder from its ``plan.json`` and ``trajectory.csv``, trusting neither.
+) -> CheckedFolder:
+    """Validate a plan folder from its files, trusting none of them.
 
-    The limits come from the robot model plan.json names, the scene from the cell preset it
-    names (a custom cell's from the file, noted), and every copy in plan.json that disagrees
-    is a violation (:mod:`planner.check.audit`). ``settings`` (the caller's tolerances) are
-    used as given; without them each tolerance is the stricter of the default and plan.json's.
+    The samples of ``trajectory.csv`` go through every check; the limits come from the
+    robot model plan.json names, the scene from the cell preset it names (a custom cell's
+    from the file, noted), and every copy in plan.json that disagrees is a violation
+    (:mod:`planner.check.audit`). Every other file a controller or a tool reads is checked
+    against those samples: the RAPID program (:mod:`planner.check.program`),
+    ``trajectory.npz``, ``egm.mod`` and ``replay.html`` (:mod:`planner.check.shipped`).
+    ``settings`` (the caller's tolerances) are used as given; without them each tolerance
+    is the stricter of the default and plan.json's.
 
     Raises:
-        PlanFormatError: a file is missing or malformed.
+        PlanFormatError: plan.json or trajectory.csv is missing or malformed.
     """
     d = Path(plan_dir)
     if not d.is_dir():
@@ -209,7 +248,12 @@ def validate_files(
     trajectory = read_trajectory(d / "trajectory.csv")
     audit = audit_plan(plan, settings)
     report = validate(
-        trajectory, read_strokes(plan), audit.scene, audit.settings, skipped=read_skipped(plan)
+        trajectory,
+        read_strokes(plan),
+        audit.scene,
+        audit.settings,
+        skipped=read_skipped(plan),
+        width_model=read_width_model(plan),
     )
     report.violations[:0] = audit.violations
     # the exported RAPID program, read back from its files, against the samples
@@ -222,9 +266,21 @@ def validate_files(
         trajectory.stroke,
         audit.settings.tracking_tolerance,
     )
+    report.violations += speed_claims(
+        plan, report.max_velocity_ratio, report.max_acceleration_ratio, audit.settings
+    )
+    shipped = check_shipped(d, trajectory, audit.scene)
+    report.violations += shipped.violations
     report.notes = audit.notes
     report.tolerances = audit.tolerances
-    return report
+    return CheckedFolder(report, plan, trajectory, shipped.npz)
+
+
+def validate_files(
+    plan_dir: str | os.PathLike[str], settings: ValidationSettings | None = None
+) -> ValidationReport:
+    """The report of :func:`check_folder`."""
+    return check_folder(plan_dir, settings).report
 
 
 def _as_polylines(strokes: Drawing | Sequence[Stroke] | Sequence[np.ndarray]) -> list[np.ndarray]:
@@ -232,6 +288,17 @@ def _as_polylines(strokes: Drawing | Sequence[Stroke] | Sequence[np.ndarray]) ->
     return [
         np.asarray(s.points if isinstance(s, Stroke) else s, float).reshape(-1, 2) for s in items
     ]
+
+
+def _intended_depths(
+    strokes: Drawing | Sequence[Stroke] | Sequence[np.ndarray], model: WidthModel | None
+) -> list[float] | None:
+    """Each stroke's press depth below the surface [m] from its width, or None (no model,
+    or strokes without widths)."""
+    items = strokes.strokes if isinstance(strokes, Drawing) else strokes
+    if model is None or not all(isinstance(s, Stroke) for s in items):
+        return None
+    return [model.depth(float(s.width)) for s in items if isinstance(s, Stroke)]
 
 
 def _finish(report: ValidationReport, out: Collector, started: float) -> ValidationReport:

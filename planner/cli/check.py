@@ -13,9 +13,11 @@ import json
 import math
 import sys
 from dataclasses import replace
+from pathlib import Path
 from typing import Any
 
 from planner.check import ValidationReport, ValidationSettings, validate_files
+from planner.cli import bounds as B
 from planner.io.jsonfile import plain
 from strokes.units import parse_angle, parse_length
 
@@ -27,12 +29,18 @@ def add_parser(subparsers: argparse._SubParsersAction[argparse.ArgumentParser]) 
     )
     p.add_argument("plan_dir", metavar="PLAN_DIR", help="folder written by `paintplan plan`")
     p.add_argument(
-        "-n", "--max-violations", type=int, default=10, help="violations to list (default 10)"
+        "-n",
+        "--max-violations",
+        type=int,
+        default=10,
+        help=f"violations to list, {B.MAX_VIOLATIONS} (default 10)",
     )
     p.add_argument("--json", action="store_true", help="print metrics and violations as JSON")
-    p.add_argument("--tolerance", help="check with this TCP tracking tolerance (e.g. 0.2mm)")
-    p.add_argument("--tilt", help="check with this tool tilt tolerance (e.g. 8deg)")
-    p.add_argument("--clearance", help="check with this clearance (e.g. 5mm)")
+    p.add_argument(
+        "--tolerance", help=f"check with this TCP tracking tolerance, {B.TOLERANCE} (e.g. 0.2mm)"
+    )
+    p.add_argument("--tilt", help=f"check with this tool tilt tolerance, {B.TILT} (e.g. 8deg)")
+    p.add_argument("--clearance", help=f"check with this clearance, {B.CLEARANCE} (e.g. 5mm)")
     p.set_defaults(func=run)
 
 
@@ -59,6 +67,7 @@ def format_report(report: ValidationReport, max_violations: int = 10) -> str:
         ("max tracking error", _fmt(report.max_tracking_error, "mm", 1e3)),
         ("rms tracking error", _fmt(report.rms_tracking_error, "mm", 1e3)),
         ("max tilt", _fmt(report.max_tilt, "deg", 180.0 / math.pi)),
+        ("max press depth error", _fmt(report.max_depth_error, "mm", 1e3)),
         ("min clearance", f"{_fmt(report.min_clearance, 'mm', 1e3)} ({m['min_clearance_pair']})"),
         ("max velocity ratio", _fmt(report.max_velocity_ratio, "")),
         ("max acceleration ratio", _fmt(report.max_acceleration_ratio, "")),
@@ -89,19 +98,33 @@ def _settings(args: argparse.Namespace) -> ValidationSettings | None:
     """The tolerances given on the command line (None when none is)."""
     given: dict[str, float] = {}
     if args.tolerance:
-        given["tracking_tolerance"] = parse_length(args.tolerance)
+        given["tracking_tolerance"] = B.TOLERANCE.check("--tolerance", parse_length(args.tolerance))
     if args.tilt:
-        given["tilt_tolerance"] = parse_angle(args.tilt)
+        given["tilt_tolerance"] = B.TILT.check("--tilt", parse_angle(args.tilt))
     if args.clearance:
-        given["clearance"] = parse_length(args.clearance)
+        given["clearance"] = B.CLEARANCE.check("--clearance", parse_length(args.clearance))
     return replace(ValidationSettings(), **given) if given else None  # type: ignore[arg-type]
 
 
+def _calibration(plan_dir: str) -> str:
+    """Which calibration the plan was made with (plan.json ``settings.calibration``)."""
+    from planner.calibrate.record import describe_calibration
+
+    try:
+        doc = json.loads((Path(plan_dir) / "plan.json").read_text(encoding="utf-8"))
+    except (OSError, UnicodeDecodeError, ValueError):
+        return "unknown (plan.json unreadable)"
+    return describe_calibration(doc) if isinstance(doc, dict) else "unknown"
+
+
 def run(args: argparse.Namespace) -> int:
+    B.integer("--max-violations", args.max_violations, B.MAX_VIOLATIONS)
     report = validate_files(args.plan_dir, _settings(args))
+    calibration = _calibration(args.plan_dir)
     if args.json:
         doc = {
             "ok": report.ok,
+            "calibration": calibration,
             "metrics": report.metrics(),
             "tolerances": report.tolerances,
             "notes": report.notes,
@@ -109,5 +132,6 @@ def run(args: argparse.Namespace) -> int:
         }
         sys.stdout.write(json.dumps(plain(doc), indent=2) + "\n")
     else:
+        sys.stdout.write(f"calibration  {calibration}\n")
         sys.stdout.write(format_report(report, args.max_violations) + "\n")
     return 0 if report.ok else 1

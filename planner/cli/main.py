@@ -22,23 +22,40 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument("-q", "--quiet", action="store_true", help="only errors")
     sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
     from planner.cli.batch import add_parser as add_batch
+    from planner.cli.calibrate import add_parser as add_calibrate
     from planner.cli.check import add_parser as add_check
     from planner.cli.plan import add_parser as add_plan
+    from planner.cli.resume import add_parser as add_resume
     from planner.cli.robot import add_parser as add_robot
     from planner.cli.simulate import add_parser as add_simulate
     from planner.cli.stream import add_parser as add_stream
     from planner.cli.strokes import add_parser as add_strokes
+    from planner.cli.touchup import add_parser as add_touchup
     from planner.cli.view import add_parser as add_view
 
     add_plan(sub)
     add_batch(sub)
     add_check(sub)
+    add_resume(sub)
     add_simulate(sub)
     add_view(sub)
     add_strokes(sub)
     add_robot(sub)
     add_stream(sub)
+    add_calibrate(sub)
+    add_touchup(sub)
     return parser
+
+
+class _Formatter(logging.Formatter):
+    """Our packages' warnings as the CLI's own (``paintplan: warning: ...``); the rest (the
+    per-stage timing of -v, libraries' lines) as ``logger: message``."""
+
+    def format(self, record: logging.LogRecord) -> str:
+        ours = record.name.split(".")[0] in ("planner", "strokes", "robot", "safeio")
+        if ours and record.levelno == logging.WARNING:
+            return f"paintplan: warning: {record.getMessage()}"
+        return f"{record.name}: {record.getMessage()}"
 
 
 def main(argv: Sequence[str] | None = None) -> int:
@@ -46,9 +63,9 @@ def main(argv: Sequence[str] | None = None) -> int:
     parser = build_parser()
     args = parser.parse_args(argv)
     # -v: our packages' INFO lines (per-stage timing); libraries stay at WARNING.
-    logging.basicConfig(
-        level=logging.ERROR if args.quiet else logging.WARNING, format="%(name)s: %(message)s"
-    )
+    handler = logging.StreamHandler()
+    handler.setFormatter(_Formatter())
+    logging.basicConfig(level=logging.ERROR if args.quiet else logging.WARNING, handlers=[handler])
     if args.verbose:
         for name in ("planner", "strokes", "robot"):
             logging.getLogger(name).setLevel(logging.INFO)

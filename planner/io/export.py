@@ -157,7 +157,10 @@ def write_plan_folder(
         write_trajectory_csv(tmp / "trajectory.csv", trajectory)
         write_trajectory_npz(tmp / "trajectory.npz", trajectory)
         write_plan_json(tmp / "plan.json", doc)
-        _write_report_free_files(tmp, trajectory, cell, program, plan_settings, rapid, extra_files)
+        colors = [st.color for st in drawing.strokes]
+        _write_report_free_files(
+            tmp, trajectory, cell, program, plan_settings, rapid, extra_files, colors=colors
+        )
     log.info("wrote plan folder %s (%d samples)", out, len(trajectory.t))
     return out
 
@@ -171,11 +174,12 @@ def _write_report_free_files(
     rapid: RapidOptions | None,
     extra_files: Sequence[tuple[str, Writer]],
     with_trajectory: bool = False,
+    colors: Sequence[str] = (),
 ) -> None:
     """Every file of the folder that does not depend on the validation report (all but
-    plan.json); ``with_trajectory`` adds trajectory.csv/npz."""
+    plan.json); ``with_trajectory`` adds trajectory.csv/npz; ``colors``: every stroke's."""
     writers = _report_free_writers(
-        trajectory, cell, program, plan_settings, rapid, extra_files, with_trajectory
+        trajectory, cell, program, plan_settings, rapid, extra_files, with_trajectory, colors
     )
     for _, write in writers:
         write(tmp)
@@ -192,6 +196,7 @@ def _report_free_writers(
     rapid: RapidOptions | None,
     extra_files: Sequence[tuple[str, Writer]],
     with_trajectory: bool,
+    colors: Sequence[str] = (),
 ) -> list[tuple[str, FolderWriter]]:
     """``(name, writer(folder))`` of every file but plan.json, in the serial export's order."""
     writers: list[tuple[str, FolderWriter]] = []
@@ -201,7 +206,10 @@ def _report_free_writers(
             ("trajectory.npz", lambda d: write_trajectory_npz(d / "trajectory.npz", trajectory)),
         ]
     writers += [
-        ("program", lambda d: write_program(d, trajectory, cell, program, plan_settings, rapid)),
+        (
+            "program",
+            lambda d: write_program(d, trajectory, cell, program, plan_settings, rapid, colors),
+        ),
         (EGM_MODULE, lambda d: write_egm_module(d / EGM_MODULE, trajectory)),
     ]
     for name, writer in extra_files:
@@ -220,7 +228,7 @@ def _report_free_writers(
 WRITER_COST = {
     "trajectory.csv": 0.9,
     "trajectory.npz": 0.2,
-    "program": 1.0,
+    "program": 12.0,  # 1.0 + the restart paths (planner.path.restart: 11 s CPU on 1,906 strokes)
     EGM_MODULE: 0.01,
     "preview.png": 2.8,
     "joints.png": 1.2,
@@ -355,8 +363,9 @@ def _write_while_validating(
     from planner.check import JointLimits
 
     with atomic_folder(out, force) as tmp:
+        colors = [st.color for st in drawing.strokes]
         writers = _report_free_writers(
-            trajectory, cell, program, plan_settings, rapid, extra_files, True
+            trajectory, cell, program, plan_settings, rapid, extra_files, True, colors
         )
         context = multiprocessing.get_context("fork")
         children = []
@@ -444,21 +453,56 @@ def write_program(
     program: str,
     settings: Mapping[str, Any],
     rapid: RapidOptions | None = None,
+    colors: Sequence[str] = (),
 ) -> None:
-    """Write the RAPID program (``program.mod`` + parts) of ``program`` kind into ``folder``;
-    the tolerance and speeds come from the recorded plan and retime settings."""
-    if program == "joint":
-        write_rapid(folder, trajectory, cell, rapid)
-        return
+    """Write the RAPID program (``program.mod`` + parts) of ``program`` kind into ``folder``,
+    with the restart of every stroke (``colors``: every stroke's, in order; the restart
+    paths planned from the recorded plan settings, :func:`planner.path.restart.plan_restarts`);
+    the tolerance and speeds come from the recorded plan and retime settings: the speeds
+    times ``retime.speed_scale`` ``k`` (the trajectory is slowed by it: the joint-timed
+    program's times follow it; the Cartesian program's speeddata are ``k`` times the
+    plan's, and with ``k < 1`` its air moves are timed too, see
+    :func:`planner.io.rapid_program.write_cartesian_program`)."""
+    from planner.path.restart import plan_restarts
+    from planner.settings import PlanSettings
+
     plan, retime = settings.get("plan", {}), settings.get("retime", {})
+    plan_settings = PlanSettings.from_dict(plan)
+    restarts = plan_restarts(trajectory, cell, colors, plan_settings)
+    if program == "joint":
+        write_rapid(folder, trajectory, cell, rapid, restarts=restarts, settings=plan_settings)
+        return
+    k = float(retime.get("speed_scale", 1.0))
     write_cartesian_program(
         folder,
         trajectory,
         cell,
         tracking_tolerance=float(plan.get("tracking_tolerance", 1e-4)),
-        paint_speed=float(retime.get("tcp_speed", 0.05)),
-        contact_speed=float(retime.get("contact_speed", 0.1)),
-        press_speed=float(retime.get("press_speed", retime.get("contact_speed", 0.1))),
+        paint_speed=k * float(retime.get("tcp_speed", 0.05)),
+        contact_speed=k * float(retime.get("contact_speed", 0.1)),
+        press_speed=k * float(retime.get("press_speed", retime.get("contact_speed", 0.1))),
+        timed_air=k < 1.0,
+        restarts=restarts,
+        settings=plan_settings,
+    )
+
+
+#: what a plan folder holds (the parts of the Cartesian program: ``program_NNN.mod``)
+PLAN_FILES = frozenset(
+    {"trajectory.csv", "trajectory.npz", "plan.json", "program.mod", EGM_MODULE,
+     "preview.png", "joints.png", "replay.html"}
+)  # fmt: skip
+_PROGRAM_PART = re.compile(r"program_\d{3,}\.mod")
+
+
+def foreign_files(folder: Path) -> list[str]:
+    """Names in ``folder`` that no plan writes (sorted): what ``force`` must not delete."""
+    return sorted(
+        p.name
+        for p in folder.iterdir()
+        if not (p.name in PLAN_FILES or _PROGRAM_PART.fullmatch(p.name))
+        or not p.is_file()
+        or p.is_symlink()
     )
 
 
@@ -476,9 +520,12 @@ def atomic_folder(out: Path, force: bool = False) -> Iterator[Path]:
     """
     if out.exists() and not force and (not out.is_dir() or any(out.iterdir())):
         raise FileExistsError(f"{out}: exists and is not empty (use force to replace it)")
-    out.parent.mkdir(parents=True, exist_ok=True)
-    remove_stale_temporaries(out)
-    tmp = Path(tempfile.mkdtemp(prefix=_temp_prefix(out), suffix=".tmp", dir=out.parent))
+    try:
+        out.parent.mkdir(parents=True, exist_ok=True)
+        remove_stale_temporaries(out)
+        tmp = Path(tempfile.mkdtemp(prefix=_temp_prefix(out), suffix=".tmp", dir=out.parent))
+    except OSError as exc:
+        raise _named(exc, out) from None
     try:
         yield tmp
         os.chmod(tmp, 0o755)  # mkdtemp makes it 0700
@@ -486,6 +533,11 @@ def atomic_folder(out: Path, force: bool = False) -> Iterator[Path]:
     except BaseException:
         shutil.rmtree(tmp, ignore_errors=True)
         raise
+
+
+def _named(exc: OSError, out: Path) -> OSError:
+    """``exc`` named after the user's folder ``out``, never after our temporary."""
+    return OSError(exc.errno, f"cannot write the plan folder ({exc.strerror})", str(out))
 
 
 def _temp_prefix(out: Path) -> str:
@@ -551,11 +603,14 @@ def _replace_dir(new: Path, out: Path, force: bool) -> None:
                 raise OutputExistsError(
                     out, "exists and is not empty", replaceable=out.is_dir()
                 ) from None
-            raise
+            raise _named(exc, out) from None
         return
     old = Path(tempfile.mkdtemp(prefix=_temp_prefix(out), suffix=".old", dir=out.parent))
     old.rmdir()
-    os.rename(out, old)
+    try:
+        os.rename(out, old)
+    except OSError as exc:
+        raise _named(exc, out) from None
     try:
         os.rename(new, out)
     except BaseException:

@@ -18,7 +18,12 @@ Moves, segment by segment of the plan:
   ``vPress`` below it (the paper crossing is a target of its own), ``fine`` at the end of the
   approach (touch-down);
 * ``travel``/``dip``: ``MoveAbsJ`` through joint targets thinned within
-  :attr:`ProgramOptions.air_tolerance`, at ``vmax`` with zone ``z1``.
+  :attr:`ProgramOptions.air_tolerance`, at ``vmax`` with zone ``z1`` (timed from the
+  trajectory, ``vmax\\T:=dt``, on a slowed plan: ``--speed-scale`` below 1).
+
+The speeds ``vPaint``, ``vContact`` and ``vPress`` are the retiming's limits, lowered to
+the fastest the trajectory moves the TCP over the moves using each (never faster than what
+was validated).
 
 Every robtarget carries the ``confdata`` of the planned joints (:func:`confdata`) and ``main``
 switches ``ConfL\\On``/``ConfJ\\On`` so the controller keeps that branch. Target names are the
@@ -36,14 +41,21 @@ import os
 from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import numpy as np
 
 from planner.check.rapid import MAIN_MODULE, RapidMove, RapidProgram, read_program
 from planner.io.decimate import chord_distance2, split_keep
+from planner.io.rapid_values import EAX, jointtarget_value, num, vec
+from planner.io.restart_program import pack_procs, restart_main, restart_procs, stroke_units
+from planner.settings import PlanSettings
 from planner.types import Trajectory
 from robot import irb120
 from robot.cell import Cell
+
+if TYPE_CHECKING:
+    from planner.path.restart import RestartPlan
 
 __all__ = [
     "ProgramOptions",
@@ -53,15 +65,17 @@ __all__ = [
     "quaternions",
     "tool_load",
     "canvas_tcp_poses",
-    "pack_modules",
+    "restartable_program",
     "write_cartesian_program",
     "read_program",
     "MAIN_MODULE",
 ]
 
+#: Slowest speeddata TCP speed written [m/s] (a move of no length has no speed).
+MIN_SPEED = 1e-3
 #: RAPID identifiers are at most 32 characters.
 MAX_IDENT = 32
-_EAX = "[9E9,9E9,9E9,9E9,9E9,9E9]"
+_EAX = EAX
 
 
 @dataclass(frozen=True)
@@ -162,13 +176,7 @@ def tool_load(cell: Cell) -> tuple[float, np.ndarray, np.ndarray]:
 # Declarations
 
 
-def _num(x: float, digits: int) -> str:
-    s = f"{x:.{digits}f}"
-    return "0" if float(s) == 0.0 else s.rstrip("0").rstrip(".")
-
-
-def _vec(v: Sequence[float] | np.ndarray, digits: int) -> str:
-    return "[" + ",".join(_num(float(x), digits) for x in v) + "]"
+_num, _vec = num, vec
 
 
 def tooldata_line(cell: Cell, name: str) -> str:
@@ -201,71 +209,48 @@ def robtarget_value(T: np.ndarray, conf: Sequence[int], rot: np.ndarray | None =
     return f"[{_vec(T[:3, 3] * 1e3, 3)},{_vec(rot, 6)},[{cf}],{_EAX}]"
 
 
-def jointtarget_value(q: np.ndarray) -> str:
-    return f"[{_vec(np.degrees(q), 4)},{_EAX}]"
-
-
 # ---------------------------------------------------------------------------------------------
 # Modules
 
 
-def pack_modules(
-    moves: Sequence[tuple[str, str]], max_moves: int, max_bytes: int, prefix: str = "pp"
-) -> list[tuple[str, str]]:
-    """Part modules of ``(declaration, instruction)`` lines: ``[(proc name, module text)]``.
-
-    A module is closed before it would exceed ``max_moves`` moves or ``max_bytes`` bytes.
-    """
-    overhead = 200  # MODULE/PROC/ENDPROC/ENDMODULE lines and the comment
-    out: list[tuple[str, str]] = []
-    decls: list[str] = []
-    instrs: list[str] = []
-    size = overhead
-
-    def close() -> None:
-        k = len(out) + 1
-        proc, module = f"{prefix}_path_{k:03d}", f"{prefix}_part_{k:03d}"
-        text = "\n".join(
-            [f"MODULE {module}", f"  ! paintplan: {len(instrs)} moves"]
-            + [f"  {d}" for d in decls]
-            + ["", f"  PROC {proc}()"]
-            + [f"    {i}" for i in instrs]
-            + ["  ENDPROC", "ENDMODULE", ""]
-        )
-        assert len(text.encode("ascii")) <= max_bytes, "module size estimate is off"
-        out.append((proc, text))
-
-    for decl, instr in moves:
-        cost = len(decl) + len(instr) + 8
-        if instrs and (len(instrs) >= max_moves or size + cost > max_bytes):
-            close()
-            decls, instrs, size = [], [], overhead
-        decls.append(decl)
-        instrs.append(instr)
-        size += cost
-    if instrs:
-        close()
-    return out
-
-
-def main_module(header: Sequence[str], data: Sequence[str], procs: Sequence[str]) -> str:
-    """``program.mod``: the data every part module uses, and ``main`` calling the parts."""
-    lines = ["MODULE paintplan", *[f"  ! {h}" for h in header], *[f"  {d}" for d in data]]
-    lines += ["", "  PROC main()", "    ConfJ\\On;", "    ConfL\\On;"]
-    lines += [f"    {p};" for p in procs]
-    lines += ["  ENDPROC", "ENDMODULE", ""]
-    return "\n".join(lines)
-
-
-def write_modules(folder: Path, main_text: str, parts: Sequence[tuple[str, str]]) -> list[Path]:
+def write_modules(folder: Path, main_text: str, parts: Sequence[str]) -> list[Path]:
     """Write ``program.mod`` and ``program_NNN.mod``; returns the paths (main first)."""
     paths = [folder / MAIN_MODULE]
     paths[0].write_text(main_text, encoding="ascii", newline="\n")
-    for k, (_, text) in enumerate(parts, start=1):
+    for k, text in enumerate(parts, start=1):
         p = folder / f"program_{k:03d}.mod"
         p.write_text(text, encoding="ascii", newline="\n")
         paths.append(p)
     return paths
+
+
+def restartable_program(
+    folder: Path,
+    moves: Sequence[tuple[str, str]],
+    header: Sequence[str],
+    data: Sequence[str],
+    cell: Cell,
+    restarts: RestartPlan,
+    settings: PlanSettings,
+    o: ProgramOptions,
+) -> list[Path]:
+    """Write ``moves`` (in order, targets named by sample) as the restartable program of
+    :mod:`planner.io.restart_program`: a procedure a stroke, the restarts, ``main``."""
+    begin, units = stroke_units(moves, restarts, 0)
+    procs = [begin, *units, *restart_procs(restarts, o.tool, o.air_tolerance)]
+    parts = pack_procs(procs, o.max_moves, o.max_bytes)
+    header = [*header, f"{sum(p.moves for p in procs)} moves in {len(parts)} part modules."]
+    main = restart_main(
+        header,
+        data,
+        restarts,
+        cell,
+        tool=o.tool,
+        wobj=o.wobj,
+        hover=settings.hover_height,
+        travel=settings.travel_height,
+    )
+    return write_modules(folder, main, parts)
 
 
 # ---------------------------------------------------------------------------------------------
@@ -297,14 +282,38 @@ _CARTESIAN = ("paint", "approach", "retreat")
 _PAPER = 1e-6
 
 
+def _timed(speed: str, t: np.ndarray, a: int, b: int) -> str:
+    """``speed\\T:=dt``: the time from sample ``a`` to ``b`` on RAPID's 0.1 ms grid (the
+    differences of rounded times, so their sum never drifts)."""
+    return f"{speed}\\T:={(round(t[b] * 1e4) - round(t[a] * 1e4)) / 1e4:.4f}"
+
+
+def _peak(p: np.ndarray, t: np.ndarray, a: int, b: int) -> float:
+    """The fastest speed [m/s] of positions ``p`` (N, 3) over the steps from sample ``a``
+    to ``b`` (0 when ``b <= a``)."""
+    if b <= a:
+        return 0.0
+    v = np.linalg.norm(np.diff(p[a : b + 1], axis=0), axis=1) / np.diff(t[a : b + 1])
+    return float(np.nanmax(v, initial=0.0))
+
+
 def cartesian_moves(
-    trajectory: Trajectory, cell: Cell, tolerance: float, o: ProgramOptions
+    trajectory: Trajectory,
+    cell: Cell,
+    tolerance: float,
+    o: ProgramOptions,
+    timed_air: bool = False,
+    peaks: dict[str, float] | None = None,
 ) -> list[tuple[str, str]]:
     """``(declaration, instruction)`` per move of the Cartesian program (see the module).
 
     Every segment is thinned at once (:func:`planner.io.decimate.split_keep`): the
     Cartesian ones on the TCP positions, the air moves on the joints; forward kinematics
-    runs on the Cartesian segments' samples only, in chunks.
+    runs on the Cartesian segments' samples only, in chunks. ``timed_air``: each air move
+    takes the trajectory's time from the previous target (``vmax\\T:=dt``, times on the
+    0.1 ms grid so they never drift) instead of running at ``vmax``. ``peaks``, when given,
+    receives per speeddata name the fastest TCP speed [m/s] of the trajectory over the
+    ``MoveL`` moves using it (chords between samples over their time steps).
     """
     from robot.kinematics import fk_batch
 
@@ -329,6 +338,10 @@ def cartesian_moves(
     for c in range(0, len(idx), _CHUNK):
         k = idx[c : c + _CHUNK]
         tcp[k] = (canvas_T_base @ (fk_batch(q9[k])[5] @ tip)[..., None])[:, :3, 0]
+    # The tip's height above the painted surface (a calibrated board's, else the plane).
+    height = tcp[:, 2].copy()
+    if not cell.surface.flat:
+        height[idx] -= cell.surface.height(tcp[idx, :2])
     # The paper crossing of every approach and retreat is a target of its own: above the
     # paper the brush lands at vContact, below it it presses into (or out of) the bristles
     # at vPress, the retiming's two speed limits.
@@ -337,7 +350,7 @@ def cartesian_moves(
     )
     cuts = [cart]
     for a, b in cart[press_kinds] if len(cart) else []:
-        below = np.flatnonzero(tcp[a : b + 1, 2] <= _PAPER) + a
+        below = np.flatnonzero(height[a : b + 1] <= _PAPER) + a
         for c in {int(below[0]), int(below[-1])} if len(below) else ():
             if a < c < b:
                 cuts.append(np.array([[a, c], [c, b]]))
@@ -356,13 +369,16 @@ def cartesian_moves(
     tw = f"{o.tool}\\WObj:={o.wobj}"
     first = f"CONST jointtarget j{0:06d} := {jointtarget_value(q[0])};"
     out = [(first, f"MoveAbsJ j{0:06d}\\NoEOffs, v100, fine, {o.tool};")]
+    last = 0  # the sample of the previous target
     for kind, a, b in spans:
         if kind not in _CARTESIAN:
             for k in kept_air[
                 np.searchsorted(kept_air, a, "right") : np.searchsorted(kept_air, b, "right")
             ]:
                 decl = f"CONST jointtarget j{k:06d} := {jointtarget_value(q[k])};"
-                out.append((decl, f"MoveAbsJ j{k:06d}\\NoEOffs, vmax, z1, {o.tool};"))
+                speed = _timed("vmax", t, last, int(k)) if timed_air else "vmax"
+                out.append((decl, f"MoveAbsJ j{k:06d}\\NoEOffs, {speed}, z1, {o.tool};"))
+                last = int(k)
             continue
         lo, hi = np.searchsorted(kept_cart, a, "right"), np.searchsorted(kept_cart, b, "right")
         for i in range(lo, hi):
@@ -370,7 +386,7 @@ def cartesian_moves(
                 speed = "vPaint"
             else:  # pressed at both ends of the move: into or out of the bristles
                 prev = kept_cart[i - 1] if i > 0 else a
-                pressed = max(tcp[prev, 2], tcp[kept_cart[i], 2]) <= _PAPER
+                pressed = max(height[prev], height[kept_cart[i]]) <= _PAPER
                 speed = "vPress" if pressed else "vContact"
             zone = "zPaint" if kind == "paint" else "z1"
             if i == hi - 1 and kind in ("paint", "approach"):
@@ -378,6 +394,9 @@ def cartesian_moves(
             name = f"p{kept_cart[i]:06d}"
             decl = f"CONST robtarget {name} := {robtarget_value(poses[i], conf[i], rots[i])};"
             out.append((decl, f"MoveL {name}, {speed}, {zone}, {tw};"))
+            if peaks is not None:
+                peaks[speed] = max(peaks.get(speed, 0.0), _peak(tcp, t, last, kept_cart[i]))
+            last = int(kept_cart[i])
     return out
 
 
@@ -391,36 +410,53 @@ def write_cartesian_program(
     contact_speed: float = 0.1,
     press_speed: float | None = None,
     options: ProgramOptions | None = None,
+    timed_air: bool = False,
+    restarts: RestartPlan,
+    settings: PlanSettings | None = None,
 ) -> list[Path]:
-    """Write the Cartesian program (``program.mod`` + part modules) into ``folder``.
+    """Write the Cartesian program (``program.mod`` + part modules) into ``folder``, laid
+    out for restarting at any stroke (:mod:`planner.io.restart_program`).
 
     Args:
         tracking_tolerance: the plan's tracking tolerance [m]; the path thinning and the
             paint zone use half of it (unless ``options.tolerance`` says otherwise).
-        paint_speed, contact_speed: TCP speeds [m/s] of ``vPaint`` and ``vContact``.
-        press_speed: TCP speed [m/s] of ``vPress`` (moves below the paper; default
-            ``contact_speed``).
+        paint_speed, contact_speed: TCP speed limits [m/s] of ``vPaint`` and ``vContact``.
+        press_speed: TCP speed limit [m/s] of ``vPress`` (moves below the paper; default
+            ``contact_speed``). Each is lowered to the trajectory's fastest over its moves.
+        timed_air: travel and dip moves take the trajectory's times (``\\T``; a slowed
+            plan, whose air moves must not run at ``vmax``) instead of ``vmax``.
+        restarts: the plan's restart paths (:func:`planner.path.restart.plan_restarts`).
+        settings: the plan's settings (the hover and travel heights of the restart's lifts).
 
     Returns the files written, ``program.mod`` first.
     """
     o = options or ProgramOptions()
     tol = o.tolerance if o.tolerance is not None else 0.5 * tracking_tolerance
-    moves = cartesian_moves(trajectory, cell, tol, o)
+    peaks: dict[str, float] = {}
+    moves = cartesian_moves(trajectory, cell, tol, o, timed_air, peaks)
     press = contact_speed if press_speed is None else press_speed
-    parts = pack_modules(moves, o.max_moves, o.max_bytes)
+    # No faster than the validated trajectory moves over the moves using each speed (a
+    # short press never reaches the press speed limit), nor than the limit.
+    speeds = {
+        name: max(min(limit, peaks.get(name, limit)), MIN_SPEED)
+        for name, limit in (("vPaint", paint_speed), ("vContact", contact_speed), ("vPress", press))
+    }
     zone_mm = tol * 1e3
     data = [
         tooldata_line(cell, o.tool),
         wobjdata_line(cell, o.wobj),
-        f"CONST speeddata vPaint := [{_num(paint_speed * 1e3, 3)},500,5000,1000];",
-        f"CONST speeddata vContact := [{_num(contact_speed * 1e3, 3)},500,5000,1000];",
-        f"CONST speeddata vPress := [{_num(press * 1e3, 3)},500,5000,1000];",
+        *(
+            f"CONST speeddata {name} := [{_num(v * 1e3, 3)},500,5000,1000];"
+            for name, v in speeds.items()
+        ),
         f"CONST zonedata zPaint := [FALSE,{_num(zone_mm, 4)},{_num(1.5 * zone_mm, 4)},"
         f"{_num(1.5 * zone_mm, 4)},0.1,{_num(1.5 * zone_mm, 4)},0.1];",
     ]
     header = [
-        f"paintplan.plan/1, {irb120.NAME}: {len(moves)} moves in {len(parts)} modules, "
+        f"paintplan.plan/1, {irb120.NAME}: {len(moves)} moves of the plan, "
         f"{trajectory.t[-1]:.3f} s planned",
         "Load program_NNN.mod too; robtargets in wCanvas (canvas frame, mm).",
     ]
-    return write_modules(Path(folder), main_module(header, data, [p for p, _ in parts]), parts)
+    return restartable_program(
+        Path(folder), moves, header, data, cell, restarts, settings or PlanSettings(), o
+    )

@@ -27,8 +27,9 @@ import multiprocessing
 import os
 import time
 from collections.abc import Callable, Sequence
-from concurrent.futures import Future, ProcessPoolExecutor
+from concurrent.futures import Future, ProcessPoolExecutor, wait
 from dataclasses import dataclass, field, replace
+from typing import Any
 
 import numpy as np
 
@@ -42,6 +43,7 @@ from robot.cell import Cell, Pot
 from robot.collision import CollisionModel
 from robot.kinematics import fk_all
 from robot.model import RobotModel
+from robot.surface import canvas_points
 from strokes.types import Drawing
 
 log = logging.getLogger(__name__)
@@ -103,10 +105,13 @@ def _needs_refill(color_now: str | None, left: float, color: str, length: float)
     return color_now is None or color_now != color or left < length
 
 
-def paint_loads(strokes: Sequence[_Stroke], full: float) -> list[tuple[str | None, float]]:
+def paint_loads(
+    strokes: Sequence[_Stroke], full: float, carried: str | None = None
+) -> list[tuple[str | None, float]]:
     """(colour, load left [m]) before each stroke, as :meth:`Planner._refill` leaves them
-    (``full``: the load after a dip; the same float operations in the same order)."""
-    color: str | None = None
+    (``full``: the load after a dip; ``carried``: the paint on the brush at the start; the
+    same float operations in the same order)."""
+    color: str | None = carried
     left = 0.0
     out = []
     for s in strokes:
@@ -149,6 +154,43 @@ def workers_for(settings: PlanSettings, n_strokes: int) -> int:
 _RUN: tuple[Planner, list[_Stroke], list[tuple[str | None, float]], np.ndarray] | None = None
 
 
+#: Strokes each forked run has planned (shared memory, one slot a run, by the run's first
+#: stroke), so the parent's progress counts them while it waits; set only while a pool runs.
+_PLANNED: tuple[Any, dict[int, int]] | None = None
+
+#: Seconds between progress reports while the parent waits for a forked run.
+PROGRESS_INTERVAL = 0.25
+
+
+class _StrokeCount:
+    """The plan stage's ``progress(done, total)``: strokes planned in this process and,
+    while forked runs work, theirs past this process's count (an estimate until they join:
+    a run that does not join is planned again here, so the count waits, never goes back)."""
+
+    def __init__(self, progress: Callable[[int, int], None] | None, n: int) -> None:
+        self.progress, self.n, self.shown = progress, n, 0
+        self.runs: list[tuple[int, int, int]] = []
+        self.planned: Any = None  # strokes each run planned (shared memory, one slot a run)
+
+    def share(self, runs: list[tuple[int, int, int]], ctx: Any) -> Any:
+        """The shared counters of ``runs`` (first, own, stop), for forked runs to write."""
+        self.runs = runs
+        self.planned = ctx.Array("i", len(runs), lock=False)
+        return self.planned
+
+    def tell(self, done: int) -> None:
+        """Report ``done`` strokes planned here plus the runs' past them."""
+        count = done
+        if self.planned is not None:
+            count += sum(
+                max(0, min(first + self.planned[i], stop) - max(own, done))
+                for i, (first, own, stop) in enumerate(self.runs)
+            )
+        if self.progress is not None and count > self.shown:
+            self.shown = count
+            self.progress(min(count, self.n), self.n)
+
+
 #: A stretch ``segments[start:end]`` of the plan already blended: (start, end, blended).
 _Block = tuple[int, int, list[PathSegment]]
 
@@ -176,6 +218,8 @@ def _plan_run(
     try:
         for k in range(lo, hi):
             records.append(planner._plan_stroke(st, k, strokes[k]))
+            if _PLANNED is not None:
+                _PLANNED[0][_PLANNED[1][lo]] = len(records)
         segs = [g for rec in records[own - lo :] for g in rec.segments]
         cuts = _lift_off_cuts(segs, 0)
         if cuts is not None:
@@ -258,10 +302,11 @@ class Planner:
 
     # -- geometry -------------------------------------------------------------------------
     def to_base(self, xy: np.ndarray, z: float | np.ndarray) -> np.ndarray:
-        """Canvas points (n, 2) at canvas height ``z`` to base-frame points (n, 3) [m]."""
-        xy = np.atleast_2d(xy)
-        local = np.column_stack([xy, np.broadcast_to(z, len(xy))])
-        return local @ self.base_T_canvas[:3, :3].T + self.base_T_canvas[:3, 3]
+        """Canvas points (n, 2) at height ``z`` above the cell's canvas surface (its
+        measured height map, :func:`robot.surface.canvas_points`) to base-frame points
+        (n, 3) [m]. Every Cartesian target of a stroke comes from here; the press, approach
+        and lift-off directions stay the canvas normal."""
+        return canvas_points(self.base_T_canvas, self.cell.surface, xy, z)
 
     def _pose(self, p: np.ndarray) -> np.ndarray:
         return tool_pose(p, self.axis, self.base_T_canvas[:3, 0])
@@ -612,14 +657,17 @@ class Planner:
         self.joins = []
         self._blocks = []
         done = 0
+        counter = _StrokeCount(progress, n)
+
+        def tell() -> None:
+            counter.tell(done)
 
         def serial(stop: int) -> None:
             nonlocal done
             while done < stop:
                 self._plan_stroke(st, done, strokes[done])
                 done += 1
-                if progress is not None:
-                    progress(done, n)
+                tell()
 
         if workers == 1:
             serial(n)
@@ -642,16 +690,22 @@ class Planner:
             for i in range(1, workers)
             if cuts[i + 1] > cuts[i] > cuts[i - 1]
         ]
-        _RUN = (self, strokes, paint_loads(strokes, self._full_load()), st.q.copy())
+        global _PLANNED
+        loads = paint_loads(strokes, self._full_load(), self.settings.brush_paint)
+        _RUN = (self, strokes, loads, st.q.copy())
+        ctx = multiprocessing.get_context("fork")
+        _PLANNED = (counter.share(runs, ctx), {r[0]: i for i, r in enumerate(runs)})
         try:
-            ctx = multiprocessing.get_context("fork")
             with ProcessPoolExecutor(len(runs), mp_context=ctx) as pool:
                 futures: list[
                     Future[tuple[list[_Record], _Block | None, dict[str, float], int]]
                 ] = [pool.submit(_plan_run, r) for r in runs]
                 for (first, own, stop), fut in zip(runs, futures, strict=True):
                     serial(own)
+                    tell()
                     self._blend_ahead(st.segments)  # while the run finishes
+                    while not wait([fut], timeout=PROGRESS_INTERVAL).done:
+                        tell()
                     records, tail, spent, steps = fut.result()
                     for key, value in spent.items():
                         self.timings[key] = self.timings.get(key, 0.0) + value
@@ -677,11 +731,10 @@ class Planner:
                         self.notes.extend(rec.notes)
                         st.q, st.paint_left, st.color = rec.q, rec.paint_left, rec.color
                         done += 1
-                        if progress is not None:
-                            progress(done, n)
+                        tell()
                     serial(stop)  # strokes a run that stopped early did not plan
         finally:
-            _RUN = None
+            _RUN = _PLANNED = None
         serial(n)
 
     def plan(
@@ -690,7 +743,9 @@ class Planner:
         """Plan every stroke of ``drawing``; ``progress(done, total)`` after each stroke."""
         t_start = time.perf_counter()
         s = self.settings
-        st = _State(q=self.home())
+        # A brush that carries paint (a resumed plan) has no load left: the first stroke dips,
+        # rinsing first when its colour differs.
+        st = _State(q=self.home(), color=s.brush_paint)
         q_home = st.q.copy()
         self.transitions.via = [q_home]
         strokes = []
