@@ -4,7 +4,7 @@ go through the same validator as paintplan's.
 1. ``dls``: per-waypoint numerical IK (damped least squares, iterated from the previous
    solution; joint limits by clipping only; no collision model) on paintplan's Cartesian
    waypoints, timed at a constant joint speed per segment without ramps
-   (:func:`planner.retime.constant_speed_timing`, ``ramps=False``): what a first attempt does.
+   (:func:`benchmarks.timing_baselines.constant_speed`, ``ramps=False``): what a first attempt does.
 2. ``cvxpy``: paintplan's own planner with the QP re-formulated and solved by cvxpy at every
    step (``PlanSettings(qp_backend="cvxpy")``), retimed like paintplan.
 3. ``closed_form``: the closed-form IK per waypoint with branch continuity (the solution
@@ -30,10 +30,11 @@ from typing import TypeVar
 
 import numpy as np
 
+from benchmarks.timing_baselines import constant_speed
 from planner.ik.configuration import Configuration
 from planner.path.plan import plan_drawing
 from planner.path.seed import tool_pose
-from planner.retime import RetimeSettings, constant_speed_timing, retime
+from planner.retime import RetimeSettings, retime
 from planner.settings import PlanSettings
 from planner.types import JointPlan, PathSegment, Trajectory
 from robot.cell import Cell
@@ -163,7 +164,7 @@ def run_dls(plan: JointPlan, retime_settings: RetimeSettings) -> BaselineRun:
     (new, failures), t_plan = _timed(
         lambda: replan_waypoints(plan, lambda q, p, z: dls_ik(robot, q, p, z))
     )
-    traj, t_time = _timed(lambda: constant_speed_timing(new, robot, retime_settings, ramps=False))
+    traj, t_time = _timed(lambda: constant_speed(new, robot, retime_settings, ramps=False))
     notes = [f"{failures} waypoints not converged"] if failures else []
     return BaselineRun(new, traj, {"plan": t_plan, "retime": t_time}, notes)
 

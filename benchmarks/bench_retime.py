@@ -5,7 +5,7 @@
 * a synthetic 300-stroke drawing (about 1200 segments) retimed end to end [s];
 * its cycle time against the constant-joint-speed baseline on the same paths (ratio), both
   the trapezoid-free one (speed jumps at segment ends: infeasible, so faster than possible on
-  short moves) and the feasible trapezoid (:func:`planner.retime.constant_speed_profile`).
+  short moves) and the feasible trapezoid (:func:`benchmarks.timing_baselines.constant_speed`).
 
 Prints medians of ``--repeats`` runs as JSON. The plan builders here (straight IK strokes
 on the default cell) are also what the planner tests use.
@@ -25,7 +25,8 @@ from functools import partial
 
 import numpy as np
 
-from planner.retime import GridPolicy, RetimeSettings, constant_speed_timing, retime
+from benchmarks.timing_baselines import constant_speed
+from planner.retime import GridPolicy, RetimeSettings, gridpoints, joint_path, retime
 from planner.types import JointPlan, PathSegment
 from robot.cell import Cell, default_cell
 from robot.ik import ToolIK
@@ -196,7 +197,7 @@ def run(
     results["gridpoints_total"] = _gridpoints(plan, robot, settings)
     traj = retime(plan, robot, settings)
     results["retime_seconds"] = _median_time(lambda: retime(plan, robot, settings), repeats)
-    base = constant_speed_timing(plan, robot, settings)
+    base = constant_speed(plan, robot, settings)
     results["samples"] = len(traj)
     results["cycle_time_toppra"] = traj.duration
     results["cycle_time_constant_speed"] = base.duration
@@ -207,7 +208,7 @@ def run(
     travel_b = sum(s.t_end - s.t_start for s in base.segments if s.kind == "travel")
     results["paint_time_ratio"] = paint_t / paint_b
     results["travel_time_ratio"] = travel_t / travel_b
-    ramped = constant_speed_timing(plan, robot, settings, ramps=True)
+    ramped = constant_speed(plan, robot, settings, ramps=True)
     results["cycle_time_trapezoid"] = ramped.duration
     results["cycle_time_ratio_trapezoid"] = traj.duration / ramped.duration
     v, a, tau = settings.limits(robot)
@@ -218,13 +219,11 @@ def run(
 
 
 def _gridpoints(plan: JointPlan, robot: RobotModel, settings: RetimeSettings) -> int:
-    from planner.retime import joint_path
-
     total = 0
     for seg in plan.segments:
-        path, knots, _ = joint_path(seg.q)
+        path, _, _ = joint_path(seg.q)
         if path is not None:
-            total += len(settings.grid.gridpoints(path, knots))
+            total += len(gridpoints(settings.grid, path))
     return total
 
 

@@ -1,7 +1,7 @@
 """``python -m benchmarks.motion [--case NAME ...] [--cache DIR]``: motion quality of the timing.
 
 Per case, the same joint plan is retimed three times, side by side in one run: rest to
-rest per segment (``RetimeSettings(continuous=False)``, the oldest timing), ``before``
+rest per segment (:func:`benchmarks.timing_baselines.rest_to_rest`, the oldest timing), ``before``
 (the continuous timing as the previous round left it, :func:`before_settings`) and
 continuous (the default). For each it prints
 
@@ -23,8 +23,8 @@ continuous (the default). For each it prints
   stated on smooth strokes; ramps at both ends still count);
 * time in each segment kind [s], and the retiming wall time [s].
 
-``--cost`` adds, per case, the ``retime()`` wall of the default (compiled TOPP-RA pass,
-:mod:`planner.retime_pass`, in this process) and of toppra on the same problems
+``--cost`` adds, per case, the ``retime()`` wall of the default (the compiled solver,
+:mod:`planner.retime.solvers.compiled`, in this process) and of toppra on the same problems
 (``solver="seidel"``, its process pool, ``RetimeSettings.workers``), side by side;
 and for ``before``, toppra and the default the cost model of :func:`cost_model`: problems
 (paths), solves, gridpoints, CPU per path and the set-up per problem and cost per
@@ -54,6 +54,7 @@ from typing import Any
 import numpy as np
 
 from benchmarks.cases import _bundled, _picture_case, _skimage
+from benchmarks.timing_baselines import rest_to_rest
 from planner.check import ValidationSettings, validate_plan
 from planner.errors import RetimingError
 from planner.path.plan import plan_drawing
@@ -341,34 +342,29 @@ def cost_model(plan: JointPlan, robot: RobotModel, settings: RetimeSettings) -> 
     """Retiming cost split into set-up per TOPP-RA problem (path) and work per gridpoint: a
     least-squares fit ``t = a + b n`` of each piece's CPU time (this process's, so other
     jobs on a shared machine do not count) against its final gridpoints; also the TOPP-RA
-    solves (refinement re-solves included) and the gridpoints they solved over, counted
-    by wrapping ``toppra.algorithm.TOPPRA``."""
-    import planner.retime as rt
+    solves (refinement re-solves included) and the gridpoints they solved over."""
+    from planner.retime import build_problem, refine, solver_for
+    from planner.retime.solvers import solver
+    from planner.retime.timing import kernels_compiled
 
     t0 = time.process_time()
-    pieces = rt.plan_pieces(plan, robot, settings)
+    pieces = plan_pieces(plan, robot, settings)
     t_cut = time.process_time() - t0
-    if settings.solver == "compiled":
+    name = solver_for(settings, len(pieces))
+    if name == "compiled":
         return _compiled_cost(plan, robot, settings, pieces, t_cut)
-    common, _, _ = rt.segment_constraints(robot, settings)
+    problem = build_problem(pieces, plan, robot, settings, kernels_compiled(settings, len(pieces)))
+    solve = solver(name)
     solves = [0, 0]
-    original = rt.talgo.TOPPRA
-
-    def counting(constraints: Any, path: Any, gridpoints: Any = None, **kw: Any) -> Any:
-        solves[0] += 1
-        solves[1] += len(gridpoints)
-        return original(constraints, path, gridpoints=gridpoints, **kw)
-
     n, t = [], []
-    rt.talgo.TOPPRA = counting
-    try:
-        for k, piece in enumerate(pieces):
-            t0 = time.process_time()
-            prof = rt.retime_piece(piece, plan, robot, settings, common, k)
-            t.append(time.process_time() - t0)
-            n.append(len(prof.grid))
-    finally:
-        rt.talgo.TOPPRA = original
+    for k in range(len(problem)):
+        stats: dict[str, float] = {}
+        t0 = time.process_time()
+        (prof,) = refine.solve(problem, solve, np.array([k]), stats=stats)
+        t.append(time.process_time() - t0)
+        n.append(len(prof.grid))
+        solves[0] += int(stats["solves"])
+        solves[1] += int(stats["solved_gridpoints"])
     A = np.column_stack([np.ones(len(n)), n])
     (a, b), *_ = np.linalg.lstsq(A, np.array(t), rcond=None)
     return {
@@ -382,7 +378,7 @@ def cost_model(plan: JointPlan, robot: RobotModel, settings: RetimeSettings) -> 
 def _compiled_cost(
     plan: JointPlan, robot: RobotModel, settings: RetimeSettings, pieces: list, t_cut: float
 ) -> dict[str, float]:
-    """:func:`cost_model` of the compiled pass (``solver="compiled"``): it solves all pieces
+    """:func:`cost_model` of the compiled solver (``solver="compiled"``): it solves all pieces
     of a refinement round in one call, so there is no per-piece time to fit; the figures
     are the totals over the plan divided by the problems (paths) and by the gridpoints
     solved (refinement re-solves included). CPU of this process (all its threads)."""
@@ -437,7 +433,6 @@ def run(
 ) -> int:
     robot = RobotModel(brush=default_cell().brush, payload_mass=default_cell().payload_mass)
     new = RetimeSettings() if speed is None else RetimeSettings(tcp_speed=speed)
-    old = replace(new, continuous=False)
     before = before_settings(new)
     serial = replace(new, workers=1)
     failures = 0
@@ -449,12 +444,16 @@ def run(
         if names and case.name not in names:
             continue
         plan = joint_plan(case, cache)
-        timings = (("rest2rest", old), ("before", before), ("continuous", new))
-        for label, settings in timings:
+        timings = (
+            ("rest2rest", rest_to_rest, new),
+            ("before", retime, before),
+            ("continuous", retime, new),
+        )
+        for label, timing, settings in timings:
             if only and label not in only:
                 continue
             try:
-                traj, wall = _timed(partial(retime, plan, robot, settings), repeats)
+                traj, wall = _timed(partial(timing, plan, robot, settings), repeats)
             except RetimingError as exc:
                 if label == "continuous":
                     raise

@@ -9,10 +9,10 @@ piece as :func:`planner.retime.retime` does and each profile is compared with
 ``results/paint_sweep.{md,json}``:
 
 * ``pieces``: retimed pieces; ``stalls``: interior gridpoints where the path speed fell
-  below 5 % of a neighbour's (the artefact :func:`planner.retime._stalls` refines away:
+  below 5 % of a neighbour's (the artefact :func:`planner.retime.refine.stalls` refines away:
   the arm braking to a stop inside a piece);
 * ``worst``: the largest duration / reference ratio, with its piece's duration, and
-  ``p99``; :data:`planner.retime.REFERENCE_FACTOR` is where the retiming refuses a piece;
+  ``p99``; :data:`planner.retime.checks.REFERENCE_FACTOR` is where the retiming refuses a piece;
 * ``defects``: pieces beyond that (must be 0), ``cycle``: the sum of the profiles [s].
 
 The pictures are scikit-image's photos at their own size (as a user would give them) and
@@ -29,7 +29,7 @@ import sys
 import tempfile
 import time
 from collections.abc import Callable
-from dataclasses import dataclass, replace
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
@@ -39,17 +39,13 @@ from PIL import Image
 from planner.path.plan import plan_drawing
 from planner.pipeline import StrokeOptions, load_drawing
 from planner.retime import (
-    REFERENCE_FACTOR,
-    REFERENCE_SLACK,
     RetimeSettings,
     SegmentProfile,
     plan_pieces,
     reference_time,
     retime_pieces,
-    segment_constraints,
-    solver_for,
 )
-from planner.retime import _map_pieces as map_pieces
+from planner.retime.checks import REFERENCE_FACTOR, REFERENCE_SLACK
 from planner.settings import PlanSettings
 from planner.types import JointPlan
 from robot.cell import default_cell
@@ -146,12 +142,7 @@ def joint_plan(case: SweepCase, cache: Path | None) -> JointPlan:
 def profiles(plan: JointPlan, robot: RobotModel, settings: RetimeSettings) -> list[SegmentProfile]:
     """The continuous timing's profiles of ``plan``, as :func:`planner.retime.retime` makes
     them (its solver choice), before sampling."""
-    pieces = plan_pieces(plan, robot, settings)
-    settings = replace(settings, solver=solver_for(settings, len(pieces)))
-    if settings.solver == "compiled":
-        return retime_pieces(pieces, plan, robot, settings)
-    common, _, _ = segment_constraints(robot, settings)
-    return map_pieces(pieces, plan, robot, settings, common)
+    return retime_pieces(plan_pieces(plan, robot, settings), plan, robot, settings)
 
 
 def stalls(sd: np.ndarray) -> int:
@@ -169,7 +160,7 @@ def sweep_plan(plan: JointPlan, settings: RetimeSettings | None = None) -> dict[
     profs = [p for p in profiles(plan, robot, settings) if p.path is not None]
     retime_s = time.perf_counter() - t0
     dur = np.array([p.duration for p in profs])
-    ref = np.array([reference_time(p.path, p.grid, robot, settings) for p in profs])
+    ref = np.array([reference_time(p.path, p.grid, robot, settings) for p in profs if p.path])
     ratio = dur / ref
     k = int(np.argmax(ratio))
     return {

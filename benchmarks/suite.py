@@ -32,9 +32,10 @@ from benchmarks.baselines import (
 )
 from benchmarks.cases import Case, case_by_name
 from benchmarks.metrics import painting_similarity, quality_metrics
+from benchmarks.timing_baselines import constant_speed
 from planner.check import ValidationReport, ValidationSettings, validate_plan
 from planner.path.plan import plan_drawing
-from planner.retime import RetimeSettings, constant_speed_timing, retime
+from planner.retime import RetimeSettings, retime
 from planner.types import JointPlan, Trajectory
 from robot.model import RobotModel
 
@@ -144,7 +145,7 @@ def run_case(
         figures["planning_time"] = t_plan + t_retime
         figures["memory_mb"] = memory
         # The feasible constant-speed trapezoid on paintplan's own path: TOPP-RA's bound.
-        figures["constant_speed_ramps_cycle_time"] = constant_speed_timing(
+        figures["constant_speed_ramps_cycle_time"] = constant_speed(
             plan, robot, rs, ramps=True
         ).duration
         figures["qp_steps"] = plan.timings.get("qp_steps", 0.0)

@@ -60,6 +60,19 @@ class RetimingError(PlannerError):
     """TOPP-RA found no feasible parametrisation of a segment."""
 
 
+class SegmentRetimingError(RetimingError):
+    """TOPP-RA failed on one segment; ``segment`` is its index in the plan, ``kind`` its kind."""
+
+    def __init__(self, segment: int, kind: str, reason: str) -> None:
+        super().__init__(f"segment {segment} ({kind}): {reason}")
+        self.segment = segment
+        self.kind = kind
+        self.reason = reason
+
+    def __reduce__(self) -> tuple[type, tuple[int, str, str]]:  # raised in a worker process
+        return (type(self), (self.segment, self.kind, self.reason))
+
+
 class TimingDefectError(RuntimeError):
     """The retiming produced a piece far slower than its length and limits imply: a defect
     of the retimer, not of the input (so not a :class:`PlannerError`: the CLI reports it as

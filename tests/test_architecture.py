@@ -138,7 +138,7 @@ def offenders(importers: str, forbidden: tuple[str, ...], exempt: str | None = N
 # restructured there, not here. Listed so that every other circle fails now.
 def test_the_parser_sees_function_level_imports() -> None:
     assert "planner.io.export" in imports()["planner.pipeline"]  # a lazy import
-    assert "robot.irb120" in imports()["planner.retime"]  # ``from robot import irb120``
+    assert "robot.irb120" in imports()["planner.retime.settings"]  # ``from robot import irb120``
     found = cycles({"a": {"b"}, "b": {"c"}, "c": {"a"}, "d": {"a"}, "e": set()})
     assert found == [["a", "b", "c"]]
 
@@ -161,3 +161,52 @@ def test_strokes_and_robot_stand_alone() -> None:
 def test_check_does_not_use_the_planners_code_paths() -> None:
     forbidden = ("planner.ik", "planner.path", "planner.retime")
     assert offenders("planner.check", forbidden) == []
+
+
+# -- inside planner/retime: one concept a module, each importing only those below it --------
+
+#: The layers of ``planner.retime``, lowest first (its ``__init__`` documents them).
+RETIME_LAYERS = (
+    "settings", "kernels", "spline", "dynamics", "zones", "profile", "grid", "pieces",
+    "problem", "refine", "solvers", "checks", "sample", "timing",
+)  # fmt: skip
+
+
+def _retime_layer(name: str) -> int:
+    """The layer of module ``planner.retime.<name>`` (a subpackage's modules: its layer)."""
+    top = name.removeprefix("planner.retime.").split(".")[0]
+    return RETIME_LAYERS.index(top)
+
+
+def layer_offenders(edges: dict[str, set[str]]) -> list[str]:
+    """``module -> import`` lines where a module of ``planner.retime`` imports the package
+    itself or a module of its own layer or a higher one (within a subpackage, its modules
+    are one layer and may import each other)."""
+    out = []
+    for m, targets in edges.items():
+        if not m.startswith("planner.retime."):
+            continue
+        for t in targets:
+            if not t.startswith("planner.retime"):
+                continue
+            if t == "planner.retime" or _retime_layer(t) > _retime_layer(m):
+                out.append(f"{m} -> {t}")
+            elif _retime_layer(t) == _retime_layer(m) and "." not in m.removeprefix(
+                "planner.retime."
+            ) + t.removeprefix("planner.retime."):
+                out.append(f"{m} -> {t}")  # (two modules of one layer, no subpackage)
+    return sorted(out)
+
+
+def test_retime_modules_import_only_lower_layers() -> None:
+    retime = [m for m in modules() if m.startswith("planner.retime.")]
+    assert {m.removeprefix("planner.retime.").split(".")[0] for m in retime} == set(RETIME_LAYERS)
+    assert layer_offenders(internal_edges()) == []
+    # the rule can fail: an import upward and one of the package from inside
+    bad = {
+        "planner.retime.spline": {"planner.retime.refine"},
+        "planner.retime.zones": {"planner.retime"},
+    }
+    assert layer_offenders(bad) == [
+        "planner.retime.spline -> planner.retime.refine", "planner.retime.zones -> planner.retime"
+    ]  # fmt: skip
