@@ -1,6 +1,7 @@
 """The checker's dynamics: joint torques of the thesis' Lagrangian
 (:class:`robot.lagrangian.LagrangianDynamics`, casadi), not the planner's pinocchio RNEA,
-evaluated in batch and compiled to C once (cached by source hash)."""
+evaluated in batch: by casadi's virtual machine, or for long trajectories compiled to C once
+(cached by source hash; the same values)."""
 
 from __future__ import annotations
 
@@ -48,6 +49,7 @@ def _compile(fn: Any) -> Any | None:
                 compiler = shutil.which(os.environ.get("CC", "cc")) or shutil.which("gcc")
                 if compiler is None:
                     return None
+                log.info("compiling %s with %s (once per installation) ...", fn.name(), compiler)
                 lib.parent.mkdir(parents=True, exist_ok=True)
                 tmp_lib = Path(tmp, "lib.so")
                 started = time.perf_counter()
@@ -78,6 +80,9 @@ def _compile(fn: Any) -> Any | None:
         return None
 
 
+#: Fewest samples for which :func:`inverse_dynamics_batch` compiles the Lagrangian (once
+#: per installation): below, casadi's virtual machine takes less than the compiler would.
+COMPILE_MIN_SAMPLES = 20_000
 #: Samples per call of the mapped function. A map's set-up grows with its size (0.8 s for
 #: 308k samples) and a small one is faster per sample (its buffers stay in cache): 308k
 #: samples take 2.0 s in chunks of 1,024 against 5.1 s in one map (threads on 2 cores
@@ -126,12 +131,12 @@ def inverse_dynamics_batch(
 ) -> np.ndarray:
     """Lagrangian joint torques ``tau = M(q) qdd + C(q, qd) qd + g(q)`` for (N, 6) arrays.
 
-    Evaluated with casadi ``Function.map`` over chunks of :data:`CHUNK` samples (compiled C
-    when available).
+    Evaluated with casadi ``Function.map`` over chunks of :data:`CHUNK` samples; ``compile_c``:
+    compiled C (when a compiler works) for :data:`COMPILE_MIN_SAMPLES` samples or more.
     """
-    key = (brush or Brush(), float(payload_mass), compile_c)
-    fn = _dynamics_function(*key)
     n = len(q)
+    key = (brush or Brush(), float(payload_mass), compile_c and n >= COMPILE_MIN_SAMPLES)
+    fn = _dynamics_function(*key)
     if n == 0:
         return np.zeros((0, 6))
     args = [np.asarray(a, float).reshape(n, 6).T for a in (q, qd, qdd)]

@@ -37,9 +37,10 @@ class ValidationSettings:
         coverage_gap: largest unpainted stretch along a stroke [m].
         coverage_end_tolerance: how near each stroke end a painted sample must come [m].
         max_violations_per_kind: violations kept per kind (the rest are only counted).
-        compile_dynamics: compile the Lagrangian to C for speed (``cc -O1``, cached by source
-            hash in ``$PAINTPLAN_CACHE`` or ``~/.cache/paintplan``; ~5 s once); falls back to
-            casadi's virtual machine (~4x slower) when no compiler works.
+        compile_dynamics: compile the Lagrangian to C for speed on long trajectories
+            (:data:`planner.check.dynamics.COMPILE_MIN_SAMPLES` samples or more; ``cc -O1``,
+            once, cached by source hash in ``$PAINTPLAN_CACHE`` or ``~/.cache/paintplan``);
+            else, or when no compiler works, casadi's virtual machine (the same values).
     """
 
     tracking_tolerance: float = 1e-4

@@ -16,6 +16,7 @@ The tests hold the two to each other on the same rows.
 from __future__ import annotations
 
 from planner.retime.refine import Solve
+from planner.retime.solvers import compiled, toppra
 
 __all__ = ["solver"]
 
@@ -23,10 +24,4 @@ __all__ = ["solver"]
 def solver(name: str) -> Solve:
     """The solve of ``RetimeSettings.solver`` ``name`` ("compiled" or a toppra solver
     wrapper; "auto" is resolved before: :func:`planner.retime.settings.solver_for`)."""
-    if name == "compiled":
-        from planner.retime.solvers import compiled
-
-        return compiled.solve
-    from planner.retime.solvers import toppra
-
-    return toppra.solver(name)
+    return compiled.solve if name == "compiled" else toppra.solver(name)

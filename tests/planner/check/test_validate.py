@@ -301,12 +301,36 @@ def test_lagrangian_batch_matches_rnea(robot: RobotModel, rng: np.random.Generat
     q = random_q(rng, robot, 40)
     qd = rng.uniform(-2, 2, (40, 6))
     qdd = rng.uniform(-10, 10, (40, 6))
+    from planner.check import dynamics
+
     tau = inverse_dynamics_batch(q, qd, qdd, robot.brush, 0.0)
     ref = np.array([rnea(robot, *x) for x in zip(q, qd, qdd, strict=True)])
     np.testing.assert_allclose(tau, ref, atol=1e-9)
-    # The virtual-machine path gives the same numbers as the compiled one.
-    tau_vm = inverse_dynamics_batch(q, qd, qdd, robot.brush, 0.0, compile_c=False)
-    np.testing.assert_allclose(tau_vm, tau, atol=1e-10)
+    # The compiled function gives the virtual machine's numbers (the same operations).
+    compiled = dynamics._dynamics_function(robot.brush, 0.0, True).map(len(q))
+    np.testing.assert_array_equal(np.asarray(compiled(q.T, qd.T, qdd.T)).T, tau)
+
+
+def test_only_long_trajectories_wait_for_the_compiler(
+    monkeypatch: pytest.MonkeyPatch, rng: np.random.Generator
+) -> None:
+    """A short trajectory (the demo's 6,000 samples) is checked by casadi's virtual machine,
+    never waiting for the C compiler; from COMPILE_MIN_SAMPLES samples the Lagrangian is
+    compiled (once per installation)."""
+    from planner.check import dynamics
+
+    compiled: list[object] = []
+    monkeypatch.setattr(dynamics, "_compile", lambda fn: compiled.append(fn) or None)
+    dynamics._dynamics_function.cache_clear()
+    dynamics._chunk_map.cache_clear()
+    try:
+        for n in (6000, dynamics.COMPILE_MIN_SAMPLES):
+            q, qd, qdd = (rng.normal(size=(n, 6)) for _ in range(3))
+            inverse_dynamics_batch(q, qd, qdd)
+            assert len(compiled) == (n >= dynamics.COMPILE_MIN_SAMPLES)
+    finally:
+        dynamics._dynamics_function.cache_clear()
+        dynamics._chunk_map.cache_clear()
 
 
 def _brute_segment(p0: np.ndarray, p1: np.ndarray, r0: np.ndarray, r1: np.ndarray) -> float:
