@@ -29,6 +29,7 @@ from typing import Any
 import numpy as np
 
 from planner.check.fk import fk_batch
+from planner.check.geometry import point_polyline_distance
 from planner.check.rapid import read_program
 from planner.check.report import Violation
 from planner.check.scene import ValidationScene
@@ -45,16 +46,6 @@ JOINT_TOLERANCE = 2e-6
 #: either quadrant.
 QUADRANT_SLACK = 1e-6
 MAX_MOVES, MAX_BYTES = 5000, 1_000_000
-
-
-def _stroke_distance(p: np.ndarray, pts: np.ndarray) -> float:
-    """In-plane distance of ``p`` (2,) to the polyline ``pts`` (k, 2)."""
-    if len(pts) == 1:
-        return float(np.linalg.norm(p - pts[0]))
-    a, d = pts[:-1], np.diff(pts, axis=0)
-    L2 = np.maximum(np.sum(d * d, axis=1), 1e-300)
-    u = np.clip(np.sum((p - a) * d, axis=1) / L2, 0.0, 1.0)
-    return float(np.min(np.linalg.norm(a + u[:, None] * d - p, axis=1)))
 
 
 def _conf_ok(conf: tuple[int, ...], q: np.ndarray) -> bool:
@@ -129,7 +120,7 @@ def _check_moves(
         if err > TARGET_TOLERANCE or ang > ANGLE_TOLERANCE:
             out.append(_v("program", t[k], k, f"{where} pose", max(err, ang), TARGET_TOLERANCE))
         if stroke[k] >= 0 and int(stroke[k]) in strokes:
-            d = _stroke_distance(m.pose[:2, 3], strokes[int(stroke[k])])
+            d = float(point_polyline_distance(m.pose[:2, 3][None], strokes[int(stroke[k])])[0])
             if d > tolerance:
                 out.append(_v("program", t[k], k, f"{where} off stroke {stroke[k]}", d, tolerance))
         conf: tuple[int, ...] = tuple(m.conf or ())

@@ -31,6 +31,7 @@ from planner.check.report import Collector, ValidationReport, ValidationSettings
 from planner.check.scene import ValidationScene
 from planner.errors import PlanFormatError
 from planner.types import JointPlan, SkippedPart, Trajectory
+from planner.workers import can_fork
 from strokes.types import Drawing, Stroke
 
 __all__ = ["validate", "validate_plan", "validate_files"]
@@ -60,15 +61,6 @@ def _clearance_part(x: Samples, scene: ValidationScene, s: ValidationSettings) -
 def _forked_clearance(_: int) -> _ClearanceResult:
     assert _CLEARANCE_JOB is not None, "only in a process forked by validate()"
     return _clearance_part(*_CLEARANCE_JOB)
-
-
-def _can_fork() -> bool:
-    """A second core, fork, and not a child process already (``paintplan batch``'s)."""
-    return (
-        len(os.sched_getaffinity(0)) > 1
-        and "fork" in multiprocessing.get_all_start_methods()
-        and multiprocessing.parent_process() is None
-    )
 
 
 def validate(
@@ -106,7 +98,7 @@ def validate(
     global _CLEARANCE_JOB
     pool: ProcessPoolExecutor | None = None
     pending: Future[_ClearanceResult] | None = None
-    if x.n >= PARALLEL_FROM and _can_fork():
+    if x.n >= PARALLEL_FROM and can_fork():
         _CLEARANCE_JOB = (x, scene, s)
         try:
             pool = ProcessPoolExecutor(1, mp_context=multiprocessing.get_context("fork"))

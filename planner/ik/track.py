@@ -16,6 +16,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from planner.errors import PlannerError
+from planner.geometry import segment_distance
 from planner.ik.configuration import Configuration
 from planner.ik.limits import CollisionDamper, JointPositionLimit
 from planner.ik.qp import QP, NoSolutionFound, solve_daqp, solve_qp
@@ -60,14 +61,6 @@ class TrackResult:
     failure: str | None = None
     steps: int = 0
     stats: dict[str, float] = field(default_factory=dict)
-
-
-def segment_distance(p: np.ndarray, a: np.ndarray, b: np.ndarray) -> float:
-    """Distance of point ``p`` to the segment ``ab`` [m]."""
-    ab = b - a
-    denom = float(ab @ ab)
-    t = 0.0 if denom < 1e-18 else min(max(float((p - a) @ ab) / denom, 0.0), 1.0)
-    return _norm(p - (a + t * ab))
 
 
 def _norm(v: np.ndarray) -> float:

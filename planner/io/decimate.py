@@ -12,6 +12,8 @@ from collections.abc import Callable
 
 import numpy as np
 
+from planner.geometry import segment_distance
+
 __all__ = ["split_keep", "chord_distance2", "lerp_distance2"]
 
 #: ``deviation(i, a, b)``: squared deviation of samples ``i`` from the chords ``a -> b``
@@ -71,13 +73,7 @@ def chord_distance2(p: np.ndarray) -> Deviation:
     path a linear move interpolates, in Cartesian or joint space)."""
 
     def deviation(i: np.ndarray, a: np.ndarray, b: np.ndarray) -> np.ndarray:
-        d = p[b] - p[a]
-        x = p[i] - p[a]
-        L2 = np.einsum("ij,ij->i", d, d)
-        u = np.clip(np.einsum("ij,ij->i", x, d) / np.where(L2 > 0.0, L2, 1.0), 0.0, 1.0)
-        r = x - u[:, None] * d
-        out: np.ndarray = np.einsum("ij,ij->i", r, r)
-        return out
+        return segment_distance(p[i], p[a], p[b]) ** 2
 
     return deviation
 

@@ -9,23 +9,17 @@ re-exported here so ``from planner.io.export import ...`` keeps working.
 
 from __future__ import annotations
 
-import contextlib
-import errno
-import glob
 import logging
 import multiprocessing
 import os
-import re
-import shutil
-import socket
-import tempfile
-from collections.abc import Callable, Iterator, Mapping, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
 from planner.errors import PlanFormatError
 from planner.io.cell import cell_from_dict, cell_from_plan, cell_to_dict
 from planner.io.egm import EGM_MODULE, write_egm_module
+from planner.io.folder import atomic_folder, clear
 from planner.io.plan import (
     PLAN_FORMAT,
     drawing_from_plan,
@@ -47,6 +41,7 @@ from planner.io.trajectory import (
     write_trajectory_npz,
 )
 from planner.types import SkippedPart, Trajectory
+from planner.workers import can_fork
 from robot.cell import Cell
 from strokes.types import Drawing
 
@@ -250,16 +245,6 @@ def share_writers(names: Sequence[str], n: int) -> list[list[int]]:
 PARALLEL_EXPORT_SAMPLES = 20_000
 
 
-def can_fork_writer() -> bool:
-    """A second core, fork, and not a child process already (``paintplan batch``'s jobs
-    run in parallel anyway)."""
-    return (
-        len(os.sched_getaffinity(0)) > 1
-        and "fork" in multiprocessing.get_all_start_methods()
-        and multiprocessing.parent_process() is None
-    )
-
-
 def validate_and_write_plan_folder(
     out_dir: str | os.PathLike[str],
     trajectory: Trajectory,
@@ -290,7 +275,7 @@ def validate_and_write_plan_folder(
     temporary folder is removed; no parent folder is created: the parallel path runs only
     when the parent exists). ``before_commit()`` runs after validation, before plan.json
     (e.g. the pipeline's second output check). ``parallel`` None: from
-    :data:`PARALLEL_EXPORT_SAMPLES` samples when :func:`can_fork_writer`.
+    :data:`PARALLEL_EXPORT_SAMPLES` samples when :func:`planner.workers.can_fork`.
 
     Returns:
         (the folder, or None when the report is not ok; the report).
@@ -301,7 +286,7 @@ def validate_and_write_plan_folder(
         raise ValueError(f"program must be one of {', '.join(PROGRAMS)}, got {program!r}")
     out = Path(out_dir)
     if parallel is None:
-        parallel = len(trajectory.t) >= PARALLEL_EXPORT_SAMPLES and can_fork_writer()
+        parallel = len(trajectory.t) >= PARALLEL_EXPORT_SAMPLES and can_fork()
     parallel = parallel and out.parent.is_dir()
     folder: dict[str, Any] = dict(
         limits=limits,
@@ -381,7 +366,7 @@ def _write_while_validating(
             child.join()
         if any(child.exitcode != 0 for child in children):
             log.debug("forked export failed; writing here")
-            _clear(tmp)
+            clear(tmp)
             for _, write in writers:
                 write(tmp)
         doc = plan_document(
@@ -429,14 +414,6 @@ def _stop(children: Sequence[multiprocessing.process.BaseProcess]) -> None:
         child.join()
 
 
-def _clear(folder: Path) -> None:
-    for path in folder.iterdir():
-        if path.is_dir() and not path.is_symlink():
-            shutil.rmtree(path)
-        else:
-            path.unlink()
-
-
 def write_program(
     folder: Path,
     trajectory: Trajectory,
@@ -460,108 +437,6 @@ def write_program(
         contact_speed=float(retime.get("contact_speed", 0.1)),
         press_speed=float(retime.get("press_speed", retime.get("contact_speed", 0.1))),
     )
-
-
-@contextlib.contextmanager
-def atomic_folder(out: Path, force: bool = False) -> Iterator[Path]:
-    """A temporary sibling folder of ``out``, renamed to ``out`` when the block ends well.
-
-    On any error the temporary folder is removed and ``out`` is untouched. With ``force`` an
-    existing ``out`` is renamed away, the new one renamed in, the old one deleted. Without
-    ``force`` the final rename decides atomically (see :func:`_replace_dir`). Temporaries of
-    killed runs are cleaned up first (:func:`remove_stale_temporaries`).
-
-    Raises:
-        FileExistsError: ``out`` exists, is not empty and ``force`` is False.
-    """
-    if out.exists() and not force and (not out.is_dir() or any(out.iterdir())):
-        raise FileExistsError(f"{out}: exists and is not empty (use force to replace it)")
-    out.parent.mkdir(parents=True, exist_ok=True)
-    remove_stale_temporaries(out)
-    tmp = Path(tempfile.mkdtemp(prefix=_temp_prefix(out), suffix=".tmp", dir=out.parent))
-    try:
-        yield tmp
-        os.chmod(tmp, 0o755)  # mkdtemp makes it 0700
-        _replace_dir(tmp, out, force)
-    except BaseException:
-        shutil.rmtree(tmp, ignore_errors=True)
-        raise
-
-
-def _temp_prefix(out: Path) -> str:
-    """Hidden sibling names of our temporaries: ``.NAME.paintplan-HOST-PID.`` (then random);
-    the host, so that a shared file system never judges another machine's process ids."""
-    return f".{out.name}.paintplan-{_host()}-{os.getpid()}."
-
-
-def _host() -> str:
-    return re.sub(r"[^A-Za-z0-9_-]", "_", socket.gethostname()) or "host"
-
-
-def remove_stale_temporaries(out: Path) -> list[Path]:
-    """Delete the temporaries of ``out`` left by killed runs (their process is gone).
-
-    Only our own are touched: named by :func:`_temp_prefix`, ending ``.tmp`` or ``.old``,
-    made on this host by a process id that no longer runs. An ``.old`` folder is the
-    previous plan of a ``force`` replacement killed between its two renames: when ``out`` is
-    missing it is put back, not deleted.
-    """
-    ours = f".{out.name}.paintplan-{_host()}-"
-    pattern = re.compile(rf"{re.escape(ours)}(\d+)\.[^/]*\.(tmp|old)")
-    removed = []
-    for path in out.parent.glob(f"{glob.escape(ours)}*"):
-        m = pattern.fullmatch(path.name)
-        if m is None or not path.is_dir() or _alive(int(m.group(1))):
-            continue
-        if m.group(2) == "old" and not out.exists():
-            os.rename(path, out)
-            log.warning("put back %s, the plan a killed run was replacing", out)
-            continue
-        shutil.rmtree(path, ignore_errors=True)
-        removed.append(path)
-        log.info("removed %s, left by a run that was killed", path)
-    return removed
-
-
-def _alive(pid: int) -> bool:
-    if pid == os.getpid():
-        return True
-    try:
-        os.kill(pid, 0)
-    except ProcessLookupError:
-        return False
-    except PermissionError:  # someone else's process
-        return True
-    return True
-
-
-def _replace_dir(new: Path, out: Path, force: bool) -> None:
-    """Rename ``new`` to ``out``; with ``force`` an existing ``out`` is renamed away first.
-
-    Without ``force`` the rename itself decides (atomically): renaming a folder onto a
-    non-empty one fails, so a concurrent run that finished first keeps its plan.
-    """
-    if not force or not out.exists():
-        try:
-            os.rename(new, out)
-        except OSError as exc:
-            if exc.errno in (errno.ENOTEMPTY, errno.EEXIST, errno.ENOTDIR, errno.EISDIR):
-                from planner.errors import OutputExistsError
-
-                raise OutputExistsError(
-                    out, "exists and is not empty", replaceable=out.is_dir()
-                ) from None
-            raise
-        return
-    old = Path(tempfile.mkdtemp(prefix=_temp_prefix(out), suffix=".old", dir=out.parent))
-    old.rmdir()
-    os.rename(out, old)
-    try:
-        os.rename(new, out)
-    except BaseException:
-        os.rename(old, out)  # put the old plan back
-        raise
-    shutil.rmtree(old, ignore_errors=True)
 
 
 def read_plan_folder(plan_dir: str | os.PathLike[str]) -> tuple[dict[str, Any], Trajectory]:

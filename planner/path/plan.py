@@ -7,34 +7,23 @@ QP (``planner.ik.track``), retreat to the hover height. Between strokes: joint-s
 spent, with a rinse at colour changes. Parts that cannot be painted are split off and
 reported, never dropped silently.
 
-Several processes (``PlanSettings.workers``): the drawing is cut into runs of strokes of
-about equal work (waypoints), and each run but the first is planned in a forked process
-from a guessed state: the configuration a stroke starts from is only known once the
-previous stroke is planned, but a stroke's plan depends on nothing else (the paint load
-before each stroke follows from the colours and lengths alone, :func:`paint_loads`). Each
-forked run starts :data:`JOIN_STROKES` strokes before its own part; this process plans the
-first run, then goes on stroke by stroke until its state after a stroke (configuration,
-paint load, colour) is bit-equal to the forked run's after the same stroke, and takes the
-run's strokes from there. From equal states the two computations are the same, so the plan
-is the serial plan (tested); where a run never meets the serial state, its strokes are
-planned here (the serial cost, never a different plan).
+Several processes (``PlanSettings.workers``): :mod:`planner.path.runs`.
 """
 
 from __future__ import annotations
 
 import logging
-import multiprocessing
-import os
 import time
 from collections.abc import Callable, Sequence
-from concurrent.futures import Future, ProcessPoolExecutor
-from dataclasses import dataclass, field, replace
+from dataclasses import replace
 
 import numpy as np
 
 from planner.errors import PlannerError
 from planner.ik.track import Tracker, densify, plan_margins
+from planner.path.runs import _Block, plan_strokes
 from planner.path.seed import Seeder, Start, tool_pose
+from planner.path.state import _needs_refill, _Record, _State, _Stroke
 from planner.path.transitions import BlockedMove, TransitionPlanner, blend_air_moves
 from planner.settings import PlanSettings
 from planner.types import JointPlan, PathSegment, SkippedPart
@@ -54,68 +43,6 @@ SEED_LOOKAHEAD = 0.05
 COLOR_WARN_DISTANCE = 60.0
 #: Step along a stroke when looking for a place to restart after a failure [m].
 SKIP_STEP = 0.004
-#: Fewest strokes for which plan() uses several processes (a fork costs ~0.1 s, and each
-#: forked run plans :data:`JOIN_STROKES` strokes twice).
-POOL_MIN_STROKES = 64
-#: Strokes a forked run plans before its own part, from a guessed start, so that its state
-#: can meet the serial one before its part begins.
-JOIN_STROKES = 4
-#: Share of a stroke's planning time spent choosing its start (measured: 3.9 of 22.7 s on
-#: the 2,053-stroke painting); balances the runs, whose guesses cost that much per stroke.
-SEED_SHARE = 0.17
-
-
-@dataclass
-class _State:
-    q: np.ndarray
-    segments: list[PathSegment] = field(default_factory=list)
-    skipped: list[SkippedPart] = field(default_factory=list)
-    paint_left: float = 0.0
-    color: str | None = None
-
-
-@dataclass(frozen=True)
-class _Stroke:
-    """A stroke prepared for planning: press depth [m], waypoints (base frame [m]), their
-    arc length along the stroke [m], colour."""
-
-    depth: float
-    targets: np.ndarray
-    arc: np.ndarray
-    color: str
-
-
-@dataclass(frozen=True)
-class _Record:
-    """What planning one stroke added (segments, skipped parts, notes) and the state after."""
-
-    segments: list[PathSegment]
-    skipped: list[SkippedPart]
-    notes: list[tuple[str, bool]]
-    q: np.ndarray
-    paint_left: float
-    color: str | None
-
-
-def _needs_refill(color_now: str | None, left: float, color: str, length: float) -> bool:
-    """Whether a stroke of ``color`` and ``length`` [m] needs a dip first: no paint yet, a
-    colour change, or less load left than its length."""
-    return color_now is None or color_now != color or left < length
-
-
-def paint_loads(strokes: Sequence[_Stroke], full: float) -> list[tuple[str | None, float]]:
-    """(colour, load left [m]) before each stroke, as :meth:`Planner._refill` leaves them
-    (``full``: the load after a dip; the same float operations in the same order)."""
-    color: str | None = None
-    left = 0.0
-    out = []
-    for s in strokes:
-        out.append((color, left))
-        length = float(s.arc[-1])
-        if _needs_refill(color, left, s.color, length):
-            color, left = s.color, full
-        left -= length
-    return out
 
 
 def _unique_notes(notes: Sequence[tuple[str, bool]]) -> list[str]:
@@ -129,72 +56,6 @@ def _unique_notes(notes: Sequence[tuple[str, bool]]) -> list[str]:
             seen.add(note)
         out.append(note)
     return out
-
-
-def workers_for(settings: PlanSettings, n_strokes: int) -> int:
-    """Processes :meth:`Planner.plan` uses: ``settings.workers`` (0: one per core this
-    process may run on), 1 below :data:`POOL_MIN_STROKES` strokes, without fork, or when this
-    process is itself a child process and ``workers`` is 0 (``paintplan batch`` plans in
-    parallel already)."""
-    if settings.workers == 0 and multiprocessing.parent_process() is not None:
-        return 1
-    n = settings.workers or len(os.sched_getaffinity(0))
-    if n_strokes < POOL_MIN_STROKES or "fork" not in multiprocessing.get_all_start_methods():
-        return 1
-    return max(1, min(n, n_strokes // POOL_MIN_STROKES))
-
-
-#: What a forked run plans: (planner, strokes, paint loads, configuration before stroke 0);
-#: set only while a pool runs (fork start: the children inherit it, nothing is pickled).
-_RUN: tuple[Planner, list[_Stroke], list[tuple[str | None, float]], np.ndarray] | None = None
-
-
-#: A stretch ``segments[start:end]`` of the plan already blended: (start, end, blended).
-_Block = tuple[int, int, list[PathSegment]]
-
-
-def _plan_run(
-    bounds: tuple[int, int, int],
-) -> tuple[list[_Record], _Block | None, dict[str, float], int]:
-    """In a forked process: plan strokes ``bounds[0]:bounds[2]`` from the guessed start.
-
-    Returns a record per stroke (fewer if planning stopped with an error: the parent plans
-    the rest itself); the blend of the run's own part (strokes ``bounds[1]:``) between its
-    first and its last lift-off, with those cuts relative to the part's first segment
-    (:func:`_lift_off_cuts`; valid if the run joins where its part starts); the stage
-    times spent and the QP steps taken.
-    """
-    assert _RUN is not None, "only in a process forked by Planner._plan_strokes"
-    planner, strokes, loads, q0 = _RUN
-    lo, own, hi = bounds
-    before = dict(planner.timings)
-    steps = planner.tracker.steps
-    color, left = loads[lo]
-    st = _State(q=planner.guess_start(strokes, loads, q0, lo), paint_left=left, color=color)
-    records: list[_Record] = []
-    tail: _Block | None = None
-    try:
-        for k in range(lo, hi):
-            records.append(planner._plan_stroke(st, k, strokes[k]))
-        segs = [g for rec in records[own - lo :] for g in rec.segments]
-        cuts = _lift_off_cuts(segs, 0)
-        if cuts is not None:
-            tail = (*cuts, planner._blend(segs[cuts[0] : cuts[1]]))
-    except Exception as exc:  # the parent plans these strokes again and raises there
-        log.debug("forked run %d-%d stopped at stroke %d: %s", lo, hi, lo + len(records), exc)
-    spent = {k: planner.timings[k] - before.get(k, 0.0) for k in planner.timings}
-    return records, tail, spent, planner.tracker.steps - steps
-
-
-def _lift_off_cuts(segments: Sequence[PathSegment], start: int) -> tuple[int, int] | None:
-    """The first and the last retreat in ``segments[start:]`` (indices), if two differ.
-
-    An air move that blending joins runs from a lift-off through travel legs to a
-    touch-down (:func:`blend_air_moves`), and a retreat is never inside one, so blending
-    the stretches between cuts before retreats gives the blend of the whole list.
-    """
-    idx = [i for i in range(start, len(segments)) if segments[i].kind == "retreat"]
-    return (idx[0], idx[-1]) if len(idx) >= 2 else None
 
 
 def _hex_rgb(color: str) -> np.ndarray:
@@ -604,85 +465,9 @@ class Planner:
         strokes: list[_Stroke],
         progress: Callable[[int, int], None] | None,
     ) -> None:
-        """Plan every stroke into ``st``: serially, or in runs over :func:`workers_for`
-        processes joined where the states meet (module docstring); the same plan."""
-        global _RUN
-        n = len(strokes)
-        workers = workers_for(self.settings, n)
-        self.joins = []
-        self._blocks = []
-        done = 0
-
-        def serial(stop: int) -> None:
-            nonlocal done
-            while done < stop:
-                self._plan_stroke(st, done, strokes[done])
-                done += 1
-                if progress is not None:
-                    progress(done, n)
-
-        if workers == 1:
-            serial(n)
-            return
-        # Equal loads: run i also guesses its start by seeding every stroke before it
-        # (SEED_SHARE of their work), so c_{i+1} = (1 - SEED_SHARE) c_i + L with c_1 = L
-        # (fractions of the waypoints), and c_workers = 1.
-        work = np.cumsum([len(s.targets) for s in strokes])
-        keep = 1.0 - SEED_SHARE
-        step = SEED_SHARE / (1.0 - keep**workers)
-        frac, cuts = 0.0, [0]
-        for _ in range(1, workers):
-            frac = keep * frac + step
-            cuts.append(int(np.searchsorted(work, work[-1] * frac)) + 1)
-        cuts.append(n)
-        # (first stroke planned, first stroke of its own part, end): each forked run
-        # starts JOIN_STROKES before its part, to meet the serial state by then.
-        runs = [
-            (max(cuts[i] - JOIN_STROKES, 0), cuts[i], cuts[i + 1])
-            for i in range(1, workers)
-            if cuts[i + 1] > cuts[i] > cuts[i - 1]
-        ]
-        _RUN = (self, strokes, paint_loads(strokes, self._full_load()), st.q.copy())
-        try:
-            ctx = multiprocessing.get_context("fork")
-            with ProcessPoolExecutor(len(runs), mp_context=ctx) as pool:
-                futures: list[
-                    Future[tuple[list[_Record], _Block | None, dict[str, float], int]]
-                ] = [pool.submit(_plan_run, r) for r in runs]
-                for (first, own, stop), fut in zip(runs, futures, strict=True):
-                    serial(own)
-                    self._blend_ahead(st.segments)  # while the run finishes
-                    records, tail, spent, steps = fut.result()
-                    for key, value in spent.items():
-                        self.timings[key] = self.timings.get(key, 0.0) + value
-                    self.tracker.steps += steps
-                    joined = None
-                    while done < stop:
-                        # The run's state after stroke done - 1, when it planned that stroke.
-                        k = done - 1 - first
-                        if 0 <= k < len(records) - 1 and _same_state(st, records[k]):
-                            joined = done
-                            break
-                        serial(done + 1)
-                    self.joins.append((first, joined))
-                    if joined is None:
-                        continue
-                    log.debug("forked run from stroke %d joined at stroke %d", first, joined)
-                    if tail is not None and joined == own:  # the stretch the run blended
-                        base = len(st.segments)
-                        self._blocks.append((base + tail[0], base + tail[1], tail[2]))
-                    for rec in records[joined - first :]:
-                        st.segments.extend(rec.segments)
-                        st.skipped.extend(rec.skipped)
-                        self.notes.extend(rec.notes)
-                        st.q, st.paint_left, st.color = rec.q, rec.paint_left, rec.color
-                        done += 1
-                        if progress is not None:
-                            progress(done, n)
-                    serial(stop)  # strokes a run that stopped early did not plan
-        finally:
-            _RUN = None
-        serial(n)
+        """Plan every stroke into ``st``: serially, or in runs over several processes joined
+        where the states meet (:func:`planner.path.runs.plan_strokes`); the same plan."""
+        plan_strokes(self, st, strokes, progress)
 
     def plan(
         self, drawing: Drawing, progress: Callable[[int, int], None] | None = None
@@ -719,12 +504,6 @@ class Planner:
             travel_length=travel_length(segments),
             warnings=tuple(self.warnings),
         )
-
-
-def _same_state(st: _State, rec: _Record) -> bool:
-    """Whether ``st`` is bit-equal to the state ``rec`` left (from there on the plans are
-    the same computation)."""
-    return np.array_equal(st.q, rec.q) and st.paint_left == rec.paint_left and st.color == rec.color
 
 
 def travel_length(segments: list[PathSegment] | tuple[PathSegment, ...]) -> float:

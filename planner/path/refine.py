@@ -19,6 +19,7 @@ from dataclasses import dataclass, replace
 
 import numpy as np
 
+from planner.geometry import segment_distance
 from planner.ik.track import DAMPER_BUFFER
 
 # choose_plan & co. moved to planner.path.choose (issue 11); importable here while callers move.
@@ -136,15 +137,6 @@ def tcp_points(q: np.ndarray, flange_T_tcp: np.ndarray) -> tuple[np.ndarray, np.
     """TCP positions (n, 3) [m] and brush axes (n, 3) by the numpy DH product (no casadi)."""
     T = fk_batch(np.atleast_2d(q))[5] @ flange_T_tcp
     return T[:, :3, 3], T[:, :3, 2]
-
-
-def _segment_distances(p: np.ndarray, a: np.ndarray, b: np.ndarray) -> np.ndarray:
-    """Row-wise distance of points ``p`` to segments ``a b`` (all (m, 3)) [m]."""
-    ab = b - a
-    denom = np.einsum("ij,ij->i", ab, ab)
-    t = np.einsum("ij,ij->i", p - a, ab) / np.maximum(denom, 1e-18)
-    t = np.clip(np.where(denom < 1e-18, 0.0, t), 0.0, 1.0)
-    return np.linalg.norm(p - (a + t[:, None] * ab), axis=1)
 
 
 def nlp_for(n: int, options: RefineSettings, flange_T_tcp: np.ndarray) -> tuple[RefineNlp, float]:
@@ -448,7 +440,7 @@ class SegmentRefiner:
     def _midpoint_errors(self, q: np.ndarray, ref: np.ndarray) -> np.ndarray:
         """Distance of ``p((q_k + q_{k+1})/2)`` to the segment ``r_k r_{k+1}`` [m], (n-1,)."""
         pm, _ = tcp_points(0.5 * (q[1:] + q[:-1]), self.flange_T_tcp)
-        return _segment_distances(pm, ref[:-1], ref[1:])
+        return segment_distance(pm, ref[:-1], ref[1:])
 
     def check(self, q: np.ndarray, ref: np.ndarray) -> str | None:
         """Independent check of a joint path against the planner's tolerances.

@@ -116,6 +116,10 @@ def cone_levels(
     return list(iter_cone_levels(axis, reference, tilt_tolerance))
 
 
+#: A start candidate: (cost, path index, configuration, spin, key) (:meth:`Seeder._scored`).
+_Candidate = tuple[float, int, np.ndarray, float, tuple[int, int]]
+
+
 @dataclass(frozen=True)
 class Start:
     """A start the search accepted: configuration, spin [rad], tool axis and its tilt
@@ -206,14 +210,15 @@ class Seeder:
 
     def _scored(
         self, paths: Sequence[Sequence[np.ndarray]], q_prev: np.ndarray, offset: int = 0
-    ) -> list[tuple[float, int, np.ndarray, float]]:
-        """``(cost, path index + offset, q, spin)`` of every start candidate, cheapest first."""
+    ) -> list[_Candidate]:
+        """``(cost, path index + offset, q, spin, key)`` of every start candidate, cheapest
+        first; ``key`` (path index + offset, candidate number) names it in a memo."""
         scored = []
         for k, poses in enumerate(paths):
             if self._brush_clear(poses[:1]) == 0:
                 continue  # no spin or branch frees a brush too close to the cell
-            for q, spin in self.candidates(poses[0]):
-                scored.append((self._cost(q, q_prev), k + offset, q, spin))
+            for j, (q, spin) in enumerate(self.candidates(poses[0])):
+                scored.append((self._cost(q, q_prev), k + offset, q, spin, (k + offset, j)))
         scored.sort(key=lambda item: item[:2])
         return scored
 
@@ -223,8 +228,8 @@ class Seeder:
         q_prev: np.ndarray,
         checks: int,
         partial: int = 0,
-        scored: list[tuple[float, int, np.ndarray, float]] | None = None,
-        memo: dict[int, tuple[np.ndarray, int | None]] | None = None,
+        scored: list[_Candidate] | None = None,
+        memo: dict[tuple[int, int], tuple[np.ndarray, int | None]] | None = None,
     ) -> tuple[np.ndarray, float, int] | None:
         """The cheapest candidate over all ``paths`` (pose lists, first pose first) whose
         branch follows its path: ``(q, spin, index of the path)``.
@@ -237,13 +242,13 @@ class Seeder:
         candidates already checked, shared between calls on the same paths.
         """
         scored = self._scored(paths, q_prev) if scored is None else scored
-        # Per candidate (by id: stable while the caller holds ``scored``): its cheap prefix
-        # and, once queried, its clearance count; a second pass over the same is cheap.
+        # Per candidate (by its key): its cheap prefix and, once queried, its clearance
+        # count; a second pass over the same is cheap.
         memo = {} if memo is None else memo
         samples: dict[int, list[np.ndarray]] = {}
         brush: dict[int, int] = {}
         best: tuple[int, np.ndarray, float, int] | None = None
-        for _, k, q, spin in scored:
+        for _, k, q, spin, key in scored:
             if k not in samples:
                 poses = paths[k]
                 idx = np.unique(np.linspace(0, len(poses) - 1, min(checks, len(poses))).astype(int))
@@ -251,7 +256,6 @@ class Seeder:
                 brush[k] = self._brush_clear([poses[0], *samples[k]])
             if brush[k] == 0:
                 continue  # the brush itself is too close to the cell at the start
-            key = id(q)
             if key not in memo:
                 cheap = self.follow_prefix(q, samples[k][: brush[k] - 1], spin, False)
                 memo[key] = (cheap, None)
@@ -297,8 +301,8 @@ class Seeder:
         """
         flat: list[list[np.ndarray]] = []
         axes: list[tuple[float, float, np.ndarray]] = []
-        scored: list[tuple[float, int, np.ndarray, float]] = []
-        memo: dict[int, tuple[np.ndarray, int | None]] = {}
+        scored: list[_Candidate] = []
+        memo: dict[tuple[int, int], tuple[np.ndarray, int | None]] = {}
         spin_ref = radial(positions[0], reference)
         for level in iter_cone_levels(axis, reference, self.tilt_tolerance):
             frames = [tool_pose(np.zeros(3), a, spin_ref) for *_, a in level]

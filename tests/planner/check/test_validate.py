@@ -548,7 +548,7 @@ def test_forked_clearance_gives_the_serial_report(
     from planner.check.report import ValidationSettings
 
     validate_mod = importlib.import_module("planner.check.validate")
-    monkeypatch.setattr(validate_mod, "_can_fork", lambda: True)  # even on one core
+    monkeypatch.setattr(validate_mod, "can_fork", lambda: True)  # even on one core
 
     clamp_canvas = np.array([0.16, 0.115, 0.0, 1.0])
     centre = (case.cell.base_T_canvas @ clamp_canvas)[:3] + np.array([0.0, 0.0, 0.02])

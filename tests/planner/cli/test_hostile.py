@@ -19,7 +19,7 @@ import planner.pipeline
 import planner.view.plots
 from planner.batch import items_for, run_batch
 from planner.cli.main import main
-from planner.io.export import _temp_prefix, remove_stale_temporaries
+from planner.io.folder import _temp_prefix, remove_stale_temporaries
 from planner.job import PlanJob, StrokeOptions
 from planner.settings import MAX_STROKES
 from robot.cell import Box, Canvas, default_cell

@@ -18,12 +18,13 @@ import planner.pipeline as pipeline
 from planner.check import ValidationReport, ValidationScene, validate
 from planner.io.export import validate_and_write_plan_folder, write_plan_folder
 from planner.pipeline import PlanJob, Status, run
+from planner.workers import can_fork
 from robot.cell import default_cell
 from strokes.types import Stroke
 from tests.planner.check.test_validate import Case, make_case
 from tests.planner.cli.test_cli_plan import small_strokes
 
-pytestmark = pytest.mark.skipif(not export.can_fork_writer(), reason="needs fork and 2 cores")
+pytestmark = pytest.mark.skipif(not can_fork(), reason="needs fork and 2 cores")
 
 
 @pytest.fixture(scope="module")

@@ -8,8 +8,10 @@ from concurrent.futures import ProcessPoolExecutor
 import numpy as np
 import pytest
 
-from planner.path import plan as plan_mod
-from planner.path.plan import Planner, paint_loads, workers_for
+from planner.path import runs as plan_mod
+from planner.path.plan import Planner
+from planner.path.runs import workers_for
+from planner.path.state import paint_loads
 from planner.settings import PlanSettings
 from planner.types import JointPlan
 from robot.cell import default_cell

@@ -12,7 +12,7 @@ from dataclasses import replace
 import numpy as np
 import pytest
 
-from planner.ik.track import segment_distance
+from planner.geometry import segment_distance
 from planner.path.plan import plan_drawing
 from planner.path.refine import (
     RefineResult,
