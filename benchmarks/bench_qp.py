@@ -26,6 +26,7 @@ from __future__ import annotations
 import argparse
 import json
 import warnings
+from collections.abc import Callable
 from dataclasses import replace
 from typing import Any
 
@@ -106,6 +107,88 @@ def rtb_irb120(flange_T_tcp: np.ndarray) -> Any:
     return rtb.DHRobot(links, name="IRB120", tool=SE3(np.asarray(flange_T_tcp)))
 
 
+def _pink(
+    robot: RobotModel, samples: list, nxt: Callable[[], int], dt: float, calls: int
+) -> dict[str, Any]:
+    """pink's step on the samples (or why there is none)."""
+    if not has_pink():
+        print("note: pin-pink is not installed: pink step timing skipped")
+        return {"unavailable": "pin-pink not installed"}
+    import pink
+
+    pk = PinkIK(robot)
+    pconfs = [pink.Configuration(robot.model, robot.data, q, copy_data=True) for q, _, _ in samples]
+    targets = [pk.target(q, p, z) for q, p, z in samples]
+
+    def pink_step() -> None:
+        k = nxt()
+        pk.frame.set_target(targets[k])
+        pk.posture.set_target(samples[k][0])
+        pink.solve_ik(
+            pconfs[k], [pk.frame, pk.posture], dt, solver="daqp", limits=pk.limits,
+            safety_break=False,
+        )  # fmt: skip
+
+    return {
+        "what": "pink solve_ik (FrameTask, PostureTask, limits), DAQP, no collisions",
+        "us": per_call_us(pink_step, calls)[0],
+    }
+
+
+def _ik_steps(
+    robot: RobotModel, samples: list, poses: list, nxt: Callable[[], int], calls: int
+) -> dict[str, dict[str, Any]]:
+    """The closed-form IK and damped least squares on the samples."""
+    ik = ToolIK(robot.brush.flange_T_tcp)
+
+    def closed_form() -> None:
+        k = nxt()
+        ik.solve(poses[k], samples[k][0])
+
+    def dls() -> None:
+        k = nxt()
+        q, p, z = samples[k]
+        dls_ik(robot, q, p, z)
+
+    return {
+        "closed_form_ik": {
+            "what": "closed-form IK, all branches, per waypoint",
+            "us": per_call_us(closed_form, calls)[0],
+        },
+        "dls_ik": {
+            "what": "damped least squares IK to convergence, per waypoint",
+            "us": per_call_us(dls, max(calls // 4, 20))[0],
+        },
+    }
+
+
+def _sequence_step(setup: dict[str, Any], dt: float, calls: int) -> dict[str, Any]:
+    """``Tracker.solve_step`` along one stroke in order (warm, as the planner steps)."""
+    robot: RobotModel = setup["robot"]
+    tracker: Tracker = setup["tracker"]
+    seq = setup["sequence"]
+    seq_confs = [Configuration(robot, q) for q, _, _ in seq]
+    seq_tracker = Tracker(robot, tracker.damper.collision, tracker.settings)
+    seq_state = {"k": -1}
+
+    def step_in_sequence() -> None:
+        # Along the stroke in order; the wrap back to its start is one cold step per lap.
+        seq_state["k"] = (seq_state["k"] + 1) % len(seq)
+        k = seq_state["k"]
+        q, p, z = seq[k]
+        seq_tracker.solve_step(seq_confs[k], p, z, q, dt)
+
+    out = {
+        "what": (
+            f"Tracker.solve_step along one stroke in order ({len(seq)} waypoints), dampers, DAQP"
+        ),
+        "us": per_call_us(step_in_sequence, calls)[0],
+        "exact_pairs_per_step": 0.0,
+    }
+    out["exact_pairs_per_step"] = seq_tracker.damper.exact_queries / max(seq_tracker.steps, 1)
+    return out
+
+
 def run(calls: int = 1000) -> dict[str, Any]:
     """Median time per call [us] of each method on the same samples, in one run."""
     setup = painting_samples()
@@ -149,28 +232,7 @@ def run(calls: int = 1000) -> dict[str, Any]:
         "what": "Tracker.solve_step, collision dampers, DAQP, configurations out of order (cold)",
         "us": per_call_us(lambda: step_with(tracker), calls)[0],
     }
-    seq = setup["sequence"]
-    seq_confs = [Configuration(robot, q) for q, _, _ in seq]
-    seq_tracker = Tracker(robot, tracker.damper.collision, tracker.settings)
-    seq_state = {"k": -1}
-
-    def step_in_sequence() -> None:
-        # Along the stroke in order; the wrap back to its start is one cold step per lap.
-        seq_state["k"] = (seq_state["k"] + 1) % len(seq)
-        k = seq_state["k"]
-        q, p, z = seq[k]
-        seq_tracker.solve_step(seq_confs[k], p, z, q, dt)
-
-    results["paintplan_qp_collision_sequence"] = {
-        "what": (
-            f"Tracker.solve_step along one stroke in order ({len(seq)} waypoints), dampers, DAQP"
-        ),
-        "us": per_call_us(step_in_sequence, calls)[0],
-        "exact_pairs_per_step": 0.0,
-    }
-    results["paintplan_qp_collision_sequence"]["exact_pairs_per_step"] = (
-        seq_tracker.damper.exact_queries / max(seq_tracker.steps, 1)
-    )
+    results["paintplan_qp_collision_sequence"] = _sequence_step(setup, dt, calls)
     results["paintplan_qp_no_collision"] = {
         "what": "the same QP without dampers, DAQP",
         "us": per_call_us(no_collision, calls)[0],
@@ -179,54 +241,11 @@ def run(calls: int = 1000) -> dict[str, Any]:
         "what": "the same QP with dampers, cvxpy (Clarabel) re-solve",
         "us": per_call_us(lambda: step_with(cv_tracker), max(calls // 20, 20), repeats=3)[0],
     }
-    if has_pink():
-        import pink
-
-        pk = PinkIK(robot)
-        pconfs = [
-            pink.Configuration(robot.model, robot.data, q, copy_data=True) for q, _, _ in samples
-        ]
-        targets = [pk.target(q, p, z) for q, p, z in samples]
-
-        def pink_step() -> None:
-            k = nxt()
-            pk.frame.set_target(targets[k])
-            pk.posture.set_target(samples[k][0])
-            pink.solve_ik(
-                pconfs[k], [pk.frame, pk.posture], dt, solver="daqp", limits=pk.limits,
-                safety_break=False,
-            )  # fmt: skip
-
-        results["pink_daqp_no_collision"] = {
-            "what": "pink solve_ik (FrameTask, PostureTask, limits), DAQP, no collisions",
-            "us": per_call_us(pink_step, calls)[0],
-        }
-    else:
-        print("note: pin-pink is not installed: pink step timing skipped")
-        results["pink_daqp_no_collision"] = {"unavailable": "pin-pink not installed"}
-    ik = ToolIK(robot.brush.flange_T_tcp)
+    results["pink_daqp_no_collision"] = _pink(robot, samples, nxt, dt, calls)
     poses = [
         tool_pose(p, z, c.base_T_tcp[:3, 0]) for (_, p, z), c in zip(samples, confs, strict=True)
     ]
-
-    def closed_form() -> None:
-        k = nxt()
-        ik.solve(poses[k], samples[k][0])
-
-    results["closed_form_ik"] = {
-        "what": "closed-form IK, all branches, per waypoint",
-        "us": per_call_us(closed_form, calls)[0],
-    }
-
-    def dls() -> None:
-        k = nxt()
-        q, p, z = samples[k]
-        dls_ik(robot, q, p, z)
-
-    results["dls_ik"] = {
-        "what": "damped least squares IK to convergence, per waypoint",
-        "us": per_call_us(dls, max(calls // 4, 20))[0],
-    }
+    results.update(_ik_steps(robot, samples, poses, nxt, calls))
     results["rtb_ik_lm"] = _rtb(robot, samples, poses, nxt, calls)
     return {
         "machine": machine(),

@@ -507,45 +507,12 @@ def timing(side: int = 1024, repeats: int = 3) -> dict[str, float]:
     return out
 
 
-def _markdown(
+def _more_lines(
     results: list[dict[str, Any]], smooth: list[dict[str, Any]], timed: dict[str, float]
-) -> str:
-    def f(r: dict[str, Any], key: str, fmt: str = ".3f") -> str:
-        return format(r[key], fmt) if key in r else "-"
-
-    lines = [
-        "# Fidelity: the painting vs the input",
-        "",
-        "`python -m benchmarks.fidelity`; 0.5 mm pixels, grey SSIM after a 2 mm Gaussian "
-        "blur, mean CIEDE2000 of the blurred colours; edge F1: Canny edges (sigma 2 mm) of "
-        "the painting vs of the picture, matched within 1 mm. *strokes*: painting rendered "
-        "from the strokes (`strokes.render`); *trajectory*: painting rendered from the timed "
-        "trajectory the planner exports on the default cell "
-        "(`planner.view.preview.painted_image`, as in preview.png), for the cases planned "
-        "(paint cases: strokes only, thousands of strokes take many minutes to plan). "
-        "Reference: the picture posterised to the pots (+ paper) in CIELAB. `hatched` 0.2.0 "
-        "at the same 2 mm line, pitch chosen for the nearest line length; posterised+hatched:"
-        " the posterised picture with each pot's region hatched by `hatched` (2 mm line, 2 mm"
-        " pitch).",
-        "",
-        "| case | strokes SSIM | strokes dE | strokes edge F1 | trajectory SSIM |"
-        " trajectory dE | trajectory edge F1 |"
-        " posterised SSIM | posterised dE | hatched SSIM | hatched dE |"
-        " posterised+hatched SSIM | posterised+hatched dE | length m | hatched length m |"
-        " strokes | s |",
-        "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|",
-    ]
-    for r in results:
-        lines.append(
-            f"| {r['case']} | {f(r, 'ssim')} | {f(r, 'de', '.2f')} | {f(r, 'edge_f1')} | "
-            f"{f(r, 'trajectory_ssim')} | {f(r, 'trajectory_de', '.2f')} | "
-            f"{f(r, 'trajectory_edge_f1')} | {f(r, 'reference_ssim')} | "
-            f"{f(r, 'reference_de', '.2f')} | {f(r, 'hatched_ssim')} | "
-            f"{f(r, 'hatched_de', '.2f')} | "
-            f"{f(r, 'posterised_hatched_ssim')} | {f(r, 'posterised_hatched_de', '.2f')} | "
-            f"{f(r, 'paint_length_m', '.1f')} | {f(r, 'hatched_length_m', '.1f')} | "
-            f"{r['strokes']} | {f(r, 'seconds', '.2f')} |"
-        )
+) -> list[str]:
+    """:func:`_markdown`'s tables after the first: hatch at equal length, planned cases,
+    outline smoothness, the 1024 px timing."""
+    lines: list[str] = []
     budget = [r for r in results if "at_hatched_length_ssim" in r]
     if budget:
         lines += [
@@ -602,7 +569,49 @@ def _markdown(
     if timed:
         lines += ["", "## Time, 1024 px photo to strokes (median of 3)", ""]
         lines += [f"- {mode}: {sec:.2f} s" for mode, sec in timed.items()]
-    return "\n".join(lines) + "\n"
+    return lines
+
+
+def _markdown(
+    results: list[dict[str, Any]], smooth: list[dict[str, Any]], timed: dict[str, float]
+) -> str:
+    def f(r: dict[str, Any], key: str, fmt: str = ".3f") -> str:
+        return format(r[key], fmt) if key in r else "-"
+
+    lines = [
+        "# Fidelity: the painting vs the input",
+        "",
+        "`python -m benchmarks.fidelity`; 0.5 mm pixels, grey SSIM after a 2 mm Gaussian "
+        "blur, mean CIEDE2000 of the blurred colours; edge F1: Canny edges (sigma 2 mm) of "
+        "the painting vs of the picture, matched within 1 mm. *strokes*: painting rendered "
+        "from the strokes (`strokes.render`); *trajectory*: painting rendered from the timed "
+        "trajectory the planner exports on the default cell "
+        "(`planner.view.preview.painted_image`, as in preview.png), for the cases planned "
+        "(paint cases: strokes only, thousands of strokes take many minutes to plan). "
+        "Reference: the picture posterised to the pots (+ paper) in CIELAB. `hatched` 0.2.0 "
+        "at the same 2 mm line, pitch chosen for the nearest line length; posterised+hatched:"
+        " the posterised picture with each pot's region hatched by `hatched` (2 mm line, 2 mm"
+        " pitch).",
+        "",
+        "| case | strokes SSIM | strokes dE | strokes edge F1 | trajectory SSIM |"
+        " trajectory dE | trajectory edge F1 |"
+        " posterised SSIM | posterised dE | hatched SSIM | hatched dE |"
+        " posterised+hatched SSIM | posterised+hatched dE | length m | hatched length m |"
+        " strokes | s |",
+        "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|",
+    ]
+    for r in results:
+        lines.append(
+            f"| {r['case']} | {f(r, 'ssim')} | {f(r, 'de', '.2f')} | {f(r, 'edge_f1')} | "
+            f"{f(r, 'trajectory_ssim')} | {f(r, 'trajectory_de', '.2f')} | "
+            f"{f(r, 'trajectory_edge_f1')} | {f(r, 'reference_ssim')} | "
+            f"{f(r, 'reference_de', '.2f')} | {f(r, 'hatched_ssim')} | "
+            f"{f(r, 'hatched_de', '.2f')} | "
+            f"{f(r, 'posterised_hatched_ssim')} | {f(r, 'posterised_hatched_de', '.2f')} | "
+            f"{f(r, 'paint_length_m', '.1f')} | {f(r, 'hatched_length_m', '.1f')} | "
+            f"{r['strokes']} | {f(r, 'seconds', '.2f')} |"
+        )
+    return "\n".join(lines + _more_lines(results, smooth, timed)) + "\n"
 
 
 def _line(r: dict[str, Any]) -> str:

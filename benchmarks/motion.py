@@ -422,6 +422,41 @@ def _timed(fn: Callable[[], Trajectory], repeats: int) -> tuple[Trajectory, floa
     return out, statistics.median(times)
 
 
+def _print_cost(
+    case: MotionCase, plan: JointPlan, robot: RobotModel, new: RetimeSettings, repeats: int
+) -> None:
+    """The ``--cost`` lines of a case: both solvers' ``retime()`` wall side by side and the
+    cost model of each (continuous timing only; rest to rest: benchmarks/bench_retime.py)."""
+    before, serial = before_settings(new), replace(new, workers=1)
+    toppra = replace(new, solver="seidel")  # the previous solver, same problems
+    compiled = replace(new, solver="compiled")  # at any size ("auto" may pick toppra)
+    _, wall_c = _timed(partial(retime, plan, robot, compiled), repeats)
+    _, wall_t = _timed(partial(retime, plan, robot, toppra), repeats)
+    procs = workers_for(toppra, len(plan_pieces(plan, robot, new)))
+    print(
+        f"{case.name:11} wall        retime() compiled pass {wall_c:.2f} s; toppra "
+        f"({procs} processes) {wall_t:.2f} s: toppra / compiled {wall_t / wall_c:.1f}"
+    )
+    for label, settings in (
+        ("before", before), ("toppra", replace(toppra, workers=1)),
+        ("continuous", replace(serial, solver="compiled")),
+    ):  # fmt: skip
+        c = cost_model(plan, robot, settings)
+        split = (
+            f"or {c['per_gridpoint_us']:.2f} us a gridpoint solved (totals / counts)"
+            if settings.solver == "compiled"
+            else f"fit {c['per_path_ms']:.3f} ms a problem + "
+            f"{c['per_gridpoint_us']:.2f} us a gridpoint"
+        )
+        print(
+            f"{case.name:11} {label:11} cost (CPU): {c['pieces']} problems, "
+            f"{c['solves']} solves over {c['solved_gridpoints']} gridpoints, "
+            f"{c['gridpoints']:.0f} final; cutting {c['cut_s']:.2f} s, solving "
+            f"{c['solve_s']:.2f} s = {c['ms_per_path']:.2f} ms a path; {split}"
+        )
+    sys.stdout.flush()
+
+
 def run(
     names: list[str],
     cache: Path | None,
@@ -434,7 +469,6 @@ def run(
     robot = RobotModel(brush=default_cell().brush, payload_mass=default_cell().payload_mass)
     new = RetimeSettings() if speed is None else RetimeSettings(tcp_speed=speed)
     before = before_settings(new)
-    serial = replace(new, workers=1)
     failures = 0
     print(
         f"{'case':11} {'timing':11} {'cycle':>8} {'bound':>8} {'ratio':>6} {'slow/st':>7} "
@@ -481,34 +515,8 @@ def run(
                 f"{fp['press']:.1f} + air {fp['air']:.1f}; cycle / floor {f['floor_ratio']:.2f}"
             )
             sys.stdout.flush()
-        if cost:  # continuous timing only (rest to rest: benchmarks/bench_retime.py)
-            toppra = replace(new, solver="seidel")  # the previous solver, same problems
-            compiled = replace(new, solver="compiled")  # at any size ("auto" may pick toppra)
-            _, wall_c = _timed(partial(retime, plan, robot, compiled), repeats)
-            _, wall_t = _timed(partial(retime, plan, robot, toppra), repeats)
-            procs = workers_for(toppra, len(plan_pieces(plan, robot, new)))
-            print(
-                f"{case.name:11} wall        retime() compiled pass {wall_c:.2f} s; toppra "
-                f"({procs} processes) {wall_t:.2f} s: toppra / compiled {wall_t / wall_c:.1f}"
-            )
-            for label, settings in (
-                ("before", before), ("toppra", replace(toppra, workers=1)),
-                ("continuous", replace(serial, solver="compiled")),
-            ):  # fmt: skip
-                c = cost_model(plan, robot, settings)
-                split = (
-                    f"or {c['per_gridpoint_us']:.2f} us a gridpoint solved (totals / counts)"
-                    if settings.solver == "compiled"
-                    else f"fit {c['per_path_ms']:.3f} ms a problem + "
-                    f"{c['per_gridpoint_us']:.2f} us a gridpoint"
-                )
-                print(
-                    f"{case.name:11} {label:11} cost (CPU): {c['pieces']} problems, "
-                    f"{c['solves']} solves over {c['solved_gridpoints']} gridpoints, "
-                    f"{c['gridpoints']:.0f} final; cutting {c['cut_s']:.2f} s, solving "
-                    f"{c['solve_s']:.2f} s = {c['ms_per_path']:.2f} ms a path; {split}"
-                )
-            sys.stdout.flush()
+        if cost:
+            _print_cost(case, plan, robot, new, repeats)
     return failures
 
 

@@ -85,6 +85,78 @@ def _ok(entry: dict[str, Any], expect_complete: bool) -> str:
     return "yes" if good else "NO"
 
 
+def _baseline_lines(data: dict[str, Any]) -> list[str]:
+    """The baselines' section of :func:`markdown`."""
+    lines: list[str] = []
+    lines += [
+        "",
+        "## Baselines (ratios to paintplan on the same case, same validator)",
+        "",
+        *[f"- {k}: {v}" for k, v in BASELINES.items()],
+        "",
+        "Ratios are baseline / paintplan: max tracking error, min clearance, cycle time, "
+        "planning time (plan + retime). ok: the same success criterion as paintplan's.",
+        "",
+        "| case | baseline | ok | max err um | err ratio | clearance ratio | cycle s | "
+        "cycle ratio | plan s | plan-time ratio | violations | notes |",
+        "|" + "---|" * 12,
+    ]
+    for c in data["cases"]:
+        for name, b in c["baselines"].items():
+            if "unavailable" in b or "error" in b:
+                why = b.get("unavailable") or b.get("error", "")
+                lines.append(
+                    f"| {c['case']} | {name} | {_ok(b, c['expect_complete'])} | "
+                    f"- | - | - | - | - | - | - | - | {why[:80]} |"
+                )
+                continue
+            r = b["ratios"]
+            kinds = ",".join(b["violation_kinds"])
+            vio = f"{b['violations']} ({kinds})" if b["violations"] else "0"
+            lines.append(
+                f"| {c['case']} | {name} | {_ok(b, c['expect_complete'])} | "
+                f"{_f(b['max_tracking_error'], 1e6, 1)} | {_r(r.get('max_tracking_error'))} | "
+                f"{_r(r.get('min_clearance'))} | {_f(b['cycle_time'], 1, 1)} | "
+                f"{_r(r.get('cycle_time'))} | {_f(b['planning_time'])} | "
+                f"{_r(r.get('planning_time'))} | {vio} | {'; '.join(b['notes'])} |"
+            )
+    return lines
+
+
+def _qp_and_scaling_lines(data: dict[str, Any]) -> list[str]:
+    """The IK step's and the scaling's sections of :func:`markdown`."""
+    lines: list[str] = []
+    qp = data.get("qp_step")
+    if qp:
+        lines += ["", "## One IK step (median per call, side by side in one run)", ""]
+        lines += ["| method | us per call | ratio to paintplan |", "|---|---|---|"]
+        base = qp["results"].get("paintplan_qp_collision_sequence", {}).get("us") or (
+            qp["results"].get("paintplan_qp_collision", {}).get("us")
+        )
+        for name, entry in qp["results"].items():
+            if "us" not in entry:
+                lines.append(f"| {name} | - ({entry.get('unavailable', '')}) | - |")
+                continue
+            ratio = entry["us"] / base if base else None
+            lines.append(f"| {name}: {entry['what']} | {entry['us']:.1f} | {_r(ratio)} |")
+        lines += ["", qp.get("note", "")]
+    sc = data.get("scaling")
+    if sc:
+        lines += ["", "## Scaling of planning time (plan + retime)", ""]
+        for key, label in (("waypoints", "waypoints"), ("strokes", "strokes")):
+            series = sc.get(key)
+            if not series:
+                continue
+            pts = ", ".join(
+                f"{int(n)}: {t:.2f} s" for n, t in zip(series["n"], series["time"], strict=True)
+            )
+            lines.append(
+                f"- against {label}: {pts}; fitted exponent p = {series['exponent']:.2f} "
+                f"(time ~ n^p, log-log least squares)"
+            )
+    return lines
+
+
 def markdown(data: dict[str, Any]) -> str:
     """The results as Markdown: machine, per-case quality, baselines as ratios, QP step
     timing, scaling, and the failures."""
@@ -125,66 +197,7 @@ def markdown(data: dict[str, Any]) -> str:
             f"{_f(t['strokes'])} | {_f(t['plan'])} | {_f(t['retime'])} | {_f(t['validate'])} | "
             f"{_f(p['memory_mb'], 1, 0)} |"
         )
-    lines += [
-        "",
-        "## Baselines (ratios to paintplan on the same case, same validator)",
-        "",
-        *[f"- {k}: {v}" for k, v in BASELINES.items()],
-        "",
-        "Ratios are baseline / paintplan: max tracking error, min clearance, cycle time, "
-        "planning time (plan + retime). ok: the same success criterion as paintplan's.",
-        "",
-        "| case | baseline | ok | max err um | err ratio | clearance ratio | cycle s | "
-        "cycle ratio | plan s | plan-time ratio | violations | notes |",
-        "|" + "---|" * 12,
-    ]
-    for c in data["cases"]:
-        for name, b in c["baselines"].items():
-            if "unavailable" in b or "error" in b:
-                why = b.get("unavailable") or b.get("error", "")
-                lines.append(
-                    f"| {c['case']} | {name} | {_ok(b, c['expect_complete'])} | "
-                    f"- | - | - | - | - | - | - | - | {why[:80]} |"
-                )
-                continue
-            r = b["ratios"]
-            kinds = ",".join(b["violation_kinds"])
-            vio = f"{b['violations']} ({kinds})" if b["violations"] else "0"
-            lines.append(
-                f"| {c['case']} | {name} | {_ok(b, c['expect_complete'])} | "
-                f"{_f(b['max_tracking_error'], 1e6, 1)} | {_r(r.get('max_tracking_error'))} | "
-                f"{_r(r.get('min_clearance'))} | {_f(b['cycle_time'], 1, 1)} | "
-                f"{_r(r.get('cycle_time'))} | {_f(b['planning_time'])} | "
-                f"{_r(r.get('planning_time'))} | {vio} | {'; '.join(b['notes'])} |"
-            )
-    qp = data.get("qp_step")
-    if qp:
-        lines += ["", "## One IK step (median per call, side by side in one run)", ""]
-        lines += ["| method | us per call | ratio to paintplan |", "|---|---|---|"]
-        base = qp["results"].get("paintplan_qp_collision_sequence", {}).get("us") or (
-            qp["results"].get("paintplan_qp_collision", {}).get("us")
-        )
-        for name, entry in qp["results"].items():
-            if "us" not in entry:
-                lines.append(f"| {name} | - ({entry.get('unavailable', '')}) | - |")
-                continue
-            ratio = entry["us"] / base if base else None
-            lines.append(f"| {name}: {entry['what']} | {entry['us']:.1f} | {_r(ratio)} |")
-        lines += ["", qp.get("note", "")]
-    sc = data.get("scaling")
-    if sc:
-        lines += ["", "## Scaling of planning time (plan + retime)", ""]
-        for key, label in (("waypoints", "waypoints"), ("strokes", "strokes")):
-            series = sc.get(key)
-            if not series:
-                continue
-            pts = ", ".join(
-                f"{int(n)}: {t:.2f} s" for n, t in zip(series["n"], series["time"], strict=True)
-            )
-            lines.append(
-                f"- against {label}: {pts}; fitted exponent p = {series['exponent']:.2f} "
-                f"(time ~ n^p, log-log least squares)"
-            )
+    lines += _baseline_lines(data) + _qp_and_scaling_lines(data)
     lines += ["", "## Quality checks (those `--quick` asserts)", ""]
     if data.get("failures"):
         lines += [f"- FAILED: {f}" for f in data["failures"]]

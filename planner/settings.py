@@ -14,15 +14,13 @@ from planner.errors import SettingsError
 MAX_TILT_TOLERANCE = math.radians(30.0)
 
 #: most strokes one plan takes: above the paint mode's own budget (8,000), so a painting the
-#: tool makes is never refused by its planner. Measured (2 shared cores, short 11 mm strokes,
-#: the whole `paintplan plan`): 100 strokes 7 s, 1,000 strokes 59 s and 0.7 GB, 3,000 strokes
-#: 4 min and 1.7 GB (README "Limits"); time and memory grow linearly, so the limit means
-#: about 13 min and 6 GB (extrapolated); more is refused rather than run for longer
+#: tool makes is never refused by its planner; time and memory grow linearly with the
+#: strokes (README "Limits"), and more is refused rather than run for longer
 MAX_STROKES = 10_000
 
 #: most controller samples one timed trajectory may have (2 h 46 min at the 4 ms period): a
-#: whole plan peaks at a few kB a sample (its arrays, the validation, the export), so this
-#: keeps the largest plan within ~10 GB; the retiming refuses more before it samples
+#: whole plan's memory grows with its samples (its arrays, the validation, the export), so
+#: this bounds the largest plan's; the retiming refuses more before it samples
 MAX_SAMPLES = 2_500_000
 
 

@@ -126,6 +126,31 @@ class _Body:
 EXCLUDED_PAIRS: tuple[tuple[str, str], ...] = (("link_2", "link_4"),)
 
 
+def _moving_bodies(robot: RobotModel, cell: Cell) -> tuple[list[_Body], _Body]:
+    """The arm's bodies (links 1-5 as capsules, link 6 the flange disc, the brush) and,
+    apart, the free bristles (checked against obstacles only)."""
+    model = robot.model
+    moving: list[_Body] = []
+    for name in irb120.LINK_NAMES[1:6]:
+        cap = irb120.LINK_CAPSULES[name]
+        shape, T = _capsule_shape(cap.radius, np.array(cap.p0, float), np.array(cap.p1, float))
+        moving.append(_Body(name, model.getFrameId(name), T, fcl.CollisionObject(shape), shape))
+    # Link 6: a disc at the flange, axis along link_6 x, from the flange face inward.
+    T6 = np.eye(4)
+    T6[:3, :3] = _z_to(np.array([1.0, 0.0, 0.0]))
+    T6[:3, 3] = [-irb120.FLANGE_DISC_THICKNESS / 2, 0.0, 0.0]
+    disc = fcl.Cylinder(irb120.FLANGE_DISC_RADIUS, irb120.FLANGE_DISC_THICKNESS)
+    moving.append(_Body("link_6", model.getFrameId("link_6"), T6, fcl.CollisionObject(disc), disc))
+    b0, b1 = cell.brush.capsule_segment
+    shape, T = _capsule_shape(cell.brush.radius, b0, b1)
+    moving.append(_Body("brush", model.getFrameId("flange"), T, fcl.CollisionObject(shape), shape))
+    # The free bristles: against obstacles only (they touch the canvas, table and paint).
+    c0, c1 = cell.brush.bristle_segment
+    shape, T = _capsule_shape(cell.brush.bristle_radius, c0, c1)
+    bristles = _Body("bristles", model.getFrameId("flange"), T, fcl.CollisionObject(shape), shape)
+    return moving, bristles
+
+
 class CollisionModel:
     """Collision objects of the arm and cell, and the pairs that are checked.
 
@@ -145,31 +170,7 @@ class CollisionModel:
         # -1 for overlapping pairs without a closed form: those are re-queried signed.
         self._request = fcl.DistanceRequest(enable_nearest_points=True)
         self._signed = fcl.DistanceRequest(enable_nearest_points=True, enable_signed_distance=True)
-        model = robot.model
-        moving: list[_Body] = []
-        for name in irb120.LINK_NAMES[1:6]:
-            cap = irb120.LINK_CAPSULES[name]
-            shape, T = _capsule_shape(cap.radius, np.array(cap.p0, float), np.array(cap.p1, float))
-            moving.append(_Body(name, model.getFrameId(name), T, fcl.CollisionObject(shape), shape))
-        # Link 6: a disc at the flange, axis along link_6 x, from the flange face inward.
-        T6 = np.eye(4)
-        T6[:3, :3] = _z_to(np.array([1.0, 0.0, 0.0]))
-        T6[:3, 3] = [-irb120.FLANGE_DISC_THICKNESS / 2, 0.0, 0.0]
-        disc = fcl.Cylinder(irb120.FLANGE_DISC_RADIUS, irb120.FLANGE_DISC_THICKNESS)
-        moving.append(
-            _Body("link_6", model.getFrameId("link_6"), T6, fcl.CollisionObject(disc), disc)
-        )
-        b0, b1 = cell.brush.capsule_segment
-        shape, T = _capsule_shape(cell.brush.radius, b0, b1)
-        moving.append(
-            _Body("brush", model.getFrameId("flange"), T, fcl.CollisionObject(shape), shape)
-        )
-        # The free bristles: against obstacles only (they touch the canvas, table and paint).
-        c0, c1 = cell.brush.bristle_segment
-        shape, T = _capsule_shape(cell.brush.bristle_radius, c0, c1)
-        bristles = _Body(
-            "bristles", model.getFrameId("flange"), T, fcl.CollisionObject(shape), shape
-        )
+        moving, bristles = _moving_bodies(robot, cell)
         self.moving = moving + [bristles]
 
         base_cap = irb120.LINK_CAPSULES["base"]

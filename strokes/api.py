@@ -47,9 +47,8 @@ def _is_svg(path: Path) -> bool:
 def default_mode(path: str | Path) -> str:
     """``svg`` for SVG files, ``sketch`` (contours plus tone) for every raster picture:
     painted from the planned trajectory it scores far above ``outline`` on photos and
-    filled shapes (benchmarks.fidelity, camera / horse / astronaut: SSIM 0.63 / 1.00 /
-    0.68 vs 0.52 / 0.59 / 0.30) and draws line art as ``outline`` does (the demo: the
-    same 20 strokes), at 2-8x the painting time on photos and silhouettes."""
+    filled shapes (``benchmarks/results/fidelity.md``) and draws line art as ``outline``
+    does, at a few times the painting time on photos and silhouettes."""
     return "svg" if _is_svg(Path(path)) else "sketch"
 
 

@@ -4,10 +4,8 @@ One exact rasteriser for every place that paints strokes onto pixels (the drawin
 rendering :func:`strokes.render`, the painting of the planned trajectory in
 ``preview.png``, the canvases paint and sketch modes place strokes against), so that
 a stroke and the trajectory that paints it render alike and at the width the brush
-paints. PIL's ``ImageDraw`` was used before: its wide lines are 11-29 % thinner at
-30-45 deg (4-5 px lines; gaps between touching hatch lines) and its ellipses a pixel
-wider than their box, so the preview painted a 2 mm stroke 2.8 mm wide at 0.5 mm pixels
-(``tests/strokes/test_render.py``).
+paints (PIL's ``ImageDraw`` does not: its wide lines are thinner at oblique angles and its
+ellipses a pixel wider than their box; ``tests/strokes/test_render.py``).
 """
 
 from __future__ import annotations
@@ -50,9 +48,9 @@ def sweep_pixels(
 
     ``compiled``: test the pixels with the numba kernel (:func:`_chunk_compiled`) rather than
     numpy's arrays (:func:`_chunk_numpy`): the same pixels in the same order (the same
-    floating-point operations on each pixel), ~2.4 -> 0.4 s on the preview of a 2,000-stroke
-    plan; but numba's first use in a process costs ~0.3 s (its typing context, loading
-    the cached kernel), so it pays only on large jobs or where numba already ran.
+    floating-point operations on each pixel), faster on large jobs; numba's first use in a
+    process has a start-up cost (its typing context, loading the cached kernel), so it pays
+    only on large jobs or where numba already ran.
     """
     chunk = _chunk_compiled if compiled else _chunk_numpy
     pts = np.asarray(uv, dtype=np.float64).reshape(-1, 2)

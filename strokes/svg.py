@@ -42,9 +42,9 @@ log = logging.getLogger(__name__)
 METRES_PER_PX = 1e-3 / (96.0 * 0.0393701)
 #: largest SVG file read [bytes]
 MAX_SVG_BYTES = 20_000_000
-#: most shapes (path, line, polyline, polygon, rect, circle, ellipse) an SVG may hold: 10,000
-#: one-segment paths take ~4 s to strokes, 100,000 ~50 s and give ~26,000 strokes, far more
-#: than a plan supports (planner.settings.MAX_STROKES), so they are refused before parsing
+#: most shapes (path, line, polyline, polygon, rect, circle, ellipse) an SVG may hold: far
+#: more give more strokes than a plan supports (planner.settings.MAX_STROKES), so they are
+#: refused before parsing
 MAX_SVG_SHAPES = 20_000
 _SHAPES = frozenset({"path", "line", "polyline", "polygon", "rect", "circle", "ellipse"})
 

@@ -210,3 +210,55 @@ def test_retime_modules_import_only_lower_layers() -> None:
     assert layer_offenders(bad) == [
         "planner.retime.spline -> planner.retime.refine", "planner.retime.zones -> planner.retime"
     ]  # fmt: skip
+
+
+# -- sizes: modules small enough to read, named for their concept ----------------------------
+
+#: Most non-blank lines of a module, and of a function's body (its docstring aside).
+MODULE_LINES = 600
+FUNCTION_LINES = 80
+#: Module names that say a technique or a leftover, not a concept.
+TECHNIQUE_NAMES = ("_pass", "_fast", "_utils", "_helpers", "_misc", "_old", "_new")
+
+
+def size_offenders(source: str, where: str) -> list[str]:
+    """What in ``source`` breaks the size rules: the module over :data:`MODULE_LINES`
+    non-blank lines, each function whose body without its docstring has over
+    :data:`FUNCTION_LINES` non-blank lines (nested functions count in their parents too)."""
+    lines = source.splitlines()
+    out = []
+    n = sum(1 for line in lines if line.strip())
+    if n > MODULE_LINES:
+        out.append(f"{where}: {n} lines")
+    for node in ast.walk(ast.parse(source)):
+        if not isinstance(node, ast.FunctionDef | ast.AsyncFunctionDef):
+            continue
+        body = node.body
+        first = body[0]
+        doc = isinstance(first, ast.Expr) and isinstance(first.value, ast.Constant)
+        start = (first.end_lineno or first.lineno) + 1 if doc and len(body) > 1 else body[0].lineno
+        assert node.end_lineno is not None
+        n = sum(1 for line in lines[start - 1 : node.end_lineno] if line.strip())
+        if n > FUNCTION_LINES:
+            out.append(f"{where}:{node.lineno} {node.name}: {n} lines")
+    return out
+
+
+def test_size_rules_can_fail() -> None:
+    long_function = "def f():\n    '''doc'''\n" + "    x = 1\n" * (FUNCTION_LINES + 1)
+    assert size_offenders(long_function, "m") == [f"m:1 f: {FUNCTION_LINES + 1} lines"]
+    documented = "def f():\n    '''" + "doc\n" * 200 + "'''\n" + "    x = 1\n" * FUNCTION_LINES
+    assert size_offenders(documented, "m") == []  # (a docstring is the contract: not counted)
+    assert size_offenders("x = 1\n" * (MODULE_LINES + 1), "m") == [f"m: {MODULE_LINES + 1} lines"]
+
+
+def test_modules_and_functions_are_small_enough_to_read() -> None:
+    found = []
+    for path in modules().values():
+        found += size_offenders(path.read_text(encoding="utf-8"), str(path.relative_to(ROOT)))
+    assert found == []
+
+
+def test_modules_are_named_for_their_concept() -> None:
+    bad = [n for n in modules() if any(n.rpartition(".")[2].endswith(t) for t in TECHNIQUE_NAMES)]
+    assert bad == []

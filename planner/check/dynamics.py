@@ -83,10 +83,8 @@ def _compile(fn: Any) -> Any | None:
 #: Fewest samples for which :func:`inverse_dynamics_batch` compiles the Lagrangian (once
 #: per installation): below, casadi's virtual machine takes less than the compiler would.
 COMPILE_MIN_SAMPLES = 20_000
-#: Samples per call of the mapped function. A map's set-up grows with its size (0.8 s for
-#: 308k samples) and a small one is faster per sample (its buffers stay in cache): 308k
-#: samples take 2.0 s in chunks of 1,024 against 5.1 s in one map (threads on 2 cores
-#: gained nothing on the shared machine), with the same values.
+#: Samples per call of the mapped function. A map's set-up grows with its size and a small
+#: one is faster per sample (its buffers stay in cache), with the same values.
 CHUNK = 2048
 
 

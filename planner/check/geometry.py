@@ -337,6 +337,26 @@ def _samples(near: np.ndarray, n: int) -> np.ndarray:
     return idx[idx < n]
 
 
+def _pair_distances(
+    pairs: list[tuple[tuple[str, str], np.ndarray, Callable[[np.ndarray, float], np.ndarray]]],
+    threshold: float,
+    n: int,
+) -> tuple[list[tuple[str, str]], list[np.ndarray]]:
+    """:func:`clearances`' distances of each pair ``(names, lower bound per block, exact)``
+    over ``n`` samples: exact in the blocks whose bound reaches ``threshold``, the block's
+    bound elsewhere."""
+    names: list[tuple[str, str]] = []
+    dists: list[np.ndarray] = []
+    for name, lb, fn in pairs:
+        d = np.repeat(lb, BLOCK)[:n]
+        idx = _samples(np.flatnonzero(lb <= threshold), n)
+        if len(idx):
+            d[idx] = fn(idx, threshold)
+        names.append(name)
+        dists.append(d)
+    return names, dists
+
+
 def clearances(
     frames: np.ndarray | None,
     scene: ValidationScene,
@@ -433,14 +453,4 @@ def clearances(
                 return d
 
             pairs.append(((body, shape.name), lb, exact_shape))
-    threshold = max(clearance, upper) + 1e-9
-    names: list[tuple[str, str]] = []
-    dists: list[np.ndarray] = []
-    for name, lb, fn in pairs:
-        d = np.repeat(lb, BLOCK)[:n]
-        idx = _samples(np.flatnonzero(lb <= threshold), n)
-        if len(idx):
-            d[idx] = fn(idx, threshold)
-        names.append(name)
-        dists.append(d)
-    return names, dists
+    return _pair_distances(pairs, max(clearance, upper) + 1e-9, n)

@@ -38,8 +38,8 @@ __all__ = ["validate", "validate_plan", "validate_files"]
 
 log = logging.getLogger(__name__)
 
-#: Fewest samples for which the clearance check runs in a forked process (a fork and its
-#: start cost ~0.1 s; 308k samples take ~3 s of clearance).
+#: Fewest samples for which the clearance check runs in a forked process (below, the fork
+#: and its start cost about what they save).
 PARALLEL_FROM = 50_000
 
 #: What the forked clearance check reads: (samples, scene, settings); set only while it runs
@@ -53,7 +53,7 @@ def _clearance_part(x: Samples, scene: ValidationScene, s: ValidationSettings) -
     """The clearance check on its own: (least distance, its pair), violations, dropped."""
     out = Collector(x.t, s.max_violations_per_kind)
     # The capsules block by block: the same distances as from tcp_pose's frames, without
-    # holding every link's frame (page faults of ~400 MB in the child on 300k samples).
+    # holding every link's frame (the child's fresh pages of them would cost more).
     best = checks.clearance(None, scene, s, out, capsules_of(x.q_finite, scene))
     return best, out.items, out.dropped
 

@@ -28,8 +28,8 @@ class Configuration:
 
     def __init__(self, robot: RobotModel, q: np.ndarray, data: pin.Data | None = None) -> None:
         """``data``: pinocchio data this configuration takes over (a loop that builds one
-        configuration per step passes one it owns, sparing ``createData``, ~16 us, in
-        the hot loop; it must not use that data for anything else meanwhile). None: a new
+        configuration per step passes one it owns, sparing ``createData`` in the hot loop;
+        it must not use that data for anything else meanwhile). None: a new
         one of its own, as pink copies its data ("less error-prone for newcomers")."""
         self.robot = robot
         self.q = np.array(q, dtype=float)

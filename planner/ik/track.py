@@ -65,7 +65,7 @@ class TrackResult:
 
 def _norm(v: np.ndarray) -> float:
     """``np.linalg.norm`` of a real vector as numpy computes it, ``sqrt(v . v)``, without
-    its argument handling (the same bits; ~1 us instead of ~4 in the step loop)."""
+    its argument handling (the same bits, a fraction of the time in the step loop)."""
     return math.sqrt(float(v.dot(v)))
 
 
@@ -129,7 +129,7 @@ class Tracker:
     ) -> QP:
         """The QP of one step: :func:`build_qp` of :meth:`step_tasks`, the joint position and
         velocity bounds and the collision dampers, assembled here without the task and limit
-        objects (this runs ~90,000 times on a 2,000-stroke plan). Bit for bit the same
+        objects (it runs at every step of every stroke). Bit for bit the same
         arrays: the same floating-point operations in the same order (tested against
         ``build_qp``); only products by 1.0 are left out (exact)."""
         # TCP position, weight 1, gain 1: H = J^T (J w), c = (J w)^T e (Task.compute_objective).

@@ -208,7 +208,7 @@ def write_plan_json(
     """Write ``plan.json`` deterministically (sorted keys, exact floats, LF, final newline).
 
     ``clean=False``: ``document`` is plain data already (:func:`plan_document`'s), so
-    :func:`plain` is not run again (the same bytes, ~0.2 s less on a 300k-sample plan).
+    :func:`plain` is not run again (the same bytes).
     """
     doc = plain(document) if clean else document
     Path(path).write_text(dumps_plan(doc) + "\n", encoding="utf-8", newline="\n")

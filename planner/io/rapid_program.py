@@ -289,8 +289,7 @@ def thin_path(p: np.ndarray, tol: float) -> list[int]:
     return split_keep(np.array([0]), np.array([n - 1]), chord_distance2(p), tol).tolist()
 
 
-#: Samples per forward-kinematics chunk: its (6, n, 4, 4) frames (6 MB) stay in cache, twice
-#: as fast as 50,000-sample chunks.
+#: Samples per forward-kinematics chunk: its (6, n, 4, 4) frames stay in cache.
 _CHUNK = 8192
 _CARTESIAN = ("paint", "approach", "retreat")
 #: Canvas-frame height [m] at or below which the tip is on (pressed into) the paper.

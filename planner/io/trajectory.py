@@ -87,8 +87,7 @@ _CSV_DIGITS = np.array(
     ]
     + [0]
 )
-#: Rows formatted at a time: byte planes of ~20 bytes a value, ~1.3 MB (in cache: faster
-#: than bigger blocks).
+#: Rows formatted at a time: their byte planes stay in cache.
 _CSV_CHUNK = 2048
 #: Largest ``|x| * 10**digits`` formatted through int64 (beyond: the ``%`` fallback).
 _INT_LIMIT = 2.0**62
@@ -210,10 +209,9 @@ def read_trajectory_csv(path: str | os.PathLike[str]) -> Trajectory:
     )
 
 
-#: Arrays of trajectory.npz that are deflated: the time grid and the stroke column shrink to
-#: 25 % and 1 % of their size in milliseconds. The joint arrays (float64 noise in the low
-#: bytes) shrink only to 85-96 % at level 1 for ~0.4 s of CPU each per 300k samples
-#: (benchmarks/bench_export.py), so they are stored.
+#: Arrays of trajectory.npz that are deflated: the time grid and the stroke column shrink
+#: well and fast. The joint arrays (float64 noise in the low bytes) barely shrink for much
+#: CPU (benchmarks/bench_export.py), so they are stored.
 NPZ_DEFLATED = ("t", "stroke")
 
 

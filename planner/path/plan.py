@@ -255,8 +255,7 @@ class Planner:
 
         A start is the candidate of least joint motion from the previous configuration, so
         it follows the previous start's branch and spin, and the chain of choices repeats
-        the planned one (145 of 145 strokes of the 2,053-stroke painting). Nothing is
-        tracked: this costs the seeding alone, about a sixth of planning the strokes.
+        the planned one. Nothing is tracked: this costs the seeding alone.
         """
         rinse = next((p for p in self.cell.pots if p.color == "rinse"), None)
         for k in range(stop):

@@ -162,16 +162,14 @@ HOP_LOW = 0.0005
 #: Longest step [m] of a lift-off or touch-down below :data:`HOP_LOW` (see _with_level).
 NEAR_STEP = 0.00025
 #: Scales of the end tangents tried for a blended air move: higher lifts in turn. The
-#: lowest first: sinking through the contact zone costs 10 ms a millimetre at the
-#: retimer's contact speed, so a hop between nearby strokes should stay low (two 2 mm
-#: strokes 3-40 mm apart: the hop rises 1.4-5.9 mm and the cycle is 33-45 ms shorter
-#: than with 1.0 first, 2.0-13.6 mm).
+#: lowest first: sinking through the contact zone is slow at the retimer's contact speed,
+#: so a hop between nearby strokes should stay low.
 BLEND_SCALES = (0.4, 1.0, 1.6, 2.5, 4.0)
 #: Shortest end tangent [rad] of a blended air move (see smooth_move).
 MIN_TANGENT = 0.002
 #: Fewest intervals a blended air move is sampled with: the retimer splines through the
-#: samples, and a hop of a few millimetres bends most near its ends (2 intervals of a
-#: 0.4-scaled hop between strokes 2 mm apart gave a spline TOPP-RA could not time).
+#: samples, and a hop of a few millimetres bends most near its ends (too few intervals
+#: there give a spline TOPP-RA cannot time).
 MIN_HOP_SAMPLES = 8
 #: Kinds an air move may leave from / arrive in (they rise from / sink into paint).
 _LEAVE = ("retreat", "dip")
@@ -201,8 +199,7 @@ def smooth_move(
     tp.min_height = floor
     # End tangents at least MIN_TANGENT long: a shorter one bends the path so sharply at
     # its ends that the retimer's refinement cannot hold the joint limits between its
-    # gridpoints (a 0.26 mrad hop between two parts of one stroke, tangents 0.4: 0.16 %
-    # over; 1.6 and up: none, and 13 ms faster).
+    # gridpoints.
     scales = [c for c in BLEND_SCALES if c * chord[-1] >= MIN_TANGENT] or [BLEND_SCALES[-1]]
     try:
         for c in scales:
@@ -279,16 +276,13 @@ def _with_level(
     crosses ``level`` above the canvas, so that a hop can leave or join it right there,
     one on the paper, and steps of at most :data:`NEAR_STEP` below the level. The
     retimer's C2 spline carries the hop's bend into the straight intervals next to it, by
-    an amount growing with their length squared: 0.24 mm sideways with the tip below the
-    paper on a 1.5 mm interval from the level down, against the 0.1 mm tracking
-    tolerance (short steps above the paper only, the original ones below it: up to
-    0.15 mm on the traced photo outline), so the steps are short below the paper too
-    (a touch-down's twice as long there). On a touch-down the one long interval below the
-    paper also bent the path enough for the joint accelerations to brake the brush to
-    16 mm/s at the paper and speed it up again below (the photo outline's touch-downs:
-    3.9 -> 3.3 s). New waypoints are
-    joint-linear between their neighbours, as the retimer's own subdivision (micrometres
-    from the line on these short straight steps); pressed where at or below the paper."""
+    an amount growing with their length squared, which a long step below the paper would
+    push beyond the tracking tolerance, so the steps are short below the paper too (a
+    touch-down's twice as long there); one long interval below the paper would also bend
+    the path enough for the joint accelerations to brake the brush at the paper. New
+    waypoints are joint-linear between their neighbours, as the retimer's own subdivision
+    (micrometres from the line on these short straight steps); pressed where at or below
+    the paper."""
     h = _height(seg.tcp, seg.kind, base_T_canvas, seg.tcp[0], 0.0)
     q_out, tcp_out = [seg.q[0]], [seg.tcp[0]]
     for i in range(len(seg.q) - 1):

@@ -24,8 +24,8 @@ from strokes.types import Drawing
 
 PX_PER_M = 2000.0  # 0.5 mm per pixel
 #: Fewest samples for which the painted panel is swept by the compiled kernel
-#: (``strokes.footprint.sweep_pixels(compiled=True)``: the same pixels; ~0.3 s to start numba
-#: in a process where it did not run yet, ~2 s saved on 300k samples).
+#: (``strokes.footprint.sweep_pixels(compiled=True)``: the same pixels; numba's start in a
+#: process where it did not run yet pays only on long trajectories).
 COMPILED_SWEEP_SAMPLES = 50_000
 
 

@@ -186,8 +186,7 @@ def _tracked_points(
     return out
 
 
-#: Samples per forward-kinematics chunk: its (6, n, 4, 4) frames (6 MB) stay in cache, twice
-#: as fast as 50,000-sample chunks.
+#: Samples per forward-kinematics chunk: its (6, n, 4, 4) frames stay in cache.
 _CHUNK = 8192
 
 
@@ -205,8 +204,8 @@ def _decimated_poses(
 
     Block by block of about :data:`_CHUNK` samples cut at the marks (the intervals between
     marks are independent): forward kinematics, points and their thinning stay in cache,
-    and no (N, K, 3) array of all points is ever made (100 MB for 300k samples, whose first
-    touch alone costs more than the thinning).
+    and no (N, K, 3) array of all points is ever made (its first touch alone would cost
+    more than the thinning).
     """
     from robot.kinematics import fk_batch
 

@@ -33,11 +33,7 @@ darks that leaves hairlines the blur hides; leaving lines out of a lattice leave
 stripes), the paper is left where the darkness is below :math:`1 - g^{1/4} (1 -
 d_{paper})`, and the fill lines stand ``1 / g`` farther apart; the largest g in [0, 1]
 that fits is found by bisection. It is for comparing at equal length (benchmarks.
-fidelity's *@ hatched length*, at ``spacing`` = w: camera / horse / ramp / astronaut grey
-SSIM / dE 0.803 / 7.12, 0.992 / 0.45, 0.754 / 8.05, 0.690 / 7.89 against ``hatched``'s
-0.472 / 9.06, 0.991 / 0.53, 0.501 / 10.14, 0.619 / 8.01; before, with the contour
-dropped, the fill lines kept w/2 inside and only light tones left to the paper: 0.556 /
-9.26, 0.963 / 1.46, 0.597 / 8.87, 0.666 / 8.48).
+fidelity's *@ hatched length*, at ``spacing`` = w; ``benchmarks/results/fidelity.md``).
 
 Filled shapes (:func:`solid_shapes`: ink components at least :data:`SOLID_DARKNESS` dark on
 :data:`SOLID_SHARE` of their area, a black silhouette) are painted as a draughtsman fills
@@ -45,9 +41,7 @@ them: a contour half a line width inside the edge (:func:`solid_contours`, the l
 the signed distance to the edge), so its mark fills the band from the edge to w inside it
 (hatch lines end up to w short of an edge at a slant), and fill lines at
 :data:`FILL_SPACING` line widths whose centres stay w/2 inside the edge, their ends not
-shortened (the caps then reach the edge at most). The tone families stay out of them. On
-scikit-image's horse: coverage 91.7 % -> 98.8 %, SSIM 0.931 -> 0.996, dE 2.13 -> 0.38,
-9.4 -> 8.1 m of line (``hatched``: 0.991 / 0.53 at 7.0 m).
+shortened (the caps then reach the edge at most). The tone families stay out of them.
 """
 
 from __future__ import annotations
@@ -78,36 +72,32 @@ __all__ = [
     "HALF_TONE_BAND",
 ]
 
-#: darkness below which the paper is left bare. Measured on scikit-image's camera
-#: (benchmarks.fidelity): 0 -> SSIM 0.465 / dE 7.1, 0.2 -> 0.559 / 8.0, 0.25 -> 0.639 /
-#: 9.1, 0.35 -> 0.674 / 13.9; 0.25 is where SSIM passes ``hatched``'s at little dE cost.
+#: darkness below which the paper is left bare: where the structural similarity passes
+#: ``hatched``'s at little colour-difference cost (benchmarks.fidelity).
 PAPER_DARKNESS = 0.25
 #: a filled shape is this dark ...
 SOLID_DARKNESS = 0.9
 #: ... on this share of its area
 SOLID_SHARE = 0.9
 #: spacing of a filled shape's fill lines [line widths]: 0.1 mm overlap at 2 mm, the
-#: planner's tracking tolerance (at 1.0, SSIM 0.991 on the horse: hairlines)
+#: planner's tracking tolerance (touching lines leave hairlines)
 FILL_SPACING = 0.95
 #: one family on a lattice of one line width (``spacing`` = w) shows only the coverages
 #: 0, 1/2 and 1 without gaps a line wide at a period of 3 w or more, which the 2 mm blur
-#: leaves as stripes (ramp, spacing w: dE 8-10 in the 0.6-0.9 bands at the exact mean
-#: tone, 3-5 with the cross family); so there darkness from this up is painted solid ...
+#: leaves as stripes (benchmarks.fidelity's ramp); so there darkness from this up is
+#: painted solid ...
 SOLID_TONE = 0.75
-#: ... and darkness within this of 1/2 as every other line. Camera / ramp / astronaut
-#: grey held to ``hatched``'s length (benchmarks.fidelity): SSIM / dE 0.740 / 7.61,
-#: 0.661 / 8.03, 0.630 / 8.23 without either, 0.803 / 7.12, 0.754 / 8.05, 0.690 / 7.89
-#: with both (0.75 / 0.15; 0.8 / 0: 0.738 / 7.77, 0.680 / 8.16, 0.639 / 8.40).
+#: ... and darkness within this of 1/2 as every other line (both chosen on the pictures
+#: held to ``hatched``'s length, benchmarks.fidelity).
 HALF_TONE_BAND = 0.15
 #: under a length budget a filled shape's fill lines end this many line widths inside a
 #: sub-pixel edge (the caps reach w/2 - this past it) and stand this far apart [line
-#: widths] at full gain (horse at 7.05 m: 0.15 / 0.97 SSIM 0.990, 0.25 / 0.97 0.992; at
-#: 1.0 apart hairlines: 0.969)
+#: widths] at full gain (1.0 apart leaves hairlines)
 BUDGET_FILL_INSET = 0.25
 BUDGET_FILL_SPACING = 0.97
 #: share of the budget gain g spent on spreading the tone lines (spacing / g^a) rather
-#: than on leaving light tones to the paper (g^(1 - a)); at 0.5 / 0.75 / 0.9 camera dE
-#: 7.77 / 7.61 / 7.66, ramp 8.16 / 8.03 / 8.18 (without the tone snapping above)
+#: than on leaving light tones to the paper (g^(1 - a)), the least colour difference of
+#: the tried shares (benchmarks.fidelity)
 BUDGET_SPREAD = 0.75
 #: the sub-pixel edge of a filled shape is found at this many times the picture's
 #: resolution (fewer when that would exceed :data:`_FINE_PIXELS`)
@@ -193,8 +183,8 @@ def _at(mask: NDArray[np.bool_], u: float, v: float) -> bool:
 
 def _coverages(dark: NDArray[np.float64], c1_max: float) -> tuple[NDArray[np.float64], ...]:
     """Coverage of the first and the cross family that together cover ``dark``. (Fading
-    the first family out above ``c1_max`` would save line, but its lines then stand
-    8 mm apart and read as stripes: camera SSIM 0.63 -> 0.53.)"""
+    the first family out above ``c1_max`` would save line, but its lines then stand far
+    apart and read as stripes.)"""
     c1 = np.minimum(dark, c1_max)
     c2 = np.clip((dark - c1) / np.maximum(1.0 - c1, 1e-9), 0.0, 1.0)
     return c1, c2
@@ -261,10 +251,9 @@ def solid_contours(signed: NDArray[np.float64], width: float) -> list[NDArray[np
     return out
 
 
-def run(picture: Picture, params: ModeParams) -> list[Stroke]:
-    """Hatch strokes for the picture's tones, in canvas metres."""
-    placement = place(picture.box, params)
-    width = params.brush
+def _line_spacing(params: ModeParams, width: float) -> float:
+    """The hatch lines' spacing [m]: the option, or twice the line width; never narrower
+    than the line (a warning says so)."""
     s1_m = params.spacing if params.spacing is not None else 2.0 * width
     if s1_m < width:
         log.warning(
@@ -273,6 +262,35 @@ def run(picture: Picture, params: ModeParams) -> list[Stroke]:
             width * 1e3,
         )
         s1_m = width
+    return s1_m
+
+
+def _tones(
+    raw: NDArray[np.float64], w_px: float, s1: float
+) -> tuple[NDArray[np.float64], tuple[NDArray[np.float64], ...], tuple[NDArray[np.float64], ...]]:
+    """The darkness to hatch (blurred, near-white left to the paper) and the two families'
+    coverages of it and of the unblurred darkness ``raw`` (lines ``w_px`` wide, ``s1``
+    apart [source px])."""
+    # blur just enough that line sampling does not alias the picture's pixels
+    dark = ndimage.gaussian_filter(raw, sigma=max(0.5, 0.25 * w_px))
+    # near-white is left to the paper: a few lone lines there read as texture, not tone
+    dark[dark < PAPER_DARKNESS] = 0.0
+    if s1 <= w_px * (1.0 + 1e-9):
+        # one family on a lattice of one line width: the stripe-free coverages only
+        dark = np.where(dark >= SOLID_TONE, 1.0, dark)
+        dark = np.where(np.abs(dark - 0.5) <= HALF_TONE_BAND, 0.5, dark)
+    # a line's centre stays where the unblurred darkness is (``_family``'s f_raw test), so
+    # its footprint reaches at most w/2 past a region's edge (eroding the darkness by w/2
+    # to keep the whole footprint inside would cut every line at each light speck of a
+    # photo's texture, and paint the tones too light)
+    return dark, _coverages(dark, w_px / s1), _coverages(raw, w_px / s1)
+
+
+def run(picture: Picture, params: ModeParams) -> list[Stroke]:
+    """Hatch strokes for the picture's tones, in canvas metres."""
+    placement = place(picture.box, params)
+    width = params.brush
+    s1_m = _line_spacing(params, width)
     w_px = placement.length_to_source(width)
     s1 = placement.length_to_source(s1_m)
     s2 = w_px
@@ -285,21 +303,7 @@ def run(picture: Picture, params: ModeParams) -> list[Stroke]:
     signed = signed_distance(solid) if solid.any() else None
     grey_raw = raw
     raw = np.where(solid, 0.0, raw)
-    # blur just enough that line sampling does not alias the picture's pixels
-    dark = ndimage.gaussian_filter(raw, sigma=max(0.5, 0.25 * w_px))
-    # near-white is left to the paper: a few lone lines there read as texture, not tone
-    dark[dark < PAPER_DARKNESS] = 0.0
-    if s1 <= w_px * (1.0 + 1e-9):
-        # one family on a lattice of one line width: the stripe-free coverages only
-        dark = np.where(dark >= SOLID_TONE, 1.0, dark)
-        dark = np.where(np.abs(dark - 0.5) <= HALF_TONE_BAND, 0.5, dark)
-    c1, c2 = _coverages(dark, w_px / s1)
-    # a line's centre stays where the unblurred darkness is (``_family``'s f_raw test),
-    # so its footprint reaches at most w/2 past a region's edge. (Eroding the darkness by
-    # w/2 to keep the whole footprint inside cut every line at each light speck of a
-    # photo's texture: astronaut grey painted 0.07-0.14 too light in every band from 0.4
-    # to 0.8 darkness, dE 8.72 vs 7.36 without; camera 8.54 vs 7.95.)
-    r1, r2 = _coverages(raw, w_px / s1)
+    dark, (c1, c2), (r1, r2) = _tones(raw, w_px, s1)
     # canvas y is up and image v is down: a canvas angle theta is -theta in the image
     Family = tuple[NDArray[np.float64], NDArray[np.float64], float, float, NDArray[np.bool_] | None]
     families: list[Family] = [

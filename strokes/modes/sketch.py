@@ -2,9 +2,8 @@ r"""``sketch``: contours plus tone in one drawing, the way a draughtsman works.
 
 The picture's contours are drawn first (the smooth outline tracing of
 :mod:`strokes.modes.outline`; on photos the Canny edges at a scale of one line width,
-:math:`\sigma = w`, twice outline's, so that texture is left to the tone: on
-scikit-image's camera this raised SSIM from 0.570 to 0.611 and lowered dE from 8.84 to
-8.13), then the dark regions are hatched with the tone model of
+:math:`\sigma = w`, twice outline's, so that texture is left to the tone), then the dark
+regions are hatched with the tone model of
 :mod:`strokes.modes.hatch`, both in the darkest pot. The contour lines already darken the
 paper near them, so the hatching is asked only for the darkness they leave: with
 :math:`d` the picture's darkness and :math:`c` the contours' coverage, rendered with the
@@ -82,8 +81,8 @@ def contours(picture: Picture, params: ModeParams) -> list[Stroke]:
     placement = place(picture.box, params)
     if is_line_art(picture):
         # filled shapes are left to the hatching, which draws their contour and fills them
-        # (:func:`strokes.modes.hatch.solid_shapes`; horse: SSIM 0.984 -> 0.996 at 9.3 ->
-        # 8.1 m of line); the rest (lines, shapes that are not solid) is outlined here
+        # (:func:`strokes.modes.hatch.solid_shapes`, closer to the picture with less line);
+        # the rest (lines, shapes that are not solid) is outlined here
         width = placement.length_to_source(params.brush)
         grey = np.asarray(picture.grey, dtype=np.float64)
         solid = hatch.solid_shapes(1.0 - grey, width)
@@ -124,8 +123,8 @@ def run(picture: Picture, params: ModeParams) -> list[Stroke]:
     left = np.clip(dark - c, 0.0, None) / np.maximum(1.0 - c, 1e-9)
     if is_line_art(picture):
         # line art's tone is its filled shapes; what the contours leave of its lines is
-        # their fringe, which only hatched stubs would paint (the demo: 40 strokes, not
-        # 20, for the same SSIM)
+        # their fringe, which only hatched stubs would paint (twice the strokes for the
+        # same similarity)
         solid = hatch.solid_shapes(dark, placement.length_to_source(params.brush))
         left = np.where(solid, left, 0.0)
     try:

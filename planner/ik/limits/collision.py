@@ -8,7 +8,7 @@ For a pair (a, b) at distance ``d`` with witness points ``p_a``, ``p_b`` and uni
 lets the gap shrink by at most a fraction ``gain`` of its excess per step (Faverjon and
 Tournassoud's velocity damper). Only pairs closer than ``influence`` get a row.
 
-Exact distances are expensive (python-fcl, ~2 us a pair), so each pair keeps the distance
+Exact distances are expensive (python-fcl, per pair), so each pair keeps the distance
 and configuration of its last exact query and a conservative bound on how far it can have
 closed since: a point on an object carried by joints 1..k moves at most
 ``sum_{j<=k} R_j |q_j - q_j'|`` where ``R_j`` bounds the distance of any point carried by
@@ -62,7 +62,7 @@ class CollisionDamper:
 
         ``d(q) >= d(q') - sum_{min(k_a, k_b) < j <= max(k_a, k_b)} R_j |dq_j|`` for the last
         exact query at ``q'`` (:func:`robot.collision.closing_bound`); one vectorised pass
-        over all pairs (about 10 us).
+        over all pairs.
         """
         # Joints carrying both sides move them together (robot.collision.closing_bound).
         bound = self._d_last - (np.abs(q - self._q_last) * self._weights).sum(axis=1)
