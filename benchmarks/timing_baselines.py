@@ -280,7 +280,7 @@ def rest_to_rest(
         for seg, k in zip(pieces, owners, strict=True)
     ]
     check_durations(profiles, robot, settings)
-    return sample_profiles(profiles, plan, robot, settings.dt)
+    return sample_profiles(profiles, plan, robot, settings.dt, speed_scale=settings.speed_scale)
 
 
 def constant_speed_profile(
@@ -362,4 +362,4 @@ def constant_speed(
         constant_speed_profile(seg, robot, settings, ramps, k)
         for seg, k in zip(pieces, owners, strict=True)
     ]
-    return sample_profiles(profiles, plan, robot, settings.dt)
+    return sample_profiles(profiles, plan, robot, settings.dt, speed_scale=settings.speed_scale)

@@ -7,9 +7,9 @@ raises the typed errors of :mod:`planner.errors` (and of strokes/robot) for bad 
 
 from __future__ import annotations
 
-import json
 import logging
 import os
+import tempfile
 import time
 from collections.abc import Callable
 from dataclasses import dataclass
@@ -19,6 +19,7 @@ from typing import Any, TypeVar
 
 import numpy as np
 
+import safeio
 import strokes
 from planner.check import ValidationReport, validate_plan
 from planner.errors import InputMismatchError, InputTooLargeError, OutputExistsError, PlannerError
@@ -157,11 +158,12 @@ def check_duration(drawing: Drawing, source: Path, settings: RetimeSettings) -> 
         InputTooLargeError: the painting would take too long.
     """
     length = drawing.paint_length()
-    seconds = length / settings.tcp_speed
+    speed = settings.tcp_speed * settings.speed_scale  # (slowed by --speed-scale)
+    seconds = length / speed
     if not seconds / settings.dt < MAX_SAMPLES:
         raise InputTooLargeError(
             f"{source}: painting {length:.4g} m of strokes at "
-            f"{settings.tcp_speed * 1e3:g} mm/s takes {seconds / 3600:.3g} h, more than the "
+            f"{speed * 1e3:g} mm/s takes {seconds / 3600:.3g} h, more than the "
             f"{MAX_SAMPLES * settings.dt / 3600:.3g} h ({MAX_SAMPLES:,} samples at "
             f"{settings.dt * 1e3:g} ms) a plan supports; paint fewer strokes or faster",
             source,
@@ -238,11 +240,13 @@ def _over_canvas(box: Box, cell: Cell, height: float = 0.3) -> tuple[float, ...]
 
 
 class _Stages:
-    """Times each stage into ``timings`` and tells ``progress`` when one starts."""
+    """Times each stage into ``timings`` and tells ``progress`` when one starts
+    (``done = 0``, ``total`` None) and ends (``done = total``: its count, or 1 of 1)."""
 
     def __init__(self, progress: Progress | None) -> None:
         self.progress = progress
         self.timings: dict[str, float] = {}
+        self.counts: dict[str, int] = {}
 
     def run(self, name: str, work: Callable[[], T], key: str | None = None) -> T:
         if self.progress is not None:
@@ -250,19 +254,31 @@ class _Stages:
         t = time.perf_counter()
         value = work()
         self.timings[key or name] = time.perf_counter() - t
+        self.end(name)
         return value
+
+    def end(self, name: str) -> None:
+        """Tell ``progress`` the stage is done (with its count, when it counted)."""
+        if self.progress is not None:
+            n = self.counts.get(name, 1)
+            self.progress(name, n, n)
 
     def counter(self, name: str) -> Callable[[int, int], None] | None:
         """A ``progress(done, total)`` for a stage that counts its items."""
         progress = self.progress
         if progress is None:
             return None
-        return lambda done, total: progress(name, done, total)
+
+        def count(done: int, total: int) -> None:
+            self.counts[name] = total
+            progress(name, done, total)
+
+        return count
 
 
 def run(job: PlanJob, progress: Progress | None = None) -> PlanResult:
     """Plan ``job`` end to end and write its plan folder (unless validation fails)."""
-    check_output(job.out, job.export.force)
+    check_output(job.out, job.export.force, probe=True)
     stages = _Stages(progress)
     t0 = time.perf_counter()
     source = job.input or demo_input()
@@ -385,6 +401,7 @@ def _validate_and_export(
     )
     if out is not None:
         stages.timings["export"] = time.perf_counter() - marks["validated"]
+        stages.end("export")
         log.info("stage %-9s %7.3f s (after validation)", "export", stages.timings["export"])
     return out, report
 
@@ -448,37 +465,66 @@ def _preview_writer(
     )
 
 
-def check_output(out: Path, force: bool) -> None:
+def check_output(out: Path, force: bool, probe: bool = False) -> None:
     """Refuse early (before any planning) an output folder that cannot be written.
 
-    ``force`` replaces only a plan folder (its plan.json says ``paintplan.plan/1``) or an
-    empty folder: a user's other files are never deleted.
+    ``force`` replaces only a plan folder (its plan.json says ``paintplan.plan/1``) holding
+    nothing but the files a plan writes, or an empty folder: a user's other files are never
+    deleted. The folder is replaced by a rename, so it can be neither the current folder
+    (or one holding it) nor a mount point. ``probe``: also make (and remove) an empty
+    folder where the plan's temporary goes, which finds what permission bits do not tell
+    (a read-only or virtual file system, such as ``/proc``).
 
     Raises:
-        OutputExistsError: ``out`` is not a folder, holds something other than a plan, or is
-            a non-empty plan folder and ``force`` is False.
+        OutputExistsError: ``out`` is not a folder, holds something other than a plan (the
+            message names what), is a non-empty plan folder and ``force`` is False, or is
+            the current folder, one of its parents or a mount point.
         PlannerError: no writable parent.
     """
+    from planner.io.export import foreign_files
+
     if out.exists() and not out.is_dir():
         raise OutputExistsError(out, "exists and is not a folder", replaceable=False)
+    where = Path(os.path.abspath(out))
+    here = Path.cwd()
+    if where == here or where in here.parents:
+        what = "the current folder" if where == here else "a folder holding the current one"
+        raise PlannerError(f"{out}: is {what}, which a plan cannot replace: name a new folder")
+    if out.exists() and os.path.ismount(out):
+        raise PlannerError(f"{out}: is a mount point, which a plan cannot replace")
     if out.exists() and any(out.iterdir()):
         if not is_plan_folder(out):
             raise OutputExistsError(out, "exists and is not a plan folder", replaceable=False)
+        others = foreign_files(out)
+        if others:
+            more = f" and {len(others) - 5} more" if len(others) > 5 else ""
+            raise OutputExistsError(
+                out,
+                "is a plan folder that also holds files paintplan did not write "
+                f"({', '.join(others[:5])}{more}); move them out first",
+                replaceable=False,
+            )
         if not force:
             raise OutputExistsError(out, "exists and is not empty", replaceable=True)
-    parent = out.resolve().parent
+    parent = where.parent
     while not parent.exists():
         parent = parent.parent
     if not os.access(parent, os.W_OK):
-        raise PlannerError(f"{parent}: not writable")
+        raise PlannerError(f"{out}: cannot write it ({parent} is not writable)")
+    if probe:
+        try:
+            os.rmdir(tempfile.mkdtemp(prefix=".paintplan-probe-", dir=parent))
+        except OSError as exc:
+            raise PlannerError(f"{out}: cannot write it ({parent}: {exc.strerror})") from None
 
 
 def is_plan_folder(path: Path) -> bool:
     """True when ``path/plan.json`` is a JSON object whose ``format`` is the plan format."""
     from planner.io.export import PLAN_FORMAT
+    from planner.io.limits import MAX_PLAN_BYTES
 
     try:
-        doc = json.loads((path / "plan.json").read_text(encoding="utf-8"))
-    except (OSError, UnicodeDecodeError, ValueError):
+        doc = safeio.parse_json(safeio.read_bytes(path / "plan.json", MAX_PLAN_BYTES))
+    except (OSError, ValueError):
         return False
     return isinstance(doc, dict) and doc.get("format") == PLAN_FORMAT

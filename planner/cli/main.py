@@ -22,6 +22,7 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument("-q", "--quiet", action="store_true", help="only errors")
     sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
     from planner.cli.batch import add_parser as add_batch
+    from planner.cli.calibrate import add_parser as add_calibrate
     from planner.cli.check import add_parser as add_check
     from planner.cli.plan import add_parser as add_plan
     from planner.cli.robot import add_parser as add_robot
@@ -38,7 +39,19 @@ def build_parser() -> argparse.ArgumentParser:
     add_strokes(sub)
     add_robot(sub)
     add_stream(sub)
+    add_calibrate(sub)
     return parser
+
+
+class _Formatter(logging.Formatter):
+    """Our packages' warnings as the CLI's own (``paintplan: warning: ...``); the rest (the
+    per-stage timing of -v, libraries' lines) as ``logger: message``."""
+
+    def format(self, record: logging.LogRecord) -> str:
+        ours = record.name.split(".")[0] in ("planner", "strokes", "robot", "safeio")
+        if ours and record.levelno == logging.WARNING:
+            return f"paintplan: warning: {record.getMessage()}"
+        return f"{record.name}: {record.getMessage()}"
 
 
 def main(argv: Sequence[str] | None = None) -> int:
@@ -46,9 +59,9 @@ def main(argv: Sequence[str] | None = None) -> int:
     parser = build_parser()
     args = parser.parse_args(argv)
     # -v: our packages' INFO lines (per-stage timing); libraries stay at WARNING.
-    logging.basicConfig(
-        level=logging.ERROR if args.quiet else logging.WARNING, format="%(name)s: %(message)s"
-    )
+    handler = logging.StreamHandler()
+    handler.setFormatter(_Formatter())
+    logging.basicConfig(level=logging.ERROR if args.quiet else logging.WARNING, handlers=[handler])
     if args.verbose:
         for name in ("planner", "strokes", "robot"):
             logging.getLogger(name).setLevel(logging.INFO)

@@ -12,6 +12,7 @@ from __future__ import annotations
 import logging
 import multiprocessing
 import os
+import re
 from collections.abc import Callable, Mapping, Sequence
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
@@ -423,19 +424,44 @@ def write_program(
     rapid: RapidOptions | None = None,
 ) -> None:
     """Write the RAPID program (``program.mod`` + parts) of ``program`` kind into ``folder``;
-    the tolerance and speeds come from the recorded plan and retime settings."""
+    the tolerance and speeds come from the recorded plan and retime settings: the speeds
+    times ``retime.speed_scale`` ``k`` (the trajectory is slowed by it: the joint-timed
+    program's times follow it; the Cartesian program's speeddata are ``k`` times the
+    plan's, and with ``k < 1`` its air moves are timed too, see
+    :func:`planner.io.rapid_program.write_cartesian_program`)."""
     if program == "joint":
         write_rapid(folder, trajectory, cell, rapid)
         return
     plan, retime = settings.get("plan", {}), settings.get("retime", {})
+    k = float(retime.get("speed_scale", 1.0))
     write_cartesian_program(
         folder,
         trajectory,
         cell,
         tracking_tolerance=float(plan.get("tracking_tolerance", 1e-4)),
-        paint_speed=float(retime.get("tcp_speed", 0.05)),
-        contact_speed=float(retime.get("contact_speed", 0.1)),
-        press_speed=float(retime.get("press_speed", retime.get("contact_speed", 0.1))),
+        paint_speed=k * float(retime.get("tcp_speed", 0.05)),
+        contact_speed=k * float(retime.get("contact_speed", 0.1)),
+        press_speed=k * float(retime.get("press_speed", retime.get("contact_speed", 0.1))),
+        timed_air=k < 1.0,
+    )
+
+
+#: what a plan folder holds (the parts of the Cartesian program: ``program_NNN.mod``)
+PLAN_FILES = frozenset(
+    {"trajectory.csv", "trajectory.npz", "plan.json", "program.mod", EGM_MODULE,
+     "preview.png", "joints.png", "replay.html"}
+)  # fmt: skip
+_PROGRAM_PART = re.compile(r"program_\d{3,}\.mod")
+
+
+def foreign_files(folder: Path) -> list[str]:
+    """Names in ``folder`` that no plan writes (sorted): what ``force`` must not delete."""
+    return sorted(
+        p.name
+        for p in folder.iterdir()
+        if not (p.name in PLAN_FILES or _PROGRAM_PART.fullmatch(p.name))
+        or not p.is_file()
+        or p.is_symlink()
     )
 
 

@@ -31,12 +31,19 @@ from planner.retime.pieces import Piece, plan_pieces
 from planner.retime.problem import Problem, build_problem
 from planner.retime.profile import SegmentProfile, times
 from planner.retime.sample import sample_profiles
-from planner.retime.settings import COMPILED_MIN_PIECES, GridPolicy, RetimeSettings, solver_for
+from planner.retime.settings import (
+    COMPILED_MIN_PIECES,
+    MIN_SPEED_SCALE,
+    GridPolicy,
+    RetimeSettings,
+    solver_for,
+)
 from planner.retime.spline import Spline, joint_path
 from planner.retime.timing import POOL_MIN_PIECES, retime, retime_pieces, workers_for
 
 __all__ = [
     "COMPILED_MIN_PIECES",
+    "MIN_SPEED_SCALE",
     "POOL_MIN_PIECES",
     "GridPolicy",
     "Piece",

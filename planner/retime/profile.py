@@ -12,7 +12,7 @@ press flags at path positions (:func:`press_flags`), each numpy or compiled
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 
@@ -59,6 +59,13 @@ class SegmentProfile:
     def duration(self) -> float:
         """The profile's duration [s]."""
         return float(self.ts[-1])
+
+    def slowed(self, k: float) -> SegmentProfile:
+        """This profile run ``k`` times as fast, ``0 < k <= 1``: ``s_k(t) = s(k t)``, so
+        ``sd -> k sd``, ``sdd -> k^2 sdd``, ``ts -> ts / k`` (the same path, exactly)."""
+        if k == 1.0 or self.path is None:
+            return self
+        return replace(self, sd=self.sd * k, sdd=self.sdd * (k * k), ts=self.ts / k)
 
     def evaluate(self, t: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
         """``(s, q, qd, qdd)`` at local times ``t`` [s] (clipped to the profile), the spline

@@ -28,7 +28,7 @@ __all__ = ["sample_profiles"]
 _Span = tuple[int, float, float]  # (plan segment, t_start, t_end)
 
 
-def _sample_times(total: float, dt: float) -> np.ndarray:
+def _sample_times(total: float, dt: float, speed_scale: float = 1.0) -> np.ndarray:
     """``t_k = k dt`` up to ``total`` [s], plus ``total`` itself unless it is one of them.
 
     Raises:
@@ -40,6 +40,7 @@ def _sample_times(total: float, dt: float) -> np.ndarray:
             f"the timed trajectory takes {total / 3600:.3g} h, {total / dt:.4g} samples at "
             f"{dt * 1e3:g} ms, more than the {MAX_SAMPLES:,} a plan supports "
             f"({MAX_SAMPLES * dt / 3600:.3g} h); paint fewer or shorter strokes"
+            + (f" or at a speed scale above {speed_scale:g}" if speed_scale < 1 else "")
         )
     n = int(math.floor(total / dt + 1e-9)) + 1
     t = np.arange(n) * dt
@@ -144,8 +145,10 @@ def sample_profiles(
     robot: RobotModel,
     dt: float,
     compiled: bool = False,
+    speed_scale: float = 1.0,
 ) -> Trajectory:
-    """The profiles of ``plan`` (in order, each with its ``owner`` per knot interval)
+    """The profiles of ``plan`` (in order, each with its ``owner`` per knot interval),
+    each :meth:`~planner.retime.profile.SegmentProfile.slowed` by ``speed_scale`` first,
     concatenated and sampled at ``t_k = k dt`` [s] plus the final instant; the
     trajectory's ``segments`` has one :class:`~planner.types.SegmentTiming` per plan
     segment. ``compiled``: the kernels compiled.
@@ -156,10 +159,11 @@ def sample_profiles(
     """
     if not profiles:
         raise RetimingError("the plan has no segments")
+    profiles = [p.slowed(speed_scale) for p in profiles]
     durations = np.array([p.duration for p in profiles])
     t_end = np.cumsum(durations)
     t_start = t_end - durations
-    t = _sample_times(float(t_end[-1]), dt)
+    t = _sample_times(float(t_end[-1]), dt, speed_scale)
     which = np.minimum(np.searchsorted(t_end, t, side="right"), len(profiles) - 1)
     bounds = np.searchsorted(which, np.arange(len(profiles) + 1))
     N = len(t)

@@ -17,6 +17,7 @@ from robot.model import RobotModel
 
 __all__ = [
     "COMPILED_MIN_PIECES",
+    "MIN_SPEED_SCALE",
     "SOLVERS",
     "GridPolicy",
     "RetimeSettings",
@@ -83,6 +84,10 @@ class GridPolicy:
             raise SettingsError("retime.grid.interval: must be positive or None")
 
 
+#: Slowest speed override of :attr:`RetimeSettings.speed_scale` (20 times the cycle).
+MIN_SPEED_SCALE = 0.05
+
+
 @dataclass(frozen=True)
 class RetimeSettings:
     """Limits and sampling of the retiming stage (SI units; the rules: ``docs/retime.md``).
@@ -102,11 +107,12 @@ class RetimeSettings:
             one call), a toppra solver wrapper ("seidel": exact 2-D LP; any of
             :data:`SOLVERS`), or "auto" (the default: "compiled" from
             :data:`COMPILED_MIN_PIECES` pieces, "seidel" below; :func:`solver_for`).
-        corner_angle: the rest-to-rest baseline's corner rule [rad] (``benchmarks.baselines``);
-            the continuous timing does not read it.
+        corner_angle: the rest-to-rest baseline's corner rule [rad]
+            (``benchmarks.timing_baselines``); the continuous timing does not read it.
         continuous: always True: the timing is continuous (one TOPP-RA problem per run of
             segments between true rests); the rest-to-rest timing is a benchmark baseline
-            (``benchmarks.baselines.rest_to_rest``). Kept in the settings record of plan.json.
+            (``benchmarks.timing_baselines.rest_to_rest``). Kept in the settings record of
+            plan.json.
         contact_zone: tip heights above the canvas [m] below which a non-paint move is held
             to ``press_speed`` and, sinking, to ``contact_speed`` along the normal.
         tcp_acceleration: per-axis TCP acceleration limit while painting [m/s^2].
@@ -121,6 +127,12 @@ class RetimeSettings:
         press_speed: TCP speed limit [m/s] while the tip is below the paper off the stroke
             (pressing into or releasing the bristles) and anywhere in the ``contact_zone``
             above it.
+        speed_scale: the speed override ``k`` in [:data:`MIN_SPEED_SCALE`, 1] (first runs on
+            a real arm): the time-optimal timing slowed uniformly, ``t -> t / k``
+            (``qd -> k qd``, ``qdd -> k^2 qdd``, torques from the model), exactly, on the
+            profiles before they are sampled
+            (:meth:`planner.retime.profile.SegmentProfile.slowed`); every speed, the paint
+            speed included, is ``k`` times the plan's.
         workers: processes for the toppra solver's pieces (independent problems, the same
             result); 0: one per core this process may use, or 1 in a child process
             (:func:`planner.workers.worker_count`). The compiled solver runs in this process.
@@ -148,8 +160,13 @@ class RetimeSettings:
     touchdown: str = "rest"
     press_speed: float = 0.25
     workers: int = 0
+    speed_scale: float = 1.0
 
     def __post_init__(self) -> None:
+        if not MIN_SPEED_SCALE <= self.speed_scale <= 1:
+            raise SettingsError(
+                f"retime.speed_scale: must be in [{MIN_SPEED_SCALE:g}, 1], got {self.speed_scale!r}"
+            )
         if self.touchdown not in ("rest", "moving"):
             raise SettingsError(f"retime.touchdown: 'rest' or 'moving', got {self.touchdown!r}")
         if self.solver not in SOLVERS:
@@ -157,7 +174,7 @@ class RetimeSettings:
         if self.continuous is not True:
             raise SettingsError(
                 "retime.continuous: the timing is continuous; the rest-to-rest timing is "
-                "benchmarks.baselines.rest_to_rest"
+                "benchmarks.timing_baselines.rest_to_rest"
             )
         for name in ("contact_zone", "tcp_acceleration", "blend_tolerance", "air_tolerance"):
             if not getattr(self, name) > 0:

@@ -129,4 +129,4 @@ def retime(
     )  # fmt: skip
     check_durations(profiles, robot, settings)
     compiled = kernels_compiled(settings, len(pieces))
-    return sample_profiles(profiles, plan, robot, settings.dt, compiled)
+    return sample_profiles(profiles, plan, robot, settings.dt, compiled, settings.speed_scale)
