@@ -41,14 +41,21 @@ import os
 from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import numpy as np
 
 from planner.check.rapid import MAIN_MODULE, RapidMove, RapidProgram, read_program
 from planner.io.decimate import chord_distance2, split_keep
+from planner.io.rapid_values import EAX, jointtarget_value, num, vec
+from planner.io.restart_program import pack_procs, restart_main, restart_procs, stroke_units
+from planner.settings import PlanSettings
 from planner.types import Trajectory
 from robot import irb120
 from robot.cell import Cell
+
+if TYPE_CHECKING:
+    from planner.path.restart import RestartPlan
 
 __all__ = [
     "ProgramOptions",
@@ -58,7 +65,7 @@ __all__ = [
     "quaternions",
     "tool_load",
     "canvas_tcp_poses",
-    "pack_modules",
+    "restartable_program",
     "write_cartesian_program",
     "read_program",
     "MAIN_MODULE",
@@ -68,7 +75,7 @@ __all__ = [
 MIN_SPEED = 1e-3
 #: RAPID identifiers are at most 32 characters.
 MAX_IDENT = 32
-_EAX = "[9E9,9E9,9E9,9E9,9E9,9E9]"
+_EAX = EAX
 
 
 @dataclass(frozen=True)
@@ -169,13 +176,7 @@ def tool_load(cell: Cell) -> tuple[float, np.ndarray, np.ndarray]:
 # Declarations
 
 
-def _num(x: float, digits: int) -> str:
-    s = f"{x:.{digits}f}"
-    return "0" if float(s) == 0.0 else s.rstrip("0").rstrip(".")
-
-
-def _vec(v: Sequence[float] | np.ndarray, digits: int) -> str:
-    return "[" + ",".join(_num(float(x), digits) for x in v) + "]"
+_num, _vec = num, vec
 
 
 def tooldata_line(cell: Cell, name: str) -> str:
@@ -208,71 +209,48 @@ def robtarget_value(T: np.ndarray, conf: Sequence[int], rot: np.ndarray | None =
     return f"[{_vec(T[:3, 3] * 1e3, 3)},{_vec(rot, 6)},[{cf}],{_EAX}]"
 
 
-def jointtarget_value(q: np.ndarray) -> str:
-    return f"[{_vec(np.degrees(q), 4)},{_EAX}]"
-
-
 # ---------------------------------------------------------------------------------------------
 # Modules
 
 
-def pack_modules(
-    moves: Sequence[tuple[str, str]], max_moves: int, max_bytes: int, prefix: str = "pp"
-) -> list[tuple[str, str]]:
-    """Part modules of ``(declaration, instruction)`` lines: ``[(proc name, module text)]``.
-
-    A module is closed before it would exceed ``max_moves`` moves or ``max_bytes`` bytes.
-    """
-    overhead = 200  # MODULE/PROC/ENDPROC/ENDMODULE lines and the comment
-    out: list[tuple[str, str]] = []
-    decls: list[str] = []
-    instrs: list[str] = []
-    size = overhead
-
-    def close() -> None:
-        k = len(out) + 1
-        proc, module = f"{prefix}_path_{k:03d}", f"{prefix}_part_{k:03d}"
-        text = "\n".join(
-            [f"MODULE {module}", f"  ! paintplan: {len(instrs)} moves"]
-            + [f"  {d}" for d in decls]
-            + ["", f"  PROC {proc}()"]
-            + [f"    {i}" for i in instrs]
-            + ["  ENDPROC", "ENDMODULE", ""]
-        )
-        assert len(text.encode("ascii")) <= max_bytes, "module size estimate is off"
-        out.append((proc, text))
-
-    for decl, instr in moves:
-        cost = len(decl) + len(instr) + 8
-        if instrs and (len(instrs) >= max_moves or size + cost > max_bytes):
-            close()
-            decls, instrs, size = [], [], overhead
-        decls.append(decl)
-        instrs.append(instr)
-        size += cost
-    if instrs:
-        close()
-    return out
-
-
-def main_module(header: Sequence[str], data: Sequence[str], procs: Sequence[str]) -> str:
-    """``program.mod``: the data every part module uses, and ``main`` calling the parts."""
-    lines = ["MODULE paintplan", *[f"  ! {h}" for h in header], *[f"  {d}" for d in data]]
-    lines += ["", "  PROC main()", "    ConfJ\\On;", "    ConfL\\On;"]
-    lines += [f"    {p};" for p in procs]
-    lines += ["  ENDPROC", "ENDMODULE", ""]
-    return "\n".join(lines)
-
-
-def write_modules(folder: Path, main_text: str, parts: Sequence[tuple[str, str]]) -> list[Path]:
+def write_modules(folder: Path, main_text: str, parts: Sequence[str]) -> list[Path]:
     """Write ``program.mod`` and ``program_NNN.mod``; returns the paths (main first)."""
     paths = [folder / MAIN_MODULE]
     paths[0].write_text(main_text, encoding="ascii", newline="\n")
-    for k, (_, text) in enumerate(parts, start=1):
+    for k, text in enumerate(parts, start=1):
         p = folder / f"program_{k:03d}.mod"
         p.write_text(text, encoding="ascii", newline="\n")
         paths.append(p)
     return paths
+
+
+def restartable_program(
+    folder: Path,
+    moves: Sequence[tuple[str, str]],
+    header: Sequence[str],
+    data: Sequence[str],
+    cell: Cell,
+    restarts: RestartPlan,
+    settings: PlanSettings,
+    o: ProgramOptions,
+) -> list[Path]:
+    """Write ``moves`` (in order, targets named by sample) as the restartable program of
+    :mod:`planner.io.restart_program`: a procedure a stroke, the restarts, ``main``."""
+    begin, units = stroke_units(moves, restarts, 0)
+    procs = [begin, *units, *restart_procs(restarts, o.tool, o.air_tolerance)]
+    parts = pack_procs(procs, o.max_moves, o.max_bytes)
+    header = [*header, f"{sum(p.moves for p in procs)} moves in {len(parts)} part modules."]
+    main = restart_main(
+        header,
+        data,
+        restarts,
+        cell,
+        tool=o.tool,
+        wobj=o.wobj,
+        hover=settings.hover_height,
+        travel=settings.travel_height,
+    )
+    return write_modules(folder, main, parts)
 
 
 # ---------------------------------------------------------------------------------------------
@@ -318,6 +296,29 @@ def _peak(p: np.ndarray, t: np.ndarray, a: int, b: int) -> float:
     return float(np.nanmax(v, initial=0.0))
 
 
+def _tcp_heights(q9: np.ndarray, cart: np.ndarray, cell: Cell) -> tuple[np.ndarray, np.ndarray]:
+    """The canvas-frame TCP [m] (n, 3) of the samples of the Cartesian spans ``cart``
+    ((m, 2) first and last sample) from joints ``q9`` (n, 6), NaN elsewhere (never read),
+    and the tip's height [m] (n,) above the painted surface (a calibrated board's, else the
+    plane)."""
+    from robot.kinematics import fk_batch
+
+    inside = np.zeros(len(q9) + 1, dtype=np.int64)
+    np.add.at(inside, cart[:, 0], 1)
+    np.add.at(inside, cart[:, 1] + 1, -1)
+    idx = np.flatnonzero(np.cumsum(inside[:-1]) > 0)
+    tcp = np.full((len(q9), 3), np.nan)
+    canvas_T_base = np.linalg.inv(cell.base_T_canvas)
+    tip = cell.brush.flange_T_tcp[:, 3]
+    for c in range(0, len(idx), _CHUNK):
+        k = idx[c : c + _CHUNK]
+        tcp[k] = (canvas_T_base @ (fk_batch(q9[k])[5] @ tip)[..., None])[:, :3, 0]
+    height = tcp[:, 2].copy()
+    if not cell.surface.flat:
+        height[idx] -= cell.surface.height(tcp[idx, :2])
+    return tcp, height
+
+
 def cartesian_moves(
     trajectory: Trajectory,
     cell: Cell,
@@ -348,17 +349,7 @@ def cartesian_moves(
     spans = [(g.kind, int(a), int(b)) for g, a, b in zip(segs, ta, tb, strict=True) if b > a]
     cart = np.array([(a, b) for kind, a, b in spans if kind in _CARTESIAN], int).reshape(-1, 2)
     air = np.array([(a, b) for kind, a, b in spans if kind not in _CARTESIAN], int).reshape(-1, 2)
-    # The canvas-frame TCP of the Cartesian segments' samples (NaN elsewhere: never read).
-    inside = np.zeros(len(t) + 1, dtype=np.int64)
-    np.add.at(inside, cart[:, 0], 1)
-    np.add.at(inside, cart[:, 1] + 1, -1)
-    idx = np.flatnonzero(np.cumsum(inside[:-1]) > 0)
-    tcp = np.full((len(t), 3), np.nan)
-    canvas_T_base = np.linalg.inv(cell.base_T_canvas)
-    tip = cell.brush.flange_T_tcp[:, 3]
-    for c in range(0, len(idx), _CHUNK):
-        k = idx[c : c + _CHUNK]
-        tcp[k] = (canvas_T_base @ (fk_batch(q9[k])[5] @ tip)[..., None])[:, :3, 0]
+    tcp, height = _tcp_heights(q9, cart, cell)
     # The paper crossing of every approach and retreat is a target of its own: above the
     # paper the brush lands at vContact, below it it presses into (or out of) the bristles
     # at vPress, the retiming's two speed limits.
@@ -367,7 +358,7 @@ def cartesian_moves(
     )
     cuts = [cart]
     for a, b in cart[press_kinds] if len(cart) else []:
-        below = np.flatnonzero(tcp[a : b + 1, 2] <= _PAPER) + a
+        below = np.flatnonzero(height[a : b + 1] <= _PAPER) + a
         for c in {int(below[0]), int(below[-1])} if len(below) else ():
             if a < c < b:
                 cuts.append(np.array([[a, c], [c, b]]))
@@ -403,7 +394,7 @@ def cartesian_moves(
                 speed = "vPaint"
             else:  # pressed at both ends of the move: into or out of the bristles
                 prev = kept_cart[i - 1] if i > 0 else a
-                pressed = max(tcp[prev, 2], tcp[kept_cart[i], 2]) <= _PAPER
+                pressed = max(height[prev], height[kept_cart[i]]) <= _PAPER
                 speed = "vPress" if pressed else "vContact"
             zone = "zPaint" if kind == "paint" else "z1"
             if i == hi - 1 and kind in ("paint", "approach"):
@@ -428,8 +419,11 @@ def write_cartesian_program(
     press_speed: float | None = None,
     options: ProgramOptions | None = None,
     timed_air: bool = False,
+    restarts: RestartPlan,
+    settings: PlanSettings | None = None,
 ) -> list[Path]:
-    """Write the Cartesian program (``program.mod`` + part modules) into ``folder``.
+    """Write the Cartesian program (``program.mod`` + part modules) into ``folder``, laid
+    out for restarting at any stroke (:mod:`planner.io.restart_program`).
 
     Args:
         tracking_tolerance: the plan's tracking tolerance [m]; the path thinning and the
@@ -439,6 +433,8 @@ def write_cartesian_program(
             ``contact_speed``). Each is lowered to the trajectory's fastest over its moves.
         timed_air: travel and dip moves take the trajectory's times (``\\T``; a slowed
             plan, whose air moves must not run at ``vmax``) instead of ``vmax``.
+        restarts: the plan's restart paths (:func:`planner.path.restart.plan_restarts`).
+        settings: the plan's settings (the hover and travel heights of the restart's lifts).
 
     Returns the files written, ``program.mod`` first.
     """
@@ -453,7 +449,6 @@ def write_cartesian_program(
         name: max(min(limit, peaks.get(name, limit)), MIN_SPEED)
         for name, limit in (("vPaint", paint_speed), ("vContact", contact_speed), ("vPress", press))
     }
-    parts = pack_modules(moves, o.max_moves, o.max_bytes)
     zone_mm = tol * 1e3
     data = [
         tooldata_line(cell, o.tool),
@@ -466,8 +461,10 @@ def write_cartesian_program(
         f"{_num(1.5 * zone_mm, 4)},0.1,{_num(1.5 * zone_mm, 4)},0.1];",
     ]
     header = [
-        f"paintplan.plan/1, {irb120.NAME}: {len(moves)} moves in {len(parts)} modules, "
+        f"paintplan.plan/1, {irb120.NAME}: {len(moves)} moves of the plan, "
         f"{trajectory.t[-1]:.3f} s planned",
         "Load program_NNN.mod too; robtargets in wCanvas (canvas frame, mm).",
     ]
-    return write_modules(Path(folder), main_module(header, data, [p for p, _ in parts]), parts)
+    return restartable_program(
+        Path(folder), moves, header, data, cell, restarts, settings or PlanSettings(), o
+    )

@@ -476,7 +476,9 @@ class Planner:
         """Plan every stroke of ``drawing``; ``progress(done, total)`` after each stroke."""
         t_start = time.perf_counter()
         s = self.settings
-        st = _State(q=self.home())
+        # A brush that carries paint (a resumed plan) has no load left: the first stroke dips,
+        # rinsing first when its colour differs.
+        st = _State(q=self.home(), color=s.brush_paint)
         q_home = st.q.copy()
         self.transitions.via = [q_home]
         strokes = []

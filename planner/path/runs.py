@@ -197,7 +197,8 @@ def plan_strokes(
         return
     runs = _runs(strokes, workers)
     global _PLANNED
-    _RUN = (planner, strokes, paint_loads(strokes, planner._full_load()), st.q.copy())
+    loads = paint_loads(strokes, planner._full_load(), planner.settings.brush_paint)
+    _RUN = (planner, strokes, loads, st.q.copy())
     ctx = multiprocessing.get_context("fork")
     _PLANNED = (counter.share(runs, ctx), {r[0]: i for i, r in enumerate(runs)})
     try:

@@ -51,10 +51,13 @@ def _needs_refill(color_now: str | None, left: float, color: str, length: float)
     return color_now is None or color_now != color or left < length
 
 
-def paint_loads(strokes: Sequence[_Stroke], full: float) -> list[tuple[str | None, float]]:
+def paint_loads(
+    strokes: Sequence[_Stroke], full: float, carried: str | None = None
+) -> list[tuple[str | None, float]]:
     """(colour, load left [m]) before each stroke, as :meth:`Planner._refill` leaves them
-    (``full``: the load after a dip; the same float operations in the same order)."""
-    color: str | None = None
+    (``full``: the load after a dip; ``carried``: the paint on the brush at the start; the
+    same float operations in the same order)."""
+    color: str | None = carried
     left = 0.0
     out = []
     for s in strokes:
