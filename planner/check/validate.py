@@ -41,14 +41,15 @@ from planner.check.scene import ValidationScene
 from planner.check.shipped import check_shipped
 from planner.errors import PlanFormatError
 from planner.types import JointPlan, SkippedPart, Trajectory
+from planner.workers import can_fork
 from strokes.types import Drawing, Stroke
 
 __all__ = ["CheckedFolder", "check_folder", "validate", "validate_plan", "validate_files"]
 
 log = logging.getLogger(__name__)
 
-#: Fewest samples for which the clearance check runs in a forked process (a fork and its
-#: start cost ~0.1 s; 308k samples take ~3 s of clearance).
+#: Fewest samples for which the clearance check runs in a forked process (below, the fork
+#: and its start cost about what they save).
 PARALLEL_FROM = 50_000
 
 #: What the forked clearance check reads: (samples, scene, settings); set only while it runs
@@ -62,7 +63,7 @@ def _clearance_part(x: Samples, scene: ValidationScene, s: ValidationSettings) -
     """The clearance check on its own: (least distance, its pair), violations, dropped."""
     out = Collector(x.t, s.max_violations_per_kind)
     # The capsules block by block: the same distances as from tcp_pose's frames, without
-    # holding every link's frame (page faults of ~400 MB in the child on 300k samples).
+    # holding every link's frame (the child's fresh pages of them would cost more).
     best = checks.clearance(None, scene, s, out, capsules_of(x.q_finite, scene))
     return best, out.items, out.dropped
 
@@ -70,15 +71,6 @@ def _clearance_part(x: Samples, scene: ValidationScene, s: ValidationSettings) -
 def _forked_clearance(_: int) -> _ClearanceResult:
     assert _CLEARANCE_JOB is not None, "only in a process forked by validate()"
     return _clearance_part(*_CLEARANCE_JOB)
-
-
-def _can_fork() -> bool:
-    """A second core, fork, and not a child process already (``paintplan batch``'s)."""
-    return (
-        len(os.sched_getaffinity(0)) > 1
-        and "fork" in multiprocessing.get_all_start_methods()
-        and multiprocessing.parent_process() is None
-    )
 
 
 def validate(
@@ -119,7 +111,7 @@ def validate(
     global _CLEARANCE_JOB
     pool: ProcessPoolExecutor | None = None
     pending: Future[_ClearanceResult] | None = None
-    if x.n >= PARALLEL_FROM and _can_fork():
+    if x.n >= PARALLEL_FROM and can_fork():
         _CLEARANCE_JOB = (x, scene, s)
         try:
             pool = ProcessPoolExecutor(1, mp_context=multiprocessing.get_context("fork"))

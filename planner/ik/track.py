@@ -16,6 +16,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from planner.errors import PlannerError
+from planner.geometry import segment_distance
 from planner.ik.configuration import Configuration
 from planner.ik.limits import CollisionDamper, JointPositionLimit
 from planner.ik.qp import QP, NoSolutionFound, solve_daqp, solve_qp
@@ -62,17 +63,9 @@ class TrackResult:
     stats: dict[str, float] = field(default_factory=dict)
 
 
-def segment_distance(p: np.ndarray, a: np.ndarray, b: np.ndarray) -> float:
-    """Distance of point ``p`` to the segment ``ab`` [m]."""
-    ab = b - a
-    denom = float(ab @ ab)
-    t = 0.0 if denom < 1e-18 else min(max(float((p - a) @ ab) / denom, 0.0), 1.0)
-    return _norm(p - (a + t * ab))
-
-
 def _norm(v: np.ndarray) -> float:
     """``np.linalg.norm`` of a real vector as numpy computes it, ``sqrt(v . v)``, without
-    its argument handling (the same bits; ~1 us instead of ~4 in the step loop)."""
+    its argument handling (the same bits, a fraction of the time in the step loop)."""
     return math.sqrt(float(v.dot(v)))
 
 
@@ -136,7 +129,7 @@ class Tracker:
     ) -> QP:
         """The QP of one step: :func:`build_qp` of :meth:`step_tasks`, the joint position and
         velocity bounds and the collision dampers, assembled here without the task and limit
-        objects (this runs ~90,000 times on a 2,000-stroke plan). Bit for bit the same
+        objects (it runs at every step of every stroke). Bit for bit the same
         arrays: the same floating-point operations in the same order (tested against
         ``build_qp``); only products by 1.0 are left out (exact)."""
         # TCP position, weight 1, gain 1: H = J^T (J w), c = (J w)^T e (Task.compute_objective).

@@ -15,7 +15,7 @@ from rich.progress import Progress
 
 from planner.cli.common import StageBars, progress_bar
 from planner.job import PlanJob
-from planner.path import plan as plan_mod
+from planner.path import runs as plan_mod
 from planner.path.plan import Planner
 from planner.pipeline import run
 from planner.settings import PlanSettings
