@@ -151,7 +151,7 @@ def split(whole: Piece, cuts: np.ndarray) -> list[Piece]:
     ]
 
 
-def subdivide(piece: Piece, intervals: np.ndarray, base_T_canvas: np.ndarray) -> Piece:
+def subdivide(piece: Piece, intervals: np.ndarray, zones: PlanZones) -> Piece:
     """``piece`` with a waypoint inserted in the middle of each of ``intervals`` (linear in
     joint space: the interpolation the planner's tracking tolerance is stated for); it is
     pressed when a neighbour is and its reference is at or below the canvas surface."""
@@ -159,7 +159,7 @@ def subdivide(piece: Piece, intervals: np.ndarray, base_T_canvas: np.ndarray) ->
     q = np.insert(piece.q, at, 0.5 * (piece.q[intervals] + piece.q[at]), axis=0)
     mid = 0.5 * (piece.tcp[intervals] + piece.tcp[at])
     tcp = np.insert(piece.tcp, at, mid, axis=0)
-    low = (mid - base_T_canvas[:3, 3]) @ base_T_canvas[:3, 2] <= 1e-9
+    low = zones.canvas_heights(mid) <= 1e-9
     press = np.insert(piece.press, at, (piece.press[intervals] | piece.press[at]) & low)
     owner = np.insert(piece.owner, at, piece.owner[intervals])
     return Piece(q, tcp, press, owner)
@@ -352,7 +352,6 @@ def _refine(
     depth: int,
     zones: PlanZones,
     chain: Chain,
-    base_T_canvas: np.ndarray,
     settings: RetimeSettings,
 ) -> list[tuple[Piece | None, list[Piece]]]:
     """Per piece ``(piece, [])`` when it needs no cut (maybe subdivided), else
@@ -389,7 +388,7 @@ def _refine(
                 out[i] = (None, split(piece, ends))
                 continue
             at = np.unique(np.concatenate((cuts[before] - 1, cuts[after])))
-            work[i] = subdivide(piece, at, base_T_canvas)
+            work[i] = subdivide(piece, at, zones)
             again.append(i)
         active = again
         if not active:
@@ -424,14 +423,13 @@ def plan_pieces(
     whole = concat(plan)
     zones = PlanZones.of(plan)
     chain = Chain.of(robot)
-    base_T_canvas = plan.cell.base_T_canvas  # (a rotation from Euler angles on every call)
 
     def cut(parts: list[Piece], depth: int) -> list[list[Piece]]:
         """Per part, the pieces it ends as."""
         cleared = screen(parts, zones, chain, settings) if use_screen else [None] * len(parts)
         todo = [i for i, spline in enumerate(cleared) if spline is None]
         checked = dict(zip(todo, _refine([parts[i] for i in todo], depth, zones, chain,
-                                         base_T_canvas, settings), strict=True))  # fmt: skip
+                                         settings), strict=True))  # fmt: skip
         out: list[list[Piece]] = []
         children: list[Piece] = []
         spans: dict[int, tuple[int, int]] = {}  # part -> its children

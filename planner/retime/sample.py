@@ -21,7 +21,9 @@ from planner.retime.profile import ProfileTable, SegmentProfile, evaluate, press
 from planner.retime.zones import STROKE_KINDS
 from planner.settings import MAX_SAMPLES
 from planner.types import JointPlan, SegmentTiming, Trajectory
+from robot.cell import Cell
 from robot.model import RobotModel
+from robot.surface import heights_above
 
 __all__ = ["sample_profiles"]
 
@@ -93,23 +95,24 @@ def _labels(
     s: np.ndarray,
     q: np.ndarray,
     robot: RobotModel,
-    base_T_canvas: np.ndarray,
+    cell: Cell,
     labels: np.ndarray,
     compiled: bool,
 ) -> np.ndarray:
     """The stroke label of samples at path positions ``s`` (joint positions ``q``) of the
     moving profiles ``pid``: the stroke of the knot interval's segment where the waypoints
     are pressed on both sides (:func:`planner.retime.profile.press_flags`), and in or next
-    to a touch-down or lift-off interval where the tip is at or below the canvas surface;
+    to a touch-down or lift-off interval where the tip is at or below the painted surface
+    (:func:`robot.surface.heights_above`);
     -1 elsewhere."""
     sp = table.splines
     press = np.concatenate([p.press for p in mv]).astype(float)
     out, near, iv = press_flags(sp.knot_off, sp.knots, press, pid, s, compiled)
-    R, p0 = base_T_canvas[:3, :3], base_T_canvas[:3, 3]
+    base_T_canvas = cell.base_T_canvas  # once: the cell computes it on every access
     for i in np.flatnonzero(near & ~out).tolist():
         pin.forwardKinematics(robot.model, robot.data, q[i])
         p = pin.updateFramePlacement(robot.model, robot.data, robot.tcp_id).translation
-        out[i] = float(R[:, 2] @ (p - p0)) <= 0.0
+        out[i] = float(heights_above(base_T_canvas, cell.surface, p)) <= 0.0
     ooff = np.concatenate(([0], np.cumsum([len(p.owner) for p in mv]))).astype(np.int64)
     owner = np.concatenate([p.owner for p in mv])
     return np.where(out, labels[owner[ooff[pid] + iv]], -1)
@@ -186,8 +189,7 @@ def sample_profiles(
         s, q[rows], qd[rows], qdd[rows] = evaluate(
             table, pid, t[rows] - t_start[which[rows]], compiled
         )
-        stroke[rows] = _labels(mv, table, pid, s, q[rows], robot, plan.cell.base_T_canvas,
-                               labels, compiled)  # fmt: skip
+        stroke[rows] = _labels(mv, table, pid, s, q[rows], robot, plan.cell, labels, compiled)
     for k, prof in enumerate(profiles):  # the profiles that do not move
         if prof.path is not None or bounds[k] == bounds[k + 1]:
             continue

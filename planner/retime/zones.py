@@ -23,6 +23,7 @@ from planner.retime.settings import RetimeSettings
 from planner.settings import PlanSettings
 from planner.types import JointPlan
 from robot.cell import Cell
+from robot.surface import heights_above
 
 __all__ = [
     "FREE",
@@ -46,10 +47,10 @@ FREE = 1e3
 
 
 def canvas_height(cell: Cell, p: np.ndarray) -> np.ndarray:
-    """Height [m] of points ``p`` (n, 3), base frame, above the canvas surface of ``cell``
-    (along its normal; negative below the paper)."""
-    T = cell.base_T_canvas
-    return (p - T[:3, 3]) @ T[:3, 2]
+    """Height [m] of points ``p`` (n, 3) or (3,), base frame, above the painted surface of
+    ``cell`` along the canvas normal (its calibrated height map, else the plane; negative
+    below the paper): :func:`robot.surface.heights_above`."""
+    return heights_above(cell.base_T_canvas, cell.surface, p)
 
 
 @dataclass(frozen=True)
@@ -58,6 +59,7 @@ class PlanZones:
 
     Attributes:
         cell: the plan's cell (the canvas surface, :func:`canvas_height`).
+        base_T_canvas: the canvas frame (4, 4), base frame (read once: the cell computes it).
         normal: the canvas normal (3,), base frame.
         kinds: the kind of each plan segment (n_segments,).
         dip_low: per plan segment, the base z [m] of a dip's lower end, NaN for other kinds.
@@ -66,6 +68,7 @@ class PlanZones:
     """
 
     cell: Cell
+    base_T_canvas: np.ndarray
     normal: np.ndarray
     kinds: np.ndarray
     dip_low: np.ndarray
@@ -82,14 +85,18 @@ class PlanZones:
              for g in plan.segments]
         )  # fmt: skip
         kinds = np.array([s.kind for s in plan.segments])
-        normal = plan.cell.base_T_canvas[:3, 2]
-        return cls(plan.cell, normal, kinds, lows, depth)
+        T = plan.cell.base_T_canvas
+        return cls(plan.cell, T, T[:3, 2], kinds, lows, depth)
+
+    def canvas_heights(self, p: np.ndarray) -> np.ndarray:
+        """:func:`canvas_height` of ``p`` (n, 3) on the plan's cell [m]."""
+        return heights_above(self.base_T_canvas, self.cell.surface, p)
 
     def heights(self, p: np.ndarray, owner: np.ndarray) -> np.ndarray:
         """Tip height [m] of TCP points ``p`` (n, 3), base frame, belonging to plan segments
         ``owner`` (n,): above the canvas, or, on a dip, above the pot's paint surface
         (``dip_depth`` above the dip's lowest end; the planner dips along base z)."""
-        h = canvas_height(self.cell, p)
+        h = self.canvas_heights(p)
         low = self.dip_low[owner]
         dip = ~np.isnan(low)
         h[dip] = p[dip, 2] - low[dip] - self.dip_depth

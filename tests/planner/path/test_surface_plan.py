@@ -101,3 +101,31 @@ def test_air_moves_keep_their_height_above_the_surface(bowed_cell: Cell) -> None
             q = ik(T0, robot.brush.flange_T_tcp)[0]
             expect = (above - 0.0075) / math.hypot(1.0, MAX_SLOPE)
             assert tp.tip_margin(q) == pytest.approx(expect, abs=1e-9)
+
+
+def test_the_timing_follows_the_surface(bowed_cell: Cell) -> None:
+    """The retimed trajectory labels a sample painting where the tip is at or below the
+    calibrated surface (the validator agrees), and within the contact zone above the surface
+    the brush moves at most at the press speed, where the board bows up too."""
+    from planner.check import validate_plan
+    from planner.retime import RetimeSettings
+    from robot.kinematics import fk_batch
+
+    plan = plan_drawing(_lines(), bowed_cell, PlanSettings())
+    rs = RetimeSettings()
+    tr = retime(plan, RobotModel.for_cell(bowed_cell), rs)
+    report = validate_plan(tr, plan)
+    assert report.ok, report.violations[:3]
+    tip = (fk_batch(tr.q)[5] @ bowed_cell.brush.flange_T_tcp)[:, :3, 3]
+    T = bowed_cell.base_T_canvas
+    local = (tip - T[:3, 3]) @ T[:3, :3]
+    height = local[:, 2] - bowed_cell.surface.height(local[:, :2])
+    speed = np.linalg.norm(np.diff(tip, axis=0), axis=1) / np.diff(tr.t)
+    kind = np.full(len(tr.t), "", dtype=object)
+    for s in tr.segments:
+        kind[(tr.t >= s.t_start) & (tr.t <= s.t_end)] = s.kind
+    inside = (height > 0.0) & (height < rs.contact_zone - 2e-4)
+    near = inside[:-1] & inside[1:]  # both ends of the step in the zone
+    near &= np.isin(kind[:-1], ["approach", "retreat", "travel"]) & (tr.stroke[:-1] < 0)
+    assert near.sum() > 20  # the brush passes through the zone at every stroke's ends
+    assert speed[near].max() <= rs.press_speed * 1.05
