@@ -36,6 +36,23 @@ __all__ = [
 DUPLICATE_STEP = 1e-9
 
 
+@functools.cache
+def _piecewise_polynomial() -> Any:
+    """``scipy.interpolate.PPoly``, imported on first use (a ``from`` import inside the
+    constructor costs an import-system lookup on every spline)."""
+    from scipy.interpolate import PPoly
+
+    return PPoly
+
+
+@functools.cache
+def _dgtsv() -> Any:
+    """LAPACK's tridiagonal solver ``scipy.linalg.lapack.dgtsv``, imported on first use."""
+    from scipy.linalg.lapack import dgtsv
+
+    return dgtsv
+
+
 class Spline:
     """The not-a-knot cubic through waypoints ``q`` (n, 6) at ``knots`` (n,) [rad]: the
     spline ``scipy.interpolate.CubicSpline(knots, q)`` builds (to round-off; a test compares
@@ -45,8 +62,6 @@ class Spline:
     """
 
     def __init__(self, knots: np.ndarray, q: np.ndarray, coef: np.ndarray | None = None) -> None:
-        from scipy.interpolate import PPoly
-
         x = np.asarray(knots, dtype=float)
         self.ss_waypoints = x
         self._q_waypoints = np.asarray(q, dtype=float)
@@ -54,23 +69,23 @@ class Spline:
             coef = cubic_coefficients(x, self._q_waypoints)
         # (the arrays themselves: PPoly.c and .x check the array API on every access)
         self.coef, self.knots = coef, x
-        self.cspl = PPoly.construct_fast(coef, x)
+        self.cspl = _piecewise_polynomial().construct_fast(coef, x)
 
     # The derivative splines when first asked for (most paths are only ever evaluated
     # through their coefficients, by the batched kernels).
     @functools.cached_property
     def cspld(self) -> Any:
-        from scipy.interpolate import PPoly
-
         c = self.coef
-        return PPoly.construct_fast(c[:-1] * np.array([3.0, 2.0, 1.0])[:, None, None], self.knots)
+        return _piecewise_polynomial().construct_fast(
+            c[:-1] * np.array([3.0, 2.0, 1.0])[:, None, None], self.knots
+        )
 
     @functools.cached_property
     def cspldd(self) -> Any:
-        from scipy.interpolate import PPoly
-
         c = self.coef
-        return PPoly.construct_fast(c[:-2] * np.array([6.0, 2.0])[:, None, None], self.knots)
+        return _piecewise_polynomial().construct_fast(
+            c[:-2] * np.array([6.0, 2.0])[:, None, None], self.knots
+        )
 
     def __call__(self, s: np.ndarray | float, order: int = 0) -> np.ndarray:
         """``q(s)``, ``q'(s)`` or ``q''(s)`` (``order`` 0, 1, 2) at path positions ``s``."""
@@ -157,8 +172,7 @@ def not_a_knot_slopes(x: np.ndarray, y: np.ndarray, start: np.ndarray | None = N
     Raises:
         ValueError: a singular system; several splines and one has fewer than 4 knots.
     """
-    from scipy.linalg.lapack import dgtsv
-
+    dgtsv = _dgtsv()
     n = len(x)
     h = np.diff(x)
     if start is None:  # one spline: the rows by slices (the same elements and operations)
