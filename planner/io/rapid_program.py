@@ -274,8 +274,7 @@ def thin_path(p: np.ndarray, tol: float) -> list[int]:
     return split_keep(np.array([0]), np.array([n - 1]), chord_distance2(p), tol).tolist()
 
 
-#: Samples per forward-kinematics chunk: its (6, n, 4, 4) frames (6 MB) stay in cache, twice
-#: as fast as 50,000-sample chunks.
+#: Samples per forward-kinematics chunk: its (6, n, 4, 4) frames stay in cache.
 _CHUNK = 8192
 _CARTESIAN = ("paint", "approach", "retreat")
 #: Canvas-frame height [m] at or below which the tip is on (pressed into) the paper.
@@ -295,6 +294,29 @@ def _peak(p: np.ndarray, t: np.ndarray, a: int, b: int) -> float:
         return 0.0
     v = np.linalg.norm(np.diff(p[a : b + 1], axis=0), axis=1) / np.diff(t[a : b + 1])
     return float(np.nanmax(v, initial=0.0))
+
+
+def _tcp_heights(q9: np.ndarray, cart: np.ndarray, cell: Cell) -> tuple[np.ndarray, np.ndarray]:
+    """The canvas-frame TCP [m] (n, 3) of the samples of the Cartesian spans ``cart``
+    ((m, 2) first and last sample) from joints ``q9`` (n, 6), NaN elsewhere (never read),
+    and the tip's height [m] (n,) above the painted surface (a calibrated board's, else the
+    plane)."""
+    from robot.kinematics import fk_batch
+
+    inside = np.zeros(len(q9) + 1, dtype=np.int64)
+    np.add.at(inside, cart[:, 0], 1)
+    np.add.at(inside, cart[:, 1] + 1, -1)
+    idx = np.flatnonzero(np.cumsum(inside[:-1]) > 0)
+    tcp = np.full((len(q9), 3), np.nan)
+    canvas_T_base = np.linalg.inv(cell.base_T_canvas)
+    tip = cell.brush.flange_T_tcp[:, 3]
+    for c in range(0, len(idx), _CHUNK):
+        k = idx[c : c + _CHUNK]
+        tcp[k] = (canvas_T_base @ (fk_batch(q9[k])[5] @ tip)[..., None])[:, :3, 0]
+    height = tcp[:, 2].copy()
+    if not cell.surface.flat:
+        height[idx] -= cell.surface.height(tcp[idx, :2])
+    return tcp, height
 
 
 def cartesian_moves(
@@ -327,21 +349,7 @@ def cartesian_moves(
     spans = [(g.kind, int(a), int(b)) for g, a, b in zip(segs, ta, tb, strict=True) if b > a]
     cart = np.array([(a, b) for kind, a, b in spans if kind in _CARTESIAN], int).reshape(-1, 2)
     air = np.array([(a, b) for kind, a, b in spans if kind not in _CARTESIAN], int).reshape(-1, 2)
-    # The canvas-frame TCP of the Cartesian segments' samples (NaN elsewhere: never read).
-    inside = np.zeros(len(t) + 1, dtype=np.int64)
-    np.add.at(inside, cart[:, 0], 1)
-    np.add.at(inside, cart[:, 1] + 1, -1)
-    idx = np.flatnonzero(np.cumsum(inside[:-1]) > 0)
-    tcp = np.full((len(t), 3), np.nan)
-    canvas_T_base = np.linalg.inv(cell.base_T_canvas)
-    tip = cell.brush.flange_T_tcp[:, 3]
-    for c in range(0, len(idx), _CHUNK):
-        k = idx[c : c + _CHUNK]
-        tcp[k] = (canvas_T_base @ (fk_batch(q9[k])[5] @ tip)[..., None])[:, :3, 0]
-    # The tip's height above the painted surface (a calibrated board's, else the plane).
-    height = tcp[:, 2].copy()
-    if not cell.surface.flat:
-        height[idx] -= cell.surface.height(tcp[idx, :2])
+    tcp, height = _tcp_heights(q9, cart, cell)
     # The paper crossing of every approach and retreat is a target of its own: above the
     # paper the brush lands at vContact, below it it presses into (or out of) the bristles
     # at vPress, the retiming's two speed limits.
