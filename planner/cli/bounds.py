@@ -77,6 +77,8 @@ ANGLE = Range(-360.0 * DEG, 360.0 * DEG, "deg", DEG)
 SPACING = Range(0.0, 50 * MM, "mm", MM)
 #: paint colours (paint mode) and suggested pots
 COLORS = Range(1, 32)
+#: paint mode's stroke budget (a plan holds at most MAX_STROKES strokes)
+BUDGET = Range(1, MAX_STROKES)
 #: resampling step along strokes (0: keep the simplified vertices)
 STEP = Range(0.1 * MM, 10 * MM, "mm", MM)
 #: longest stroke per paint dip ('none': never split)

@@ -66,6 +66,14 @@ def add_job_options(p: argparse.ArgumentParser) -> None:
         help=f"paint colours (paint mode), {B.COLORS} (default 4)",
     )
     p.add_argument(
+        "--budget",
+        type=int,
+        default=None,
+        metavar="N",
+        help=f"paint mode: at most N strokes, {B.BUDGET} (coarser screens, fewer detail "
+        "strokes; default: no limit)",
+    )
+    p.add_argument(
         "--palette",
         default=None,
         metavar="COLOURS",
@@ -153,6 +161,11 @@ def _add_motion_options(p: argparse.ArgumentParser) -> None:
     )
 
 
+def _budget(value: int | None) -> int | None:
+    """The ``--budget`` option inside :data:`planner.cli.bounds.BUDGET` (None: no limit)."""
+    return None if value is None else B.integer("--budget", value, B.BUDGET)
+
+
 def job_from_args(args: argparse.Namespace, input_path: Path | None, out: Path) -> PlanJob:
     """The :class:`PlanJob` the options ask for (units parsed here, SI from here on; every
     number checked against its range, :mod:`planner.cli.bounds`)."""
@@ -179,6 +192,7 @@ def job_from_args(args: argparse.Namespace, input_path: Path | None, out: Path) 
         angle=B.ANGLE.check("--angle", parse_angle(args.angle)),
         colors=B.integer("--colors", args.colors, B.COLORS),
         palette=parse_palette(args.palette) if getattr(args, "palette", None) else None,
+        budget=_budget(getattr(args, "budget", None)),
     )
     settings = PlanSettings(
         tracking_tolerance=B.TOLERANCE.check("--tolerance", parse_length(args.tolerance)),

@@ -26,9 +26,10 @@ from strokes.api import default_mode, load
 from strokes.brush import DEFAULT_BRUSH
 from strokes.errors import StrokesError
 from strokes.io import atomic_write_bytes, write_strokes_json
+from strokes.mixing import suggest_pots
 from strokes.modes import MODES
 from strokes.order import order
-from strokes.palette import DEFAULT_POTS, parse_palette, suggest_pots
+from strokes.palette import DEFAULT_POTS, parse_palette
 from strokes.picture import read_picture
 from strokes.render import render_png
 from strokes.units import parse_angle, parse_canvas, parse_length
@@ -87,6 +88,14 @@ def add_parser(subparsers: argparse._SubParsersAction) -> None:  # type: ignore[
         "--colors", type=int, default=4, metavar="K", help=f"paint colours, {B.COLORS} (default 4)"
     )
     p.add_argument(
+        "--budget",
+        type=int,
+        default=None,
+        metavar="N",
+        help=f"paint mode: at most N strokes, {B.BUDGET} (coarser screens, fewer detail "
+        "strokes; default: no limit)",
+    )
+    p.add_argument(
         "--spacing",
         default=None,
         help=f"hatch spacing at full darkness, up to {B.SPACING.show(B.SPACING.hi)} "
@@ -95,8 +104,8 @@ def add_parser(subparsers: argparse._SubParsersAction) -> None:  # type: ignore[
     p.add_argument(
         "--width",
         default=None,
-        help=f"brush width, {_WIDTHS} (default 2mm; svg: its own; paint: finest of 4w, 2w, w, "
-        "default 4mm)",
+        help=f"brush width, {_WIDTHS} (default 2mm; svg: its own; paint: the narrowest mark, "
+        "default the brush's tip)",
     )
     p.add_argument("--angle", default="45deg", help=f"hatch angle, {B.ANGLE} (default 45deg)")
     p.add_argument(
@@ -146,6 +155,8 @@ def _options(
     )
     B.integer("--colors", args.colors, B.COLORS)
     B.integer("--seed", args.seed, B.SEED)
+    if args.budget is not None:
+        B.integer("--budget", args.budget, B.BUDGET)
     return canvas, margin, width, spacing, angle, step, max_length
 
 
@@ -197,6 +208,8 @@ def run(args: argparse.Namespace) -> int:
             if target is not None:
                 _check_writable(target)
         mode = args.mode or default_mode(args.input)
+        if args.budget is not None and mode != "paint":
+            return _error("--budget is for paint mode only (--mode paint)")
         drawing = load(
             args.input,
             mode,
@@ -211,6 +224,7 @@ def run(args: argparse.Namespace) -> int:
             step=step,
             max_length=max_length,
             palette=palette,
+            options=None if args.budget is None else {"strokes": args.budget},
         )
         t1 = time.perf_counter()
         if not args.no_order:
@@ -255,7 +269,10 @@ def _suggest(path: str, k: int) -> int:
     picture = read_picture(path)
     colours = suggest_pots(np.asarray(picture.rgb), k)
     bases = [p.base for p in default_cell().pots if p.color != "rinse"]
-    lines = [f"# {len(colours)} pot colours for {path} (k-means in CIELAB; paper left white)"]
+    lines = [
+        f"# {len(colours)} pot colours for {path} (the pots that mix it best with the white "
+        "paper, as the paint mode mixes them)"
+    ]
     for i, colour in enumerate(colours):
         lines += ["[[pots]]", f'color = "{colour}"']
         if i < len(bases):
