@@ -19,10 +19,11 @@ import time
 from pathlib import Path
 from typing import Any
 
-from benchmarks import bench_qp, scaling
-from benchmarks.cases import CASES, QUICK, Case, case_by_name
-from benchmarks.report import machine, markdown, plot_cycle_times, plot_scaling, write_json
-from benchmarks.suite import run_cases
+from benchmarks.micro import qp as bench_qp
+from benchmarks.micro import scaling
+from benchmarks.suite.cases import CASES, QUICK, Case, case_by_name
+from benchmarks.suite.report import machine, markdown, plot_cycle_times, plot_scaling, write_json
+from benchmarks.suite.run import run_cases
 
 RESULTS = Path(__file__).resolve().parent / "results"
 #: The case baseline 2 (cvxpy, slow) runs on in the quick suite.

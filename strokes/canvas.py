@@ -16,7 +16,7 @@ the eye, additively. The optical dot gain of halftone print (Yule-Nielsen) comes
 light scattered sideways in the paper over ~0.1 mm, negligible beside 1-7 mm marks.
 
 The viewing scale: a Gaussian blur of :math:`\sigma` = :data:`VIEW_SIGMA` in linear light
-(:func:`viewed`) is the painting as it is judged (benchmarks.fidelity) and as the paint
+(:func:`viewed`) is the painting as it is judged (benchmarks.studies.fidelity) and as the paint
 mode aims. It equals the finest default paint mark: detail finer than that cannot be
 painted, and a pattern of marks repeating at :math:`p \le 2.5 \sigma` keeps at most
 :math:`e^{-2 \pi^2 \sigma^2 / p^2} < 5\,\%` of its contrast after it (no stripes). It is

@@ -219,7 +219,7 @@ def _report_free_writers(
     return writers
 
 
-#: Relative cost of each writer (s per 300k samples, ``python -m benchmarks.bench_export``):
+#: Relative cost of each writer (s per 300k samples, ``python -m benchmarks.micro.export``):
 #: how the forked writers share the files. Unknown names count 1.
 WRITER_COST = {
     "trajectory.csv": 0.9,

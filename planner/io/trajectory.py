@@ -215,7 +215,7 @@ def read_trajectory_csv(path: str | os.PathLike[str]) -> Trajectory:
 
 #: Arrays of trajectory.npz that are deflated: the time grid and the stroke column shrink
 #: well and fast. The joint arrays (float64 noise in the low bytes) barely shrink for much
-#: CPU (benchmarks/bench_export.py), so they are stored.
+#: CPU (benchmarks/micro/export.py), so they are stored.
 NPZ_DEFLATED = ("t", "stroke")
 
 

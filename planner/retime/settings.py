@@ -108,10 +108,10 @@ class RetimeSettings:
             :data:`SOLVERS`), or "auto" (the default: "compiled" from
             :data:`COMPILED_MIN_PIECES` pieces, "seidel" below; :func:`solver_for`).
         corner_angle: the rest-to-rest baseline's corner rule [rad]
-            (``benchmarks.timing_baselines``); the continuous timing does not read it.
+            (``benchmarks.studies.timing_baselines``); the continuous timing does not read it.
         continuous: always True: the timing is continuous (one TOPP-RA problem per run of
             segments between true rests); the rest-to-rest timing is a benchmark baseline
-            (``benchmarks.timing_baselines.rest_to_rest``). Kept in the settings record of
+            (``benchmarks.studies.timing_baselines.rest_to_rest``). Kept in the settings record of
             plan.json.
         contact_zone: tip heights above the canvas [m] below which a non-paint move is held
             to ``press_speed`` and, sinking, to ``contact_speed`` along the normal.
@@ -174,7 +174,7 @@ class RetimeSettings:
         if self.continuous is not True:
             raise SettingsError(
                 "retime.continuous: the timing is continuous; the rest-to-rest timing is "
-                "benchmarks.timing_baselines.rest_to_rest"
+                "benchmarks.studies.timing_baselines.rest_to_rest"
             )
         for name in ("contact_zone", "tcp_acceleration", "blend_tolerance", "air_tolerance"):
             if not getattr(self, name) > 0:

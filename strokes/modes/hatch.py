@@ -73,7 +73,7 @@ __all__ = [
 ]
 
 #: darkness below which the paper is left bare: where the structural similarity passes
-#: ``hatched``'s at little colour-difference cost (benchmarks.fidelity).
+#: ``hatched``'s at little colour-difference cost (benchmarks.studies.fidelity).
 PAPER_DARKNESS = 0.25
 #: a filled shape is this dark ...
 SOLID_DARKNESS = 0.9
@@ -84,11 +84,11 @@ SOLID_SHARE = 0.9
 FILL_SPACING = 0.95
 #: one family on a lattice of one line width (``spacing`` = w) shows only the coverages
 #: 0, 1/2 and 1 without gaps a line wide at a period of 3 w or more, which the 2 mm blur
-#: leaves as stripes (benchmarks.fidelity's ramp); so there darkness from this up is
+#: leaves as stripes (benchmarks.studies.fidelity's ramp); so there darkness from this up is
 #: painted solid ...
 SOLID_TONE = 0.75
 #: ... and darkness within this of 1/2 as every other line (both chosen on the pictures
-#: held to ``hatched``'s length, benchmarks.fidelity).
+#: held to ``hatched``'s length, benchmarks.studies.fidelity).
 HALF_TONE_BAND = 0.15
 #: under a length budget a filled shape's fill lines end this many line widths inside a
 #: sub-pixel edge (the caps reach w/2 - this past it) and stand this far apart [line
@@ -97,7 +97,7 @@ BUDGET_FILL_INSET = 0.25
 BUDGET_FILL_SPACING = 0.97
 #: share of the budget gain g spent on spreading the tone lines (spacing / g^a) rather
 #: than on leaving light tones to the paper (g^(1 - a)), the least colour difference of
-#: the tried shares (benchmarks.fidelity)
+#: the tried shares (benchmarks.studies.fidelity)
 BUDGET_SPREAD = 0.75
 #: the sub-pixel edge of a filled shape is found at this many times the picture's
 #: resolution (fewer when that would exceed :data:`_FINE_PIXELS`)

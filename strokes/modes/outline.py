@@ -36,7 +36,7 @@ __all__ = ["run"]
 log = logging.getLogger(__name__)
 
 #: blur [px] of the grey before filled shapes' edges are traced. scikit-image's horse
-#: (benchmarks.fidelity: direction changes > 8 deg per 100 mm; mean distance to potrace's
+#: (benchmarks.studies.fidelity: direction changes > 8 deg per 100 mm; mean distance to potrace's
 #: curve), fit tolerance 0.5 px: the mask 8.8 / 0.17 mm, blur 0.8 px 7.6 / 0.19, 1.0 px
 #: 6.7 / 0.19, 1.2 px 7.4 / 0.20; 1.0 px at 0.45 px: 6.9 / 0.17; potrace 8.3
 EDGE_BLUR = 1.0

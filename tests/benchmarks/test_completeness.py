@@ -1,4 +1,5 @@
-"""The completeness reference (benchmarks.completeness) against brute force on small cases."""
+"""The completeness reference (benchmarks.studies.completeness) against brute force on
+small cases."""
 
 from __future__ import annotations
 
@@ -6,14 +7,14 @@ import itertools
 
 import numpy as np
 
-from benchmarks.cases import boundary_cell
-from benchmarks.completeness import (
+from benchmarks.studies.completeness import (
     Ladder,
     Rules,
     fewest_parts,
     part_reference,
     unpaintable_intervals,
 )
+from benchmarks.suite.cases import boundary_cell
 from planner.ik.track import plan_margins
 from planner.path.plan import Planner
 from planner.path.seed import MAX_JUMP

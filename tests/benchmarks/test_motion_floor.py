@@ -6,7 +6,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from benchmarks.motion import (
+from benchmarks.studies.motion import (
     lower_bound,
     normal_acceleration,
     press_times,

@@ -1,5 +1,6 @@
 """The paint sweep, small: paint mode on a few pictures and widths, every retimed piece
-within its reference time and none stalled (``benchmarks.paint_sweep`` runs the large one)."""
+within its reference time and none stalled (``benchmarks.studies.paint_sweep`` runs the
+large one)."""
 
 from __future__ import annotations
 
@@ -9,7 +10,7 @@ from pathlib import Path
 
 import pytest
 
-from benchmarks.paint_sweep import skimage_picture, sweep_plan, synthetic_picture
+from benchmarks.studies.paint_sweep import skimage_picture, sweep_plan, synthetic_picture
 from planner.path.plan import plan_drawing
 from planner.pipeline import StrokeOptions, load_drawing
 from planner.retime import RetimeSettings

@@ -15,11 +15,11 @@ import pytest
 from PIL import Image
 
 from benchmarks.__main__ import quality_failures
-from benchmarks.baselines import has_pink
-from benchmarks.cases import CASES, QUICK, Case, case_by_name
-from benchmarks.metrics import as_painted, jerk_integral
-from benchmarks.report import machine, markdown, plot_cycle_times, write_json
-from benchmarks.scaling import fit_exponent, serpentine_drawing
+from benchmarks.micro.scaling import fit_exponent, serpentine_drawing
+from benchmarks.suite.baselines import has_pink
+from benchmarks.suite.cases import CASES, QUICK, Case, case_by_name
+from benchmarks.suite.metrics import as_painted, jerk_integral
+from benchmarks.suite.report import machine, markdown, plot_cycle_times, write_json
 from planner.settings import PlanSettings
 from planner.types import SegmentTiming, Trajectory
 from robot.cell import default_cell
@@ -37,7 +37,7 @@ def _tiny(folder: Path) -> tuple[Drawing, Path | None]:
 
 @pytest.fixture(scope="module")
 def result() -> dict:
-    from benchmarks.suite import run_case
+    from benchmarks.suite.run import run_case
 
     case = Case("tiny", "test", _tiny)
     baselines = ("dls", "cvxpy", "closed_form") + (("pink",) if has_pink() else ())

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from benchmarks.same_outputs import CASES, compare
+from benchmarks.studies.same_outputs import CASES, compare
 
 
 def test_compare_sees_a_changed_byte_and_ignores_the_planning_time(tmp_path: Path) -> None:

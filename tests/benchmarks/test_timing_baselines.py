@@ -7,8 +7,8 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from benchmarks.bench_retime import plan_from_strokes, robot_for
-from benchmarks.timing_baselines import (
+from benchmarks.micro.retime import plan_from_strokes, robot_for
+from benchmarks.studies.timing_baselines import (
     constant_speed,
     rest_to_rest,
     rest_to_rest_profile,
@@ -141,7 +141,7 @@ def test_static_and_duplicate_waypoints(setup: tuple) -> None:
 
 
 def test_the_retiming_benchmark_runs() -> None:
-    from benchmarks.bench_retime import run
+    from benchmarks.micro.retime import run
 
     res = run(n_strokes=3, repeats=1, grids=(50, 200))
     assert res["segments"] == 3 * 3 + 2

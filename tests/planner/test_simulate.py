@@ -11,7 +11,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from benchmarks.bench_retime import plan_from_strokes, robot_for
+from benchmarks.micro.retime import plan_from_strokes, robot_for
 from planner.errors import SettingsError
 from planner.retime import retime
 from planner.simulate import SimSettings, scaled_plant, simulate

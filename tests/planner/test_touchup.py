@@ -1,6 +1,6 @@
 """Touch-up from a photo (issue 27): registration, light, defects, the touch-up plan, and the
 photos it must refuse; on a 10-stroke painting in four colours planned by the pipeline and a
-synthetic photo of it (benchmarks.touchup.synthetic_photo: perspective, uneven light, a
+synthetic photo of it (benchmarks.studies.touchup.synthetic_photo: perspective, uneven light, a
 colour cast, blur, noise) with two strokes removed and one smudged."""
 
 from __future__ import annotations
@@ -15,7 +15,7 @@ import pytest
 from PIL import Image
 
 import strokes
-from benchmarks.touchup import damaged, synthetic_photo
+from benchmarks.studies.touchup import damaged, synthetic_photo
 from planner.check import check_folder
 from planner.cli.main import main
 from planner.io.plan import drawing_from_plan

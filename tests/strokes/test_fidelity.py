@@ -374,7 +374,7 @@ def test_paint_width_is_checked_against_the_brush() -> None:
 def test_benchmark_scores_the_painting_of_the_planned_trajectory(tmp_path: Path) -> None:
     """A black bar planned on the default cell: the trajectory's painting covers the bar,
     scores like the strokes' rendering, and an identical image scores SSIM 1, dE 0."""
-    from benchmarks.fidelity import PX_PER_M, planned_painting, tone_scores
+    from benchmarks.studies.fidelity import PX_PER_M, planned_painting, tone_scores
 
     img = np.full((60, 90), 255, np.uint8)
     img[25:35, 10:80] = 0

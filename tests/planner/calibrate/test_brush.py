@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from benchmarks.calibration import TRUE_BRUSH, Photo, model_error, render_sheet
+from benchmarks.studies.calibration import TRUE_BRUSH, Photo, model_error, render_sheet
 from planner.calibrate.brushfit import OUTLIER_FLOOR, fit_brush
 from planner.calibrate.errors import CalibrationError
 from planner.calibrate.scan import StrokeWidth, measure

@@ -11,7 +11,15 @@ import pytest
 from scipy.optimize import least_squares
 from scipy.spatial.transform import Rotation
 
-from benchmarks.calibration import NOISE, bowed, grid, points_csv, pose_error, touch, true_pose
+from benchmarks.studies.calibration import (
+    NOISE,
+    bowed,
+    grid,
+    points_csv,
+    pose_error,
+    touch,
+    true_pose,
+)
 from planner.calibrate.canvas import (
     CanvasPoints,
     centred_terms,

@@ -11,7 +11,7 @@ import numpy as np
 import pytest
 from PIL import Image
 
-from benchmarks.calibration import (
+from benchmarks.studies.calibration import (
     TRUE_BRUSH,
     bowed,
     grid,

@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from benchmarks.cases import boundary_cell, clamp_cell
+from benchmarks.suite.cases import boundary_cell, clamp_cell
 from planner.ik.configuration import Configuration
 from planner.path.plan import Planner, plan_drawing
 from planner.path.seed import cone_levels, tilted_axis

@@ -9,7 +9,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from benchmarks.calibration import bowed, grid, points_csv, press_depths, touch, true_pose
+from benchmarks.studies.calibration import bowed, grid, points_csv, press_depths, touch, true_pose
 from planner.calibrate import calibrate_canvas
 from planner.path.plan import Planner, plan_drawing
 from planner.path.transitions import TransitionPlanner

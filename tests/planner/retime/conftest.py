@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from benchmarks.bench_retime import robot_for
+from benchmarks.micro.retime import robot_for
 from planner.types import JointPlan
 from robot.cell import default_cell
 from robot.model import RobotModel

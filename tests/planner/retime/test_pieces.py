@@ -7,7 +7,7 @@ from dataclasses import replace
 
 import numpy as np
 
-from benchmarks.bench_retime import plan_from_strokes, robot_for
+from benchmarks.micro.retime import plan_from_strokes, robot_for
 from planner.geometry import segment_distance
 from planner.retime import RetimeSettings, joint_path, plan_pieces
 from planner.retime.dynamics import Chain, tcp_positions

@@ -14,7 +14,7 @@ from dataclasses import replace
 import numpy as np
 import pytest
 
-from benchmarks.bench_retime import travel_segment
+from benchmarks.micro.retime import travel_segment
 from planner.errors import RetimingError, SegmentRetimingError, SettingsError
 from planner.retime import (
     RetimeSettings,

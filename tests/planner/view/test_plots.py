@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 from PIL import Image
 
-from benchmarks.bench_retime import plan_from_strokes, robot_for
+from benchmarks.micro.retime import plan_from_strokes, robot_for
 from planner.retime import retime
 from planner.types import SegmentTiming, Trajectory
 from planner.view.plots import (

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from benchmarks.bench_retime import plan_from_strokes, robot_for
+from benchmarks.micro.retime import plan_from_strokes, robot_for
 from planner.retime import retime
 from planner.view.preview import canvas_tips
 from robot.cell import default_cell

@@ -15,7 +15,7 @@ from typing import Any
 
 import numpy as np
 
-from benchmarks.baselines import BASELINES
+from benchmarks.suite.baselines import BASELINES
 from planner.io.jsonfile import plain
 
 __all__ = ["machine", "markdown", "source_commit", "plot_cycle_times", "plot_scaling", "write_json"]
@@ -44,7 +44,7 @@ def machine() -> dict[str, Any]:
 def source_commit() -> str | None:
     """The git commit of the code measured, with ``+dirty`` when the library's packages
     (planner, robot, strokes) differ from it; None outside a git checkout."""
-    root = Path(__file__).resolve().parent.parent
+    root = Path(__file__).resolve().parents[2]
     try:
         head = subprocess.run(
             ["git", "rev-parse", "--short", "HEAD"], cwd=root, capture_output=True, text=True,

@@ -1,4 +1,4 @@
-r"""``python -m benchmarks.fidelity``: how much the painting looks like the picture.
+r"""``python -m benchmarks.studies.fidelity``: how much the painting looks like the picture.
 
 For every tone case the painting rendered from the strokes (:func:`strokes.render`, the
 brush's round footprint at each stroke's width) and, for the cases small enough to plan in
@@ -44,8 +44,8 @@ from skimage import data as skdata
 from skimage import transform
 
 import strokes
-from benchmarks.fidelity_report import markdown
-from benchmarks.likeness import (
+from benchmarks.studies.fidelity_report import markdown
+from benchmarks.studies.likeness import (
     CANVAS,
     MARGIN,
     PX_PER_M,
@@ -55,7 +55,7 @@ from benchmarks.likeness import (
     rendered,
     tone_scores,
 )
-from benchmarks.painting import (
+from benchmarks.studies.painting import (
     BUDGET_CASES,
     PAINT_CASES,
     budget_curve,
@@ -72,7 +72,7 @@ from strokes.types import Drawing, Stroke
 
 __all__ = ["tone_scores", "main", "CASES"]
 
-RESULTS = Path(__file__).resolve().parent / "results"
+RESULTS = Path(__file__).resolve().parents[1] / "results"
 FArray = NDArray[np.float64]
 
 
@@ -120,7 +120,7 @@ def _ramp(folder: Path) -> Path:
     return path
 
 
-#: the grey and line cases (the paint cases are :data:`benchmarks.painting.PAINT_CASES`)
+#: the grey and line cases (the paint cases are :data:`benchmarks.studies.painting.PAINT_CASES`)
 CASES = (
     Case("camera hatch", _sample("camera"), "hatch", {}, planned=True),
     Case("horse hatch", _sample("horse"), "hatch", {}, planned=True),
@@ -495,7 +495,7 @@ def _line(r: dict[str, Any]) -> str:
 
 
 def main(argv: list[str] | None = None) -> int:
-    parser = argparse.ArgumentParser(prog="python -m benchmarks.fidelity")
+    parser = argparse.ArgumentParser(prog="python -m benchmarks.studies.fidelity")
     parser.add_argument("--out", default=str(RESULTS), help="results folder")
     parser.add_argument("--case", action="append", help="only these cases")
     parser.add_argument("--no-timing", action="store_true", help="skip the 1024 px timing")

@@ -1,7 +1,9 @@
-"""``python -m benchmarks.motion [--case NAME ...] [--cache DIR]``: motion quality of the timing.
+"""``python -m benchmarks.studies.motion [--case NAME ...] [--cache DIR]``: motion quality
+of the timing.
 
 Per case, the same joint plan is retimed three times, side by side in one run: rest to
-rest per segment (:func:`benchmarks.timing_baselines.rest_to_rest`, the oldest timing), ``before``
+rest per segment (:func:`benchmarks.studies.timing_baselines.rest_to_rest`, the oldest
+timing), ``before``
 (the continuous timing as the previous round left it, :func:`before_settings`) and
 continuous (the default). For each it prints
 
@@ -53,8 +55,8 @@ from typing import Any
 
 import numpy as np
 
-from benchmarks.cases import _bundled, _picture_case, _skimage
-from benchmarks.timing_baselines import rest_to_rest
+from benchmarks.studies.timing_baselines import rest_to_rest
+from benchmarks.suite.cases import _bundled, _picture_case, _skimage
 from planner.check import ValidationSettings, validate_plan
 from planner.errors import RetimingError
 from planner.path.plan import plan_drawing
@@ -426,7 +428,7 @@ def _print_cost(
     case: MotionCase, plan: JointPlan, robot: RobotModel, new: RetimeSettings, repeats: int
 ) -> None:
     """The ``--cost`` lines of a case: both solvers' ``retime()`` wall side by side and the
-    cost model of each (continuous timing only; rest to rest: benchmarks/bench_retime.py)."""
+    cost model of each (continuous timing only; rest to rest: benchmarks/micro/retime.py)."""
     before, serial = before_settings(new), replace(new, workers=1)
     toppra = replace(new, solver="seidel")  # the previous solver, same problems
     compiled = replace(new, solver="compiled")  # at any size ("auto" may pick toppra)
@@ -521,7 +523,9 @@ def run(
 
 
 def main(argv: list[str] | None = None) -> int:
-    parser = argparse.ArgumentParser(prog="python -m benchmarks.motion", description=__doc__)
+    parser = argparse.ArgumentParser(
+        prog="python -m benchmarks.studies.motion", description=__doc__
+    )
     parser.add_argument("--case", action="append", default=[], help="only these cases")
     parser.add_argument("--cache", type=Path, default=None, help="folder of pickled plans")
     parser.add_argument("--repeats", type=int, default=1, help="retiming runs (median wall)")

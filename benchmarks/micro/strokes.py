@@ -1,6 +1,6 @@
 """Benchmark of :mod:`strokes`: picture-to-strokes time per mode and stroke ordering.
 
-Run with ``python -m benchmarks.bench_strokes [--runs N] [--quick]``. Prints medians of
+Run with ``python -m benchmarks.micro.strokes [--runs N] [--quick]``. Prints medians of
 several runs. Targets (issue 3): a 1024 x 1024 photo to strokes in < 1 s for outline and
 hatch, < 5 s for paint; ordering 5,000 strokes in < 2 s with pen-up travel no longer
 than vpype's ``linesort --two-opt`` (compared when vpype is installed, an optional extra).

@@ -22,7 +22,8 @@ from concurrent.futures import ProcessPoolExecutor
 from pathlib import Path
 from typing import Any, TypeVar
 
-from benchmarks.baselines import (
+from benchmarks.studies.timing_baselines import constant_speed
+from benchmarks.suite.baselines import (
     BaselineRun,
     has_pink,
     run_closed_form,
@@ -30,9 +31,8 @@ from benchmarks.baselines import (
     run_dls,
     run_pink,
 )
-from benchmarks.cases import Case, case_by_name
-from benchmarks.metrics import painting_similarity, quality_metrics
-from benchmarks.timing_baselines import constant_speed
+from benchmarks.suite.cases import Case, case_by_name
+from benchmarks.suite.metrics import painting_similarity, quality_metrics
 from planner.check import ValidationReport, ValidationSettings, validate_plan
 from planner.path.plan import plan_drawing
 from planner.retime import RetimeSettings, retime

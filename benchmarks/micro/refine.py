@@ -1,4 +1,4 @@
-"""QP-only against QP + NLP refinement, side by side: ``python -m benchmarks.bench_refine``.
+"""QP-only against QP + NLP refinement, side by side: ``python -m benchmarks.micro.refine``.
 
 Drawings (default cell): the bundled ``planner/data/demo.png`` (``strokes.load`` +
 ``strokes.order``), a hatch of scikit-image's camera picture, seeded random smooth curves,

@@ -1,11 +1,11 @@
 """The fidelity benchmark's page, ``results/fidelity.md``: its tables from the results
-:func:`benchmarks.fidelity.main` gathers."""
+:func:`benchmarks.studies.fidelity.main` gathers."""
 
 from __future__ import annotations
 
 from typing import Any
 
-from benchmarks.painting import paint_markdown
+from benchmarks.studies.painting import paint_markdown
 
 
 def _more_lines(
@@ -89,7 +89,7 @@ def markdown(
     lines = [
         "# Fidelity: the painting vs the input",
         "",
-        "`python -m benchmarks.fidelity`; 0.5 mm pixels, both images seen at the viewing "
+        "`python -m benchmarks.studies.fidelity`; 0.5 mm pixels, both images seen at the viewing "
         "scale (a 2 mm Gaussian blur in linear light, `strokes.canvas.viewed`: the canvas "
         "model), then grey SSIM, mean CIEDE2000, and edge F1 (Canny edges of the two viewed "
         "greys, matched within 1 mm). *strokes*: painting rendered from the strokes "

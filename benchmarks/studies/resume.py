@@ -1,4 +1,5 @@
-"""Resume after a stop (issue 27): ``python -m benchmarks.resume [--cache DIR] [--case NAME]``.
+"""Resume after a stop (issue 27):
+``python -m benchmarks.studies.resume [--cache DIR] [--case NAME]``.
 
 For each case (``demo``: the bundled picture; ``paint_2000``: the 384 px astronaut in paint
 mode, 4 colours, 3 mm, about 2,000 strokes) the plan is made by the pipeline (cached in
@@ -50,7 +51,7 @@ CASES = (
 
 
 def _picture(name: str, folder: Path) -> Path:
-    from benchmarks.cases import _skimage
+    from benchmarks.suite.cases import _skimage
 
     base, side = name.rsplit("_", 1)
     path = folder / f"{name}.png"

@@ -1,6 +1,6 @@
-"""Touch-up from a photo (issue 27): ``python -m benchmarks.touchup [--cache DIR]``.
+"""Touch-up from a photo (issue 27): ``python -m benchmarks.studies.touchup [--cache DIR]``.
 
-A synthetic photo of the 2,000-stroke astronaut painting (``benchmarks.resume``'s
+A synthetic photo of the 2,000-stroke astronaut painting (``benchmarks.studies.resume``'s
 ``paint_2000`` plan, cached in ``--cache``) with a known set of strokes removed and a
 known set smudged (shifted 1.5 mm and painted at 60 % of their width), rendered at
 0.25 mm and photographed (:func:`synthetic_photo`): on a dark, uneven table, in perspective
@@ -194,7 +194,7 @@ def run_case(cache: Path, seed: int = RNG_SEED) -> dict[str, Any]:
     from skimage.color import deltaE_ciede2000
 
     import strokes
-    from benchmarks.resume import CASES, plan_case
+    from benchmarks.studies.resume import CASES, plan_case
     from planner.check import check_folder
     from planner.io.export import read_plan_folder
     from planner.io.plan import drawing_from_plan

@@ -1,10 +1,10 @@
-"""Plan- and check-stage time of one drawing: ``python -m benchmarks.stages [options]``.
+"""Plan- and check-stage time of one drawing: ``python -m benchmarks.micro.stages [options]``.
 
 Plans a drawing (``plan_drawing``'s stages: seeding, tracking, transitions, blending of air
 moves) and, with ``--check``, retimes it and runs the independent validator, printing wall
 and CPU time per stage and the collision work behind them (QP steps, exact distance queries
 of the dampers, rows and pairs the move checks queried). The drawing comes from a case of
-:mod:`benchmarks.motion` (``--case``) or from a pickled joint plan (``--drawing-of PKL``,
+:mod:`benchmarks.studies.motion` (``--case``) or from a pickled joint plan (``--drawing-of PKL``,
 e.g. ``/tmp/shared_cache/paint_2000.pkl``, whose drawing is planned again); ``--first N``
 keeps its first N strokes (a medium case). ``--workers N`` sets ``PlanSettings.workers``
 (0: one per core; 1: serial); the CPU time counts the forked processes too, and the stage
@@ -41,7 +41,7 @@ def _drawing(args: argparse.Namespace) -> Drawing:
         with Path(args.drawing_of).open("rb") as f:
             drawing: Drawing = pickle.load(f).drawing
     else:
-        from benchmarks.motion import CASES
+        from benchmarks.studies.motion import CASES
 
         case = next((c for c in CASES if c.name == args.case), None)
         if case is None:
@@ -74,7 +74,7 @@ def _timed(fn: Callable[[], T], profile: cProfile.Profile | None) -> tuple[T, fl
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--case", default="line_art", help="a benchmarks.motion case")
+    parser.add_argument("--case", default="line_art", help="a benchmarks.studies.motion case")
     parser.add_argument("--drawing-of", help="a pickled JointPlan whose drawing is planned")
     parser.add_argument("--first", type=int, help="keep the first N strokes")
     parser.add_argument("--check", action="store_true", help="also retime and validate")

@@ -1,11 +1,12 @@
-"""Speed and quality of the retiming stage: ``python -m benchmarks.bench_retime``.
+"""Speed and quality of the retiming stage: ``python -m benchmarks.micro.retime``.
 
 * cost vs gridpoints: one segment retimed with 100, 1000, 10000 gridpoints, and the fitted
   exponent of ``time ~ N^p`` (linear is ``p ~ 1``);
 * a synthetic 300-stroke drawing (about 1200 segments) retimed end to end [s];
 * its cycle time against the constant-joint-speed baseline on the same paths (ratio), both
   the trapezoid-free one (speed jumps at segment ends: infeasible, so faster than possible on
-  short moves) and the feasible trapezoid (:func:`benchmarks.timing_baselines.constant_speed`).
+  short moves) and the feasible trapezoid
+  (:func:`benchmarks.studies.timing_baselines.constant_speed`).
 
 Prints medians of ``--repeats`` runs as JSON. The plan builders here (straight IK strokes
 on the default cell) are also what the planner tests use.
@@ -25,7 +26,7 @@ from functools import partial
 
 import numpy as np
 
-from benchmarks.timing_baselines import constant_speed
+from benchmarks.studies.timing_baselines import constant_speed
 from planner.retime import GridPolicy, RetimeSettings, gridpoints, joint_path, retime
 from planner.types import JointPlan, PathSegment
 from robot.cell import Cell, default_cell

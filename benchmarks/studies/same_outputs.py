@@ -1,5 +1,5 @@
-"""``python -m benchmarks.same_outputs --base DIR``: plan the benchmark cases with two checkouts
-and compare every file they write, byte for byte.
+"""``python -m benchmarks.studies.same_outputs --base DIR``: plan the benchmark cases with
+two checkouts and compare every file they write, byte for byte.
 
 For a change that must not move any output (a refactoring): each case is planned by
 ``paintplan plan`` of this checkout and of ``--base`` (each with its own ``.venv`` when it
@@ -9,7 +9,7 @@ modules, egm.mod, the previews): equal bytes, plan.json apart from its ``plannin
 line (the one wall-clock field it holds). The cases: the bundled demo, its SVG, 120
 generated hatch lines, the paint mode on the astronaut at 128 px, the demo on the easel
 cell, and the 1,906-stroke painting (the astronaut at 384 px, 4 colours, 3 mm;
-``benchmarks.motion``'s ``paint_2000``).
+``benchmarks.studies.motion``'s ``paint_2000``).
 
 Exit status 0 when every compared file is equal, 1 otherwise.
 """
@@ -25,7 +25,7 @@ import tempfile
 import time
 from pathlib import Path
 
-ROOT = Path(__file__).resolve().parent.parent
+ROOT = Path(__file__).resolve().parents[2]
 
 #: Case name -> ``paintplan plan`` arguments (``{in}``: the inputs folder).
 CASES = {
@@ -45,7 +45,7 @@ def write_inputs(folder: Path) -> None:
     from skimage import data
 
     import strokes
-    from benchmarks.cases import hatch_drawing
+    from benchmarks.suite.cases import hatch_drawing
     from planner.pipeline import demo_input
 
     for name in ("demo.png", "demo.svg"):
@@ -93,7 +93,9 @@ def compare(a: Path, b: Path) -> dict[str, bool]:
 
 
 def main(argv: list[str] | None = None) -> int:
-    parser = argparse.ArgumentParser(prog="python -m benchmarks.same_outputs", description=__doc__)
+    parser = argparse.ArgumentParser(
+        prog="python -m benchmarks.studies.same_outputs", description=__doc__
+    )
     parser.add_argument("--base", type=Path, required=True, help="the checkout to compare with")
     parser.add_argument("--tree", type=Path, default=ROOT, help="this checkout (default)")
     parser.add_argument("--case", action="append", choices=sorted(CASES), default=[])

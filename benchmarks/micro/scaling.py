@@ -1,4 +1,4 @@
-"""How planning time (plan + retime) grows: ``python -m benchmarks.scaling [--quick]``.
+"""How planning time (plan + retime) grows: ``python -m benchmarks.micro.scaling [--quick]``.
 
 Two series of generated hatch drawings on the table cell without paint pots (no dips, so
 only tracking, transitions and retiming are measured), waypoint spacing fixed at the default

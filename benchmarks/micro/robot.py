@@ -1,4 +1,4 @@
-"""Speed of the robot model's hot calls: ``python -m benchmarks.bench_robot``.
+"""Speed of the robot model's hot calls: ``python -m benchmarks.micro.robot``.
 
 Targets (issue 2): FK + Jacobian < 10 us, closed-form IK (all branches) < 50 us, one full
 collision distance query (all pairs) < 200 us per call from Python. Prints medians of 7 runs.

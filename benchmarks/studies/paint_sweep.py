@@ -1,4 +1,4 @@
-"""``python -m benchmarks.paint_sweep [--quick] [--case NAME ...] [--cache DIR]``: every
+"""``python -m benchmarks.studies.paint_sweep [--quick] [--case NAME ...] [--cache DIR]``: every
 retimed piece of paint-mode plans against the time its limits imply.
 
 Paint mode makes the most and the shortest pieces (thousands of strokes of a few
@@ -51,7 +51,7 @@ from planner.types import JointPlan
 from robot.cell import default_cell
 from robot.model import RobotModel
 
-RESULTS = Path(__file__).parent / "results"
+RESULTS = Path(__file__).resolve().parents[1] / "results"
 #: An interior gridpoint slower than this fraction of a neighbour is a stall.
 STALL = 0.05
 WIDTHS = (0.002, 0.003, 0.006)
@@ -181,7 +181,8 @@ def markdown(rows: dict[str, dict[str, Any]]) -> str:
     lines = [
         "# Paint sweep: retimed pieces against their reference time",
         "",
-        "`python -m benchmarks.paint_sweep` (the module docstring says what each column is). "
+        "`python -m benchmarks.studies.paint_sweep` (the module docstring says what each "
+        "column is). "
         f"A piece beyond {REFERENCE_FACTOR:g} x its reference + {REFERENCE_SLACK:g} s is a "
         "defect the retiming refuses.",
         "",

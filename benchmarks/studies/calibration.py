@@ -1,4 +1,4 @@
-"""``python -m benchmarks.calibration [--quick]``: the calibration's figures, from data made
+"""``python -m benchmarks.studies.calibration [--quick]``: the calibration's figures, from data made
 with known answers.
 
 * canvas pose: points touched on a known pose with 0.05 mm of noise (pendant readings and

@@ -1,4 +1,4 @@
-"""One differential-IK step, side by side: ``python -m benchmarks.bench_qp [--calls N]``.
+"""One differential-IK step, side by side: ``python -m benchmarks.micro.qp [--calls N]``.
 
 Samples are realistic painting configurations: the paint waypoints of the ``clamp`` case
 (strokes running past a clamp standing over the canvas edge), keeping those where the
@@ -32,9 +32,9 @@ from typing import Any
 
 import numpy as np
 
-from benchmarks.baselines import PinkIK, dls_ik, has_pink, tool_axes
-from benchmarks.cases import _grid_drawing, clamp_cell
-from benchmarks.report import machine
+from benchmarks.suite.baselines import PinkIK, dls_ik, has_pink, tool_axes
+from benchmarks.suite.cases import _grid_drawing, clamp_cell
+from benchmarks.suite.report import machine
 from benchmarks.timing import per_call_us
 from planner.ik.configuration import Configuration
 from planner.ik.limits import JointPositionLimit, JointVelocityLimit

@@ -2,10 +2,10 @@
 
 For every photo (scikit-image's astronaut, coffee cup, cat and rocket launch at night; a
 portrait: the astronaut's face cropped to about 160 mm on the canvas, and matplotlib's
-photograph of Grace Hopper), as the canvas model sees them (:mod:`benchmarks.likeness`):
+photograph of Grace Hopper), as the canvas model sees them (:mod:`benchmarks.studies.likeness`):
 
 - the paint mode (:mod:`strokes.modes.paint`);
-- the paint mode up to issue 24 (:mod:`benchmarks.poster_paint`), which aimed at the
+- the paint mode up to issue 24 (:mod:`benchmarks.studies.poster_paint`), which aimed at the
   picture posterised to the pots;
 - the reference: the picture posterised to the pots plus the paper in CIELAB;
 - the peer: that posterised picture with each pot's region hatched by ``hatched``.
@@ -30,8 +30,16 @@ from numpy.typing import NDArray
 from PIL import Image
 
 import strokes
-from benchmarks import poster_paint
-from benchmarks.likeness import CANVAS, MARGIN, PX_PER_M, area, edge_f1, rendered, tone_scores
+from benchmarks.studies import poster_paint
+from benchmarks.studies.likeness import (
+    CANVAS,
+    MARGIN,
+    PX_PER_M,
+    area,
+    edge_f1,
+    rendered,
+    tone_scores,
+)
 from strokes.geometry import GeometryOptions, postprocess
 from strokes.modes.base import ModeParams
 from strokes.palette import DEFAULT_POTS, posterized_rgb
@@ -130,7 +138,7 @@ def plan_figures(drawing: Drawing) -> tuple[dict[str, Any], FArray]:
     """Plan ``drawing`` as ``paintplan plan`` does on the default cell (ordering, IK
     tracking, TOPP-RA retiming, validation; no files): its cycle time and figures, and the
     painting of the timed trajectory at 0.5 mm pixels."""
-    from benchmarks.likeness import SUPERSAMPLE
+    from benchmarks.studies.likeness import SUPERSAMPLE
     from planner.check import validate_plan
     from planner.job import PlanJob, StrokeOptions
     from planner.path.plan import plan_drawing
@@ -295,7 +303,7 @@ def plot_budget(curve: list[dict[str, Any]], path: Path) -> None:
         ax.set_title(title)
         ax.grid(True, alpha=0.3)
     axes[0].legend(fontsize=7)
-    fig.suptitle("Quality per stroke budget (python -m benchmarks.fidelity --budget)")
+    fig.suptitle("Quality per stroke budget (python -m benchmarks.studies.fidelity --budget)")
     fig.tight_layout()
     fig.savefig(path, dpi=110)
     plt.close(fig)
@@ -329,7 +337,7 @@ def paint_markdown(paint: list[dict[str, Any]], curve: list[dict[str, Any]]) -> 
         "## Paint mode (issue 24)",
         "",
         "SSIM / dE / edge F1 of each painting from its strokes; *today*: the paint mode before "
-        "issue 24 (`benchmarks/poster_paint.py`); *posterised*: the reference, the picture "
+        "issue 24 (`benchmarks/studies/poster_paint.py`); *posterised*: the reference, the picture "
         "posterised to the pots; *posterised+hatched*: that with each pot's region hatched "
         "by `hatched` (2 mm line and pitch). Ratios are new / posterised (goal SSIM >= 1.05, "
         "dE <= 0.80). *cycle*: the plan's duration on the default cell "

@@ -1,7 +1,7 @@
-"""Export speed: ``python -m benchmarks.bench_export [--cache DIR] [--repeats N]``.
+"""Export speed: ``python -m benchmarks.micro.export [--cache DIR] [--repeats N]``.
 
 Times every file :func:`planner.pipeline` writes into a plan folder, one writer at a time, on
-a big timed plan: the cached 2,053-stroke paint plan (``benchmarks.motion``'s
+a big timed plan: the cached 2,053-stroke paint plan (``benchmarks.studies.motion``'s
 ``paint_2000``, about 300k samples, 20 minutes of cycle) retimed once and pickled into
 ``--cache`` (``/tmp/export_cache``; the joint plan itself comes from ``--plans``,
 ``/tmp/shared_cache``, or is planned anew: ~9 min). Then the whole
@@ -44,7 +44,7 @@ def timed_plan(cache: Path, plans: Path) -> tuple[JointPlan, Trajectory]:
         with path.open("rb") as f:
             d = pickle.load(f)
         return d["plan"], d["trajectory"]
-    from benchmarks.motion import CASES, joint_plan
+    from benchmarks.studies.motion import CASES, joint_plan
     from planner.retime import RetimeSettings, retime
     from robot.model import RobotModel
 
@@ -166,7 +166,7 @@ def _timed(name: str, args: argparse.Namespace, plan: JointPlan, tr: Trajectory)
         if args.warm:
             runs.append(_run_once(plan, tr, name))
             continue
-        cmd = [sys.executable, "-m", "benchmarks.bench_export", "--one", name,
+        cmd = [sys.executable, "-m", "benchmarks.micro.export", "--one", name,
                "--cache", str(args.cache), "--plans", str(args.plans)]  # fmt: skip
         out = subprocess.run(cmd, check=True, capture_output=True, text=True).stdout
         runs.append(json.loads(out.strip().splitlines()[-1]))
@@ -184,7 +184,7 @@ def _line(name: str, r: dict[str, Any]) -> str:
 
 
 def main(argv: list[str] | None = None) -> int:
-    ap = argparse.ArgumentParser(prog="python -m benchmarks.bench_export", description=__doc__)
+    ap = argparse.ArgumentParser(prog="python -m benchmarks.micro.export", description=__doc__)
     ap.add_argument("--cache", type=Path, default=Path("/tmp/export_cache"))
     ap.add_argument("--plans", type=Path, default=Path("/tmp/shared_cache"))
     ap.add_argument("--repeats", type=int, default=3)

@@ -1,6 +1,7 @@
 """Completeness reference: is every part the planner skipped truly unpaintable?
 
-``python -m benchmarks.completeness [--case boundary --case clamp ...]`` plans each case and,
+``python -m benchmarks.studies.completeness [--case boundary --case clamp ...]`` plans each
+case and,
 over every skipped part, runs an exhaustive ladder-graph search under the planner's own
 rules (:class:`robot.reach.Margins`: joint margin, wrist margin, clearance plus the dampers'
 buffer; continuity ``max |dq| <= planner.path.seed.MAX_JUMP`` between rungs):
@@ -216,7 +217,7 @@ def reference_for_plan(
 
 def run(case_names: Sequence[str]) -> list[dict[str, Any]]:
     """Plan each case and compare its skipped length with the truly unpaintable length."""
-    from benchmarks.cases import case_by_name
+    from benchmarks.suite.cases import case_by_name
     from planner.path.plan import plan_drawing
 
     rows = []
@@ -247,7 +248,7 @@ def run(case_names: Sequence[str]) -> list[dict[str, Any]]:
 
 
 def main(argv: list[str] | None = None) -> int:
-    parser = argparse.ArgumentParser(prog="python -m benchmarks.completeness")
+    parser = argparse.ArgumentParser(prog="python -m benchmarks.studies.completeness")
     parser.add_argument("--case", action="append", help="case name (repeatable)")
     parser.add_argument("--json", type=Path, help="also write the rows here")
     args = parser.parse_args(argv)

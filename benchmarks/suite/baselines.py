@@ -4,7 +4,8 @@ go through the same validator as paintplan's.
 1. ``dls``: per-waypoint numerical IK (damped least squares, iterated from the previous
    solution; joint limits by clipping only; no collision model) on paintplan's Cartesian
    waypoints, timed at a constant joint speed per segment without ramps
-   (:func:`benchmarks.timing_baselines.constant_speed`, ``ramps=False``): what a first attempt does.
+   (:func:`benchmarks.studies.timing_baselines.constant_speed`, ``ramps=False``): what a
+   first attempt does.
 2. ``cvxpy``: paintplan's own planner with the QP re-formulated and solved by cvxpy at every
    step (``PlanSettings(qp_backend="cvxpy")``), retimed like paintplan.
 3. ``closed_form``: the closed-form IK per waypoint with branch continuity (the solution
@@ -30,7 +31,7 @@ from typing import TypeVar
 
 import numpy as np
 
-from benchmarks.timing_baselines import constant_speed
+from benchmarks.studies.timing_baselines import constant_speed
 from planner.ik.configuration import Configuration
 from planner.path.plan import plan_drawing
 from planner.path.seed import tool_pose

@@ -1,0 +1,1 @@
+"""Micro-benchmarks: the speed of one stage or call, side by side with its peers."""
