@@ -121,7 +121,9 @@ def add_parser(subparsers: argparse._SubParsersAction) -> None:  # type: ignore[
     )
     p.add_argument("--no-fit", action="store_true", help="keep an SVG's physical size")
     p.add_argument("--no-order", action="store_true", help="keep the mode's stroke order")
-    p.add_argument("--seed", type=int, default=0, help=f"random seed (paint mode), {B.SEED}")
+    p.add_argument(
+        "--seed", type=int, default=0, help=f"random seed of --suggest-pots' pixel sample, {B.SEED}"
+    )
     p.add_argument("--preview", default=None, metavar="PNG", help="also write a rendering")
     p.set_defaults(func=run)
 
@@ -192,7 +194,8 @@ def run(args: argparse.Namespace) -> int:
     """Run ``paintplan strokes``; returns the exit code (0, or 2 on a user mistake)."""
     try:
         if args.suggest_pots is not None:
-            return _suggest(args.input, B.integer("--suggest-pots", args.suggest_pots, B.COLORS))
+            k = B.integer("--suggest-pots", args.suggest_pots, B.COLORS)
+            return _suggest(args.input, k, B.integer("--seed", args.seed, B.SEED))
         if not args.output:
             return _error("the following arguments are required: -o/--output")
         t0 = time.perf_counter()
@@ -262,12 +265,12 @@ def run(args: argparse.Namespace) -> int:
     return 0
 
 
-def _suggest(path: str, k: int) -> int:
+def _suggest(path: str, k: int, seed: int = 0) -> int:
     """Print ``k`` suggested pots as cell TOML, at the default cell's pot places."""
     from robot.cell import default_cell
 
     picture = read_picture(path)
-    colours = suggest_pots(np.asarray(picture.rgb), k)
+    colours = suggest_pots(np.asarray(picture.rgb), k, seed)
     bases = [p.base for p in default_cell().pots if p.color != "rinse"]
     lines = [
         f"# {len(colours)} pot colours for {path} (the pots that mix it best with the white "
