@@ -122,7 +122,10 @@ def add_parser(subparsers: argparse._SubParsersAction) -> None:  # type: ignore[
     p.add_argument("--no-fit", action="store_true", help="keep an SVG's physical size")
     p.add_argument("--no-order", action="store_true", help="keep the mode's stroke order")
     p.add_argument(
-        "--seed", type=int, default=0, help=f"random seed of --suggest-pots' pixel sample, {B.SEED}"
+        "--seed",
+        type=int,
+        default=0,
+        help=f"random seed of the pixel sample pots are suggested from, {B.SEED}",
     )
     p.add_argument("--preview", default=None, metavar="PNG", help="also write a rendering")
     p.set_defaults(func=run)
