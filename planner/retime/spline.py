@@ -12,7 +12,7 @@ from __future__ import annotations
 
 import functools
 from dataclasses import dataclass
-from typing import Any, Literal
+from typing import Any
 
 import numpy as np
 
@@ -28,6 +28,7 @@ __all__ = [
     "interval",
     "joint_path",
     "knot_derivatives",
+    "locate",
     "not_a_knot_slopes",
 ]
 
@@ -150,6 +151,14 @@ def joint_path(q: np.ndarray) -> tuple[Spline | None, np.ndarray, np.ndarray]:
     return Spline(knots, qk), knots, group
 
 
+def _as_is(v: Any) -> Any:
+    return v
+
+
+def _column(v: Any) -> np.ndarray:
+    return np.asarray(v)[..., None]
+
+
 def not_a_knot_slopes(x: np.ndarray, y: np.ndarray, start: np.ndarray | None = None) -> np.ndarray:
     """Knot slopes ``s_i = q'(x_i)`` (n, d) of the C2 cubics through ``(x_i, y_i)`` with
     not-a-knot ends, the splines ``scipy.interpolate.CubicSpline`` builds by default.
@@ -205,9 +214,8 @@ def not_a_knot_slopes(x: np.ndarray, y: np.ndarray, start: np.ndarray | None = N
     lower[im] = h[i]
     b[i] = 3.0 * (h[i, None] * m[im] + h[im, None] * m[i])
 
-    def col(v: np.ndarray) -> np.ndarray:
-        return np.asarray(v)[..., None]
-
+    # (several splines: the end rows' factors as columns; one: the scalars as they are)
+    col = _as_is if start is None else _column
     d = x[s0 + 2] - x[s0]
     h0, h1 = h[s0], h[s0 + 1]
     diag[s0], upper[s0] = h1, d
@@ -335,14 +343,27 @@ def locate(
     v: np.ndarray, off: np.ndarray, pid: np.ndarray, x: np.ndarray, strict: bool
 ) -> np.ndarray:
     """:func:`interval` of every ``x[k]`` among the values ``v[off[p] : off[p + 1]]`` of
-    ``p = pid[k]``, by ``np.searchsorted`` per ``p`` (the numpy side of the kernels)."""
-    out = np.empty(len(x), dtype=np.int64)
-    side: Literal["left", "right"] = "left" if strict else "right"
-    for p in np.unique(pid).tolist():
-        at = np.flatnonzero(pid == p)
-        lo, hi = int(off[p]), int(off[p + 1])
-        out[at] = np.clip(np.searchsorted(v[lo:hi], x[at], side=side) - 1, 0, hi - lo - 2)
-    return out
+    ``p = pid[k]`` (the numpy side of the kernels): ``np.searchsorted`` per ``p`` (right,
+    or left if ``strict``) minus one, clamped, as a bisection over all points at once (a
+    search per ``p`` costs a pass over all points for each one)."""
+    pid = np.asarray(pid, dtype=np.int64)
+    x = np.asarray(x, dtype=float)
+    lo = off[pid]
+    m = off[pid + 1] - lo
+    a = np.zeros(len(x), dtype=np.int64)
+    b = m.copy()
+    top = np.maximum(m - 1, 0)
+    while True:
+        act = a < b
+        if not act.any():
+            break
+        h = (a + b) // 2
+        vh = v[lo + np.minimum(h, top)]
+        # (searchsorted's order: a NaN ``x`` sorts after every value)
+        go = ~(vh >= x) if strict else ~(x < vh)
+        a = np.where(act & go, h + 1, a)
+        b = np.where(act & ~go, h, b)
+    return np.clip(a - 1, 0, m - 2)
 
 
 def evaluate_ppoly(table: SplineTable, pid: np.ndarray, s: np.ndarray) -> np.ndarray:

@@ -17,6 +17,7 @@ from planner.retime.spline import (
     evaluate_ppoly,
     joint_path,
     knot_derivatives,
+    locate,
     not_a_knot_slopes,
 )
 
@@ -95,3 +96,20 @@ def test_table_evaluations_equal_the_splines() -> None:
         kn = paths[k].knots
         assert right[i] == min(np.searchsorted(kn, s[i], side="right") - 1, len(kn) - 2)
         assert left[i] == max(min(np.searchsorted(kn, s[i], side="left") - 1, len(kn) - 2), 0)
+
+
+def test_locate_is_searchsorted_per_spline() -> None:
+    rng = np.random.default_rng(5)
+    sizes = rng.integers(2, 40, 25)
+    v = np.concatenate([np.sort(np.round(rng.uniform(0.0, 5.0, n), 1)) for n in sizes])  # ties
+    off = np.concatenate(([0], np.cumsum(sizes)))
+    pid = rng.integers(0, len(sizes), 2000)
+    x = np.round(rng.uniform(-1.0, 6.0, len(pid)), 1)  # on knots, and beyond both ends
+    x[:3] = [np.nan, np.inf, -np.inf]
+    for strict, side in ((False, "right"), (True, "left")):
+        ref = [
+            np.clip(np.searchsorted(v[off[p] : off[p + 1]], x[k], side=side) - 1, 0, sizes[p] - 2)
+            for k, p in enumerate(pid)
+        ]
+        np.testing.assert_array_equal(locate(v, off, pid, x, strict), ref)
+    assert len(locate(v, off, pid[:0], x[:0], False)) == 0
