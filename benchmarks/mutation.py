@@ -281,7 +281,8 @@ def run_pytest(
     tree: Path, tests: Sequence[str], extra: Sequence[str] = (), timeout: float = TIMEOUT
 ) -> tuple[int, str, list[str]]:
     """pytest on ``tests`` in ``tree``; returns (exit code, output tail, failing node ids)."""
-    cmd = [sys.executable, "-m", "pytest", "-x", "-q", "-rfE", "-p", "no:cacheprovider"]
+    # one process (-n 0): a selection of a few tests, and its failing node ids read back
+    cmd = [sys.executable, "-m", "pytest", "-n", "0", "-x", "-q", "-rfE", "-p", "no:cacheprovider"]
     cmd += ["-W", "ignore::DeprecationWarning", *extra, *tests]
     try:
         proc = subprocess.run(
