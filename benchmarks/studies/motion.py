@@ -346,8 +346,8 @@ def cost_model(plan: JointPlan, robot: RobotModel, settings: RetimeSettings) -> 
     jobs on a shared machine do not count) against its final gridpoints; also the TOPP-RA
     solves (refinement re-solves included) and the gridpoints they solved over."""
     from planner.retime import build_problem, refine, solver_for
+    from planner.retime.settings import kernels_compiled
     from planner.retime.solvers import solver
-    from planner.retime.timing import kernels_compiled
 
     t0 = time.process_time()
     pieces = plan_pieces(plan, robot, settings)

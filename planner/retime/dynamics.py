@@ -234,24 +234,8 @@ def _tcp_point(W, o, tcp, p):
         p[r] = o[r] + W[r, 0] * tcp[0] + W[r, 1] * tcp[1] + W[r, 2] * tcp[2]
 
 
-def _point_dynamics(q, qs, qss, chain, out, work):
-    """:func:`path_dynamics` of one point (or of the last axis of arrays): writes
-    ``out = (p, ps, pss, a, b, c)`` ((3,), (3,), (3,), (6,), (6,), (6,)); ``chain`` is
-    ``(jR, jp, mass, lever, inertia, -gravity, tcp)``, ``work`` the scratch arrays
-    ``(R, V, A, F, W, W2, o, zero6, zero3)`` (the zeros: exact, qd = 0 and no gravity)."""
-    p, ps, pss, a, b, c = out
-    jR, jp, mass, lever, inertia, ag, tcp = chain
-    R, V, A, F, W, W2, o, zero, z3 = work
-    _chain(q, jR, R)
-    _rnea(R, jp, zero, zero, ag, mass, lever, inertia, c, V, A, F)
-    _rnea(R, jp, zero, qs, z3, mass, lever, inertia, a, V, A, F)
-    _rnea(R, jp, qs, qss, z3, mass, lever, inertia, b, V, A, F)
-    _flange(R, jp, W, W2, o)
-    _tcp_motion(V, A, W, o, tcp, p, ps, pss)
-
-
 _KERNELS = (_chain, _flange, _rnea)
-_INLINE = (_cross, _inertia_times, _rnea_backward, _tcp_motion, _point_dynamics)
+_INLINE = (_cross, _inertia_times, _rnea_backward, _tcp_motion, _tcp_point)
 
 
 def _path_dynamics_loop(q, qs, qss, jR, jp, mass, lever, inertia, gravity, tcp):
@@ -262,11 +246,31 @@ def _path_dynamics_loop(q, qs, qss, jR, jp, mass, lever, inertia, gravity, tcp):
     R = np.empty((6, 3, 3))
     V, A, F = np.empty((6, 6)), np.empty((6, 6)), np.empty((6, 6))
     W, W2, o = np.empty((3, 3)), np.empty((3, 3)), np.empty(3)
-    work = (R, V, A, F, W, W2, o, np.zeros(6), np.zeros(3))
-    arm = (jR, jp, mass, lever, inertia, -gravity, tcp)
+    zero, z3 = np.zeros(6), np.zeros(3)  # (exact: qd = 0, and no gravity)
+    ag = -gravity
     for k in range(n):
-        _point_dynamics(q[k], qs[k], qss[k], arm, (p[k], ps[k], pss[k], a[k], b[k], c[k]), work)
+        # (the steps of the numpy blocks in path_dynamics, spelled out: numba's inlining of
+        # one function holding them makes slower code than these calls)
+        _chain(q[k], jR, R)
+        _rnea(R, jp, zero, zero, ag, mass, lever, inertia, c[k], V, A, F)
+        _rnea(R, jp, zero, qs[k], z3, mass, lever, inertia, a[k], V, A, F)
+        _rnea(R, jp, qs[k], qss[k], z3, mass, lever, inertia, b[k], V, A, F)
+        _flange(R, jp, W, W2, o)
+        _tcp_motion(V, A, W, o, tcp, p[k], ps[k], pss[k])
     return p, ps, pss, a, b, c
+
+
+def _tcp_positions_loop(q, jR, jp, tcp):
+    """:func:`tcp_positions`, compiled."""
+    n = q.shape[0]
+    out = np.empty((n, 3))
+    R = np.empty((6, 3, 3))
+    W, W2, o = np.empty((3, 3)), np.empty((3, 3)), np.empty(3)
+    for k in range(n):
+        _chain(q[k], jR, R)
+        _flange(R, jp, W, W2, o)
+        _tcp_point(W, o, tcp, out[k])
+    return out
 
 
 def _inverse_dynamics_loop(q, qd, qdd, jR, jp, mass, lever, inertia, gravity):
@@ -308,19 +312,29 @@ def path_dynamics(
         return loop(q, qs, qss, c.jR, c.jp, c.mass, c.lever, c.inertia, c.gravity, c.tcp)
     n = len(q)
     out = tuple(np.empty((k, n)) for k in (3, 3, 3, 6, 6, 6))
-    arm = (c.jR, c.jp, c.mass, c.lever, c.inertia, -c.gravity, c.tcp)
+    ag = -c.gravity
     for a in range(0, n, _BLOCK):
         b = min(a + _BLOCK, n)
-        blk = tuple(x[:, a:b] for x in out)
-        _point_dynamics(q[a:b].T, qs[a:b].T, qss[a:b].T, arm, blk, _scratch(b - a))
+        p, ps, pss, ta, tb, tc = (x[:, a:b] for x in out)
+        qa, qsa, qssa = q[a:b].T, qs[a:b].T, qss[a:b].T
+        R, V, A, F, W, W2, o, zero, z3 = _scratch(b - a)
+        # c = g(q): RNEA at rest; a = M q'; b = M q'' + C(q, q') q' (no gravity)
+        _chain(qa, c.jR, R)
+        _rnea(R, c.jp, zero, zero, ag, c.mass, c.lever, c.inertia, tc, V, A, F)
+        _rnea(R, c.jp, zero, qsa, z3, c.mass, c.lever, c.inertia, ta, V, A, F)
+        _rnea(R, c.jp, qsa, qssa, z3, c.mass, c.lever, c.inertia, tb, V, A, F)
+        _flange(R, c.jp, W, W2, o)
+        _tcp_motion(V, A, W, o, c.tcp, p, ps, pss)
     return tuple(np.ascontiguousarray(x.T) for x in out)  # type: ignore[return-value]
 
 
-def tcp_positions(chain: Chain, q: np.ndarray) -> np.ndarray:
+def tcp_positions(chain: Chain, q: np.ndarray, *, compiled: bool = False) -> np.ndarray:
     """TCP positions (n, 3) [m] in the base frame at joint positions ``q`` (n, 6): forward
-    kinematics of the chain, as numpy arrays (the compiled kernels' values)."""
+    kinematics of the chain, compiled or as numpy arrays (the same values)."""
     c = chain
     (q,) = _rows(q)
+    if compiled:
+        return kernels.compiled(_tcp_positions_loop, _KERNELS, _INLINE)(q, c.jR, c.jp, c.tcp)
     n = len(q)
     out = np.empty((3, n))
     for a in range(0, n, _BLOCK):

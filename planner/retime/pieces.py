@@ -19,7 +19,7 @@ import numpy as np
 
 from planner.geometry import segment_distance
 from planner.retime.dynamics import Chain, tcp_positions
-from planner.retime.settings import RetimeSettings
+from planner.retime.settings import RetimeSettings, kernels_compiled
 from planner.retime.spline import (
     DUPLICATE_STEP,
     Spline,
@@ -223,13 +223,15 @@ def _stray(
     chain: Chain,
     settings: RetimeSettings,
     scale: float,
+    compiled: bool,
 ) -> np.ndarray:
     """Which knot intervals of ``kept`` a spline strays on: off the paper, joint distance
     ``dev`` of its midpoint from the chord's above ``air_tolerance``; on or near it (kind,
     or a pressed end), TCP distance above ``blend_tolerance`` from the chord of the TCP
     waypoints at one of the interval's quarter points (``q_at(f, rows)``: the spline at
     fraction ``f`` of those intervals; only where ``TCP_LEVER dev`` could reach a fifth of
-    the tolerance). Tolerances times ``scale``."""
+    the tolerance; ``compiled``: the forward kinematics' kernel). Tolerances times
+    ``scale``."""
     iv = kept.iv
     painted = kept.near | kept.press[iv] | kept.press[iv + 1]
     bad = ~painted & (dev > scale * settings.air_tolerance)
@@ -238,18 +240,23 @@ def _stray(
         a, b = kept.tcp[iv][check], kept.tcp[iv + 1][check]
         worst = np.zeros(len(check))
         for f in (0.25, 0.5, 0.75):
-            x = tcp_positions(chain, q_at(f, check))  # type: ignore[operator]
+            x = tcp_positions(chain, q_at(f, check), compiled=compiled)  # type: ignore[operator]
             worst = np.maximum(worst, segment_distance(x, a, b))
         bad[check[worst > scale * settings.blend_tolerance]] = True
     return bad
 
 
 def blend_cuts(
-    pieces: list[Piece], zones: PlanZones, chain: Chain, settings: RetimeSettings
+    pieces: list[Piece],
+    zones: PlanZones,
+    chain: Chain,
+    settings: RetimeSettings,
+    compiled: bool = False,
 ) -> list[np.ndarray]:
     """Per piece (its ``spline`` set), the interior waypoints where its spline strays from
     the geometry the planner checked (:func:`_stray`, the spline as scipy evaluates it):
-    each failing interval cuts at its end waypoint that turns most (joint space)."""
+    each failing interval cuts at its end waypoint that turns most (joint space).
+    ``compiled``: the forward kinematics' kernel compiled (the same cuts)."""
     out = [np.zeros(0, dtype=int) for _ in pieces]
     sel = [
         i for i, p in enumerate(pieces)
@@ -269,7 +276,7 @@ def blend_cuts(
     def q_at(f: float, c: np.ndarray) -> np.ndarray:
         return evaluate_ppoly(table, pid[c], k0[c] + f * dk[c])
 
-    bad = _stray(kept, dev, q_at, chain, settings, 1.0)
+    bad = _stray(kept, dev, q_at, chain, settings, 1.0, compiled)
     turn = turns(kept.q)  # of each piece's kept waypoints (0 at its ends:)
     start = kept.start
     turn[start[:-1]] = 0.0
@@ -287,13 +294,18 @@ def blend_cuts(
 
 
 def screen(
-    pieces: list[Piece], zones: PlanZones, chain: Chain, settings: RetimeSettings
+    pieces: list[Piece],
+    zones: PlanZones,
+    chain: Chain,
+    settings: RetimeSettings,
+    compiled: bool = False,
 ) -> list[tuple[Spline, np.ndarray, np.ndarray] | None]:
     """Per piece, :func:`joint_path` of its waypoints when the blend check certainly finds
     nothing to cut in it, else None: the splines of all pieces of at least 4 knots as one
     block-diagonal system (:func:`not_a_knot_slopes`; the blocks do not couple, so each
     gets its own solve's coefficients to round-off), evaluated by Horner's rule, checked
-    by :func:`_stray` with every tolerance :data:`SCREEN_MARGIN` tighter."""
+    by :func:`_stray` with every tolerance :data:`SCREEN_MARGIN` tighter (``compiled``: its
+    forward kinematics' kernel compiled)."""
     out: list[tuple[Spline, np.ndarray, np.ndarray] | None] = [None] * len(pieces)
     sizes = np.array([len(p.q) for p in pieces])
     first = np.concatenate(([0], np.cumsum(sizes)))
@@ -327,7 +339,7 @@ def screen(
 
     mid = horner(rows, np.arange(len(iv)), (0.5 * h)[:, None], slice(None))[0]
     dev = np.linalg.norm(mid - 0.5 * (kept.q[iv] + kept.q[iv + 1]), axis=1)
-    bad = _stray(kept, dev, q_at, chain, settings, 1.0 - SCREEN_MARGIN)
+    bad = _stray(kept, dev, q_at, chain, settings, 1.0 - SCREEN_MARGIN, compiled)
     first_iv = start - np.arange(len(big))  # (piece j's intervals: iv rows from here, n_k - 1)
     n_bad = np.add.reduceat(bad.astype(np.int64), first_iv)
     group_of = np.cumsum(np.concatenate(([True], kept.steps > DUPLICATE_STEP)))
@@ -353,6 +365,7 @@ def _refine(
     zones: PlanZones,
     chain: Chain,
     settings: RetimeSettings,
+    compiled: bool,
 ) -> list[tuple[Piece | None, list[Piece]]]:
     """Per piece ``(piece, [])`` when it needs no cut (maybe subdivided), else
     ``(None, parts)``, the parts to check at ``depth + 1``. All pieces step by step
@@ -366,7 +379,7 @@ def _refine(
         for i in active:
             work[i] = replace(work[i], spline=joint_path(work[i].q))
         found = (
-            blend_cuts([work[i] for i in active], zones, chain, settings)
+            blend_cuts([work[i] for i in active], zones, chain, settings, compiled)
             if depth < _DEPTH else [np.zeros(0, dtype=int)] * len(active)
         )  # fmt: skip
         again = []
@@ -418,18 +431,23 @@ def plan_pieces(
     piece cut at one depth are checked together at the next (each piece's cutting depends
     on it alone, so the pieces are those of cutting one piece after the other).
     ``use_screen``: clear most pieces first with :func:`screen` (the same pieces). The
-    kernels run as numpy (compiled, they gain nothing here).
+    forward kinematics run compiled where :func:`~planner.retime.settings.kernels_compiled`
+    says so for the pieces of the hard cuts (the same values).
     """
     whole = concat(plan)
     zones = PlanZones.of(plan)
     chain = Chain.of(robot)
+    first = split(whole, hard_cuts(whole, zones, settings))
+    compiled = kernels_compiled(settings, len(first))
 
     def cut(parts: list[Piece], depth: int) -> list[list[Piece]]:
         """Per part, the pieces it ends as."""
-        cleared = screen(parts, zones, chain, settings) if use_screen else [None] * len(parts)
+        cleared = (
+            screen(parts, zones, chain, settings, compiled) if use_screen else [None] * len(parts)
+        )
         todo = [i for i, spline in enumerate(cleared) if spline is None]
         checked = dict(zip(todo, _refine([parts[i] for i in todo], depth, zones, chain,
-                                         settings), strict=True))  # fmt: skip
+                                         settings, compiled), strict=True))  # fmt: skip
         out: list[list[Piece]] = []
         children: list[Piece] = []
         spans: dict[int, tuple[int, int]] = {}  # part -> its children
@@ -448,5 +466,5 @@ def plan_pieces(
                 out[i] = [p for c in below[a:b] for p in c]
         return out
 
-    parts = cut(split(whole, hard_cuts(whole, zones, settings)), 0)
+    parts = cut(first, 0)
     return [p for part in parts for p in part]

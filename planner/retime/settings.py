@@ -1,5 +1,6 @@
 """The retiming's settings: limits and sampling (:class:`RetimeSettings`), the grid rule's
-parameters (:class:`GridPolicy`), and which solver a plan gets (:func:`solver_for`).
+parameters (:class:`GridPolicy`), and which solver a plan gets (:func:`solver_for`) and
+whether its kernels run compiled (:func:`kernels_compiled`).
 
 The rules these parameters feed are stated in ``docs/retime.md``.
 """
@@ -21,6 +22,7 @@ __all__ = [
     "SOLVERS",
     "GridPolicy",
     "RetimeSettings",
+    "kernels_compiled",
     "solver_for",
 ]
 
@@ -207,3 +209,11 @@ def solver_for(settings: RetimeSettings, pieces: int) -> str:
     if settings.solver != "auto":
         return settings.solver
     return "compiled" if pieces >= COMPILED_MIN_PIECES else "seidel"
+
+
+def kernels_compiled(settings: RetimeSettings, n_pieces: int) -> bool:
+    """Whether the kernels (constraint rows, grids, checks, sampling) of a plan of
+    ``n_pieces`` pieces run compiled: where the compiled solver runs (numba is loaded
+    anyway), or from :data:`COMPILED_MIN_PIECES` pieces (where the compile pays); else
+    numpy, scipy and pinocchio."""
+    return solver_for(settings, n_pieces) == "compiled" or n_pieces >= COMPILED_MIN_PIECES

@@ -15,13 +15,13 @@ from planner.retime.pieces import Piece, plan_pieces
 from planner.retime.problem import Problem, build_problem
 from planner.retime.profile import SegmentProfile
 from planner.retime.sample import sample_profiles
-from planner.retime.settings import COMPILED_MIN_PIECES, RetimeSettings, solver_for
+from planner.retime.settings import RetimeSettings, kernels_compiled, solver_for
 from planner.retime.solvers import solver
 from planner.types import JointPlan, Trajectory
 from planner.workers import worker_count
 from robot.model import RobotModel
 
-__all__ = ["POOL_MIN_PIECES", "kernels_compiled", "retime", "retime_pieces", "workers_for"]
+__all__ = ["POOL_MIN_PIECES", "retime", "retime_pieces", "workers_for"]
 
 log = logging.getLogger("planner.retime")
 
@@ -36,14 +36,6 @@ _WORK: tuple[Problem, str] | None = None
 
 #: What a worker sends back per problem: (grid, sd, sdd, ts) of its profile.
 _Timing = tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]
-
-
-def kernels_compiled(settings: RetimeSettings, n_pieces: int) -> bool:
-    """Whether the kernels (constraint rows, grids, checks, sampling) of a plan of
-    ``n_pieces`` pieces run compiled: where the compiled solver runs (numba is loaded
-    anyway), or from :data:`~planner.retime.settings.COMPILED_MIN_PIECES` pieces (where the
-    compile pays); else numpy, scipy and pinocchio."""
-    return solver_for(settings, n_pieces) == "compiled" or n_pieces >= COMPILED_MIN_PIECES
 
 
 def workers_for(settings: RetimeSettings, n_pieces: int) -> int:

@@ -107,10 +107,12 @@ def _edge(n, ra, rb, rc, x, xmin, xmax, upward):
     return x
 
 
-def _solve_one(g0, g1, s, qs, qss, ta, tb, tc, ps, pss, xmax, a_lim, tau_lim, a_tcp, x, klo, khi):
+def _solve_one(g0, g1, s, qs, qss, ta, tb, tc, ps, pss, x_tcp, v_lim, a_lim, tau_lim, a_tcp, x,
+               klo, khi):
     """TOPP-RA of the problem on gridpoints ``g0 .. g1`` (inclusive), rest to rest. Writes
     ``x``; returns -1, or the first stage whose controllable set is empty (``g1 - g0`` when
-    the start at rest is not controllable)."""
+    the start at rest is not controllable). The bound on ``x`` at a gridpoint: the zones'
+    ``x_tcp`` and every joint's ``(v_lim / |q'|)^2``."""
     ra = np.empty(_ROWS)
     rb = np.empty(_ROWS)
     rc = np.empty(_ROWS)
@@ -122,7 +124,9 @@ def _solve_one(g0, g1, s, qs, qss, ta, tb, tc, ps, pss, xmax, a_lim, tau_lim, a_
         ra[n], rb[n], rc[n] = 2.0 * ds, 1.0, khi[g + 1]
         ra[n + 1], rb[n + 1], rc[n + 1] = -2.0 * ds, -1.0, -klo[g + 1]
         n += 2
-        xl, xh = 0.0, xmax[g]
+        xl, xh = 0.0, x_tcp[g]
+        for j in range(6):
+            xh = min(xh, (v_lim[j] / abs(qs[g, j])) ** 2)  # (q' = 0: no bound, inf)
         # rows without u bound x directly
         for r in range(n):
             if ra[r] == 0.0:
@@ -153,7 +157,7 @@ def _solve_one(g0, g1, s, qs, qss, ta, tb, tc, ps, pss, xmax, a_lim, tau_lim, a_
     return -1
 
 
-def _topp_batch(off, s, qs, qss, ta, tb, tc, ps, pss, xmax, a_lim, tau_lim, a_tcp):
+def _topp_batch(off, s, qs, qss, ta, tb, tc, ps, pss, x_tcp, v_lim, a_lim, tau_lim, a_tcp):
     G = len(s)
     x = np.zeros(G)
     klo = np.zeros(G)
@@ -162,8 +166,8 @@ def _topp_batch(off, s, qs, qss, ta, tb, tc, ps, pss, xmax, a_lim, tau_lim, a_tc
     status = np.full(P, -1, dtype=np.int64)
     for k in range(P):
         status[k] = _solve_one(
-            off[k], off[k + 1] - 1, s, qs, qss, ta, tb, tc, ps, pss, xmax, a_lim, tau_lim,
-            a_tcp, x, klo, khi,
+            off[k], off[k + 1] - 1, s, qs, qss, ta, tb, tc, ps, pss, x_tcp, v_lim, a_lim,
+            tau_lim, a_tcp, x, klo, khi,
         )  # fmt: skip
     return x, status
 
@@ -177,15 +181,13 @@ def solve(
     controllable set (the stage where it is empty)."""
     settings = problem.settings
     v_lim, a_lim, tau_lim = settings.limits(problem.robot)
-    with np.errstate(divide="ignore"):
-        x_vel = np.min((v_lim / np.abs(rows.qs)) ** 2, axis=1)
-    xmax = np.minimum(rows.x_tcp, x_vel)
     f = np.ascontiguousarray
     loop = kernels.compiled(_topp_batch, (_stage_rows, _bounds, _edge, _solve_one))
     x, status = loop(
         f(off, dtype=np.int64), f(s, dtype=float), f(rows.qs), f(rows.qss), f(rows.ta),
-        f(rows.tb), f(rows.tc), f(rows.tcp_ps), f(rows.tcp_pss), f(xmax), f(a_lim, dtype=float),
-        f(tau_lim, dtype=float), float(settings.tcp_acceleration),
+        f(rows.tb), f(rows.tc), f(rows.tcp_ps), f(rows.tcp_pss), f(rows.x_tcp),
+        f(v_lim, dtype=float), f(a_lim, dtype=float), f(tau_lim, dtype=float),
+        float(settings.tcp_acceleration),
     )  # fmt: skip
     lens = np.diff(off)
     failures = []

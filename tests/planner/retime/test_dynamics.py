@@ -51,6 +51,7 @@ def test_compiled_kernels_give_the_numpy_bits(wave: tuple, points: tuple) -> Non
         np.testing.assert_array_equal(a, b)
     np.testing.assert_array_equal(inverse_dynamics(chain, q, qs, qss, compiled=False),
                                   inverse_dynamics(chain, q, qs, qss, compiled=True))  # fmt: skip
+    np.testing.assert_array_equal(tcp_positions(chain, q), tcp_positions(chain, q, compiled=True))
 
 
 def test_the_chain_is_read_from_its_model() -> None:
