@@ -18,6 +18,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from .canvas import to_linear, to_srgb
+from .kernels import logged
 
 __all__ = ["sweep_pixels", "paint_sweep", "paint_segments", "downsample", "MIN_RADIUS_PX"]
 
@@ -202,7 +203,7 @@ def _kernel() -> Callable[..., int]:
                         n += 1
         return n
 
-    return kernel
+    return logged(kernel, "strokes.footprint: the pixel test")
 
 
 #: the thinnest footprint rendered [px]: a one pixel wide line stays connected
@@ -275,7 +276,7 @@ def _segment_kernel() -> Callable[..., None]:
                         for c in range(canvas.shape[2]):
                             canvas[i, j, c] = values[k, c]
 
-    return kernel
+    return logged(kernel, "strokes.footprint: the capsule painter")
 
 
 def downsample(canvas: NDArray[np.uint8], factor: int) -> NDArray[np.uint8]:

@@ -38,6 +38,8 @@ import numpy as np
 from numpy.typing import NDArray
 from scipy import ndimage
 
+from .kernels import logged
+
 __all__ = ["Screen", "screen_segments", "Segment"]
 
 FArray = NDArray[np.float64]
@@ -275,4 +277,4 @@ def _kernel() -> Callable[..., FArray]:
                     error[t] = 0.0
         return out
 
-    return segment_lines
+    return logged(segment_lines, "strokes.screen: the Potts programme")

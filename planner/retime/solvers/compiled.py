@@ -107,8 +107,9 @@ def _edge(n, ra, rb, rc, x, xmin, xmax, upward):
     return x
 
 
-def _solve_one(g0, g1, s, qs, qss, ta, tb, tc, ps, pss, x_tcp, v_lim, a_lim, tau_lim, a_tcp, x,
-               klo, khi):
+def _solve_one(
+    g0, g1, s, qs, qss, ta, tb, tc, ps, pss, x_tcp, v_lim, a_lim, tau_lim, a_tcp, x, klo, khi
+):
     """TOPP-RA of the problem on gridpoints ``g0 .. g1`` (inclusive), rest to rest. Writes
     ``x``; returns -1, or the first stage whose controllable set is empty (``g1 - g0`` when
     the start at rest is not controllable). The bound on ``x`` at a gridpoint: the zones'

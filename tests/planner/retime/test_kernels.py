@@ -13,6 +13,7 @@ import numpy as np
 from planner.retime import kernels
 from planner.types import JointPlan
 from robot.model import RobotModel
+from tests.strokes.test_kernels import twice
 
 _RETIME = """
 import pickle, sys
@@ -20,6 +21,18 @@ from planner.retime import RetimeSettings, retime
 plan, robot = pickle.load(open(sys.argv[1], "rb"))
 retime(plan, robot, RetimeSettings(solver=sys.argv[2]))
 print("numba" in sys.modules)
+"""
+
+
+_COMPILE_LOG = """
+import logging, sys
+import numpy as np
+sys.path.insert(0, sys.argv[1])
+import loopmod
+from planner.retime import kernels
+logging.basicConfig(level=logging.INFO, format="%(message)s")
+run = kernels.compiled(loopmod.total)
+print(run(np.arange(4.0)), run(np.arange(3.0)))
 """
 
 
@@ -43,3 +56,10 @@ def test_the_builtins_keep_a_tie_as_a_compiled_loop_does() -> None:
     assert np.signbit(kernels.maximum(a, b)).tolist() == [True, False, False]
     assert np.signbit(kernels.minimum(a, b)).tolist() == [True, False, False]
     assert kernels.select(a > 0.5, a, b).tolist() == [0.0, -0.0, 1.0]
+
+
+def test_a_retime_kernel_says_when_it_compiled(tmp_path: Path) -> None:
+    first, second = twice(tmp_path, _COMPILE_LOG)
+    assert first.stdout.split() == second.stdout.split() == ["6.0", "3.0"]
+    assert "compiled loopmod.total with numba in" in first.stderr
+    assert "compiled" not in second.stderr
