@@ -7,8 +7,8 @@ the checkout first on ``PYTHONPATH``) loads the same pickled joint plan
 default) and calls that checkout's ``planner.retime.retime`` on it when told to; the calls
 go round robin, one at a time, so the machine's load falls on every checkout alike. Each
 worker's first call (numba's cache loading, warm-up) is dropped; the medians of the others
-are printed, with each checkout's cycle time (the same plan: they should agree) and written
-to ``benchmarks/results/retime_checkouts.md``.
+are printed, with each checkout's cycle time (the same plan: they should agree), and written
+to ``--out`` (``benchmarks/results/retime_checkouts.md``).
 """
 
 from __future__ import annotations
@@ -108,6 +108,7 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--calls", type=int, default=8, help="timed calls per checkout")
     parser.add_argument("--case", default="paint_2000", choices=[c.name for c in CASES])
     parser.add_argument("--cache", type=Path, default=None, help="folder of pickled plans")
+    parser.add_argument("--out", type=Path, default=RESULTS, help="the Markdown report")
     args = parser.parse_args(argv)
     trees = {}
     for item in args.trees:
@@ -122,7 +123,7 @@ def main(argv: list[str] | None = None) -> int:
         runs = measure(trees, cache / f"{case.name}.pkl", args.calls)
     text = report(case.name, trees, runs)
     print(text)
-    RESULTS.write_text(text)
+    args.out.write_text(text)
     return 0
 
 
