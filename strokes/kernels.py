@@ -1,4 +1,5 @@
-"""The numba kernels of the stroke and canvas code: a one-off compile said in the log.
+"""numba kernels that say in the log when they compiled (every kernel of the project's
+packages is wrapped by :func:`logged`).
 
 numba compiles a kernel on its first call in an installation (``cache=True`` keeps the
 machine code on disk for every later process); :func:`logged` wraps a dispatcher so that

@@ -14,16 +14,14 @@ it compiles a loop once per installation (``cache=True``) and says so in the log
 from __future__ import annotations
 
 import functools
-import logging
-import time
 from collections.abc import Callable
 from typing import Any
 
 import numpy as np
 
-__all__ = ["compiled", "maximum", "minimum", "select"]
+from strokes.kernels import logged
 
-log = logging.getLogger(__name__)
+__all__ = ["compiled", "maximum", "minimum", "select"]
 
 #: Kernels already registered with numba (``register_jitable``), once each.
 _REGISTERED: set[Callable[..., Any]] = set()
@@ -75,7 +73,8 @@ def compiled(
 
     ``helpers`` are the kernels ``loop`` calls (and those they call), registered with numba
     first; those in ``inline`` are inlined into their callers. The returned function logs,
-    at INFO, when its first call compiled the loop (a cache miss: once per installation).
+    at INFO, when its first call compiled the loop (a cache miss: once per installation;
+    :func:`strokes.kernels.logged`).
     """
     import numba as nb
     from numba.extending import register_jitable
@@ -88,19 +87,4 @@ def compiled(
             register_jitable(inline="always" if fn in inline else "never")(fn)
             _REGISTERED.add(fn)
     dispatcher = nb.njit(cache=True, error_model="numpy")(loop)
-    first = [True]
-
-    def run(*args: Any) -> Any:
-        if not first[0]:
-            return dispatcher(*args)
-        first[0] = False
-        started = time.perf_counter()
-        out = dispatcher(*args)
-        if sum(dispatcher.stats.cache_misses.values()):
-            log.info(
-                "compiled %s.%s with numba in %.1f s (once per installation, then cached)",
-                loop.__module__, loop.__name__, time.perf_counter() - started,
-            )  # fmt: skip
-        return out
-
-    return run
+    return logged(dispatcher, f"{loop.__module__}.{loop.__name__}")
