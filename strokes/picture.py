@@ -10,7 +10,7 @@ from __future__ import annotations
 
 import logging
 import warnings
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from pathlib import Path
 from typing import BinaryIO
 
@@ -22,7 +22,7 @@ import safeio
 
 from .errors import InputError, NothingToDrawError, PictureTooLargeError
 
-__all__ = ["Picture", "read_picture", "picture_from_array", "MAX_PIXELS", "MAX_SIDE"]
+__all__ = ["Picture", "read_picture", "picture_from_array", "resampled", "MAX_PIXELS", "MAX_SIDE"]
 
 log = logging.getLogger(__name__)
 
@@ -105,6 +105,17 @@ def picture_from_array(array: NDArray[np.generic], max_side: int = MAX_SIDE) -> 
         rgb = np.asarray(image, dtype=np.float32) / 255.0
     grey = rgb @ np.array([0.299, 0.587, 0.114], dtype=np.float32)
     return Picture(_readonly(rgb), _readonly(grey), size)
+
+
+def resampled(picture: Picture, factor: float) -> Picture:
+    """``picture`` resized by ``factor`` a side (Lanczos, 8 px a side at least), keeping its
+    source size and path: the working copy at another pixel size."""
+    h, w = picture.shape
+    size = (max(8, int(round(w * factor))), max(8, int(round(h * factor))))
+    image = Image.fromarray((np.asarray(picture.rgb) * 255 + 0.5).astype(np.uint8), "RGB")
+    small = image.resize(size, Image.Resampling.LANCZOS)
+    copy = picture_from_array(np.asarray(small), max_side=max(size))
+    return replace(copy, source_size=picture.source_size, path=picture.path)
 
 
 def _to_rgb_float(image: Image.Image) -> FloatImage:

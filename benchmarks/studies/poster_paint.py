@@ -36,13 +36,11 @@ washes its brush once per colour.
 
 from __future__ import annotations
 
-import dataclasses
 import logging
 import math
 
 import numpy as np
 from numpy.typing import NDArray
-from PIL import Image
 from scipy import ndimage
 
 from strokes.errors import ModeError, NothingToDrawError
@@ -57,7 +55,7 @@ from strokes.palette import (
     posterize,
     to_lab,
 )
-from strokes.picture import Picture, picture_from_array
+from strokes.picture import Picture, resampled
 from strokes.types import Stroke
 
 __all__ = ["run", "PaintStyle", "PAINT_WIDTH"]
@@ -205,12 +203,7 @@ def _working_copy(picture: Picture, params: ModeParams, finest: float) -> Pictur
     factor = scale / (0.25 * finest)
     if factor >= 0.8:
         return picture
-    h, w = picture.shape
-    size = (max(8, int(round(w * factor))), max(8, int(round(h * factor))))
-    image = Image.fromarray((np.asarray(picture.rgb) * 255 + 0.5).astype(np.uint8), "RGB")
-    small = image.resize(size, Image.Resampling.LANCZOS)
-    copy = picture_from_array(np.asarray(small), max_side=max(size))
-    return dataclasses.replace(copy, source_size=picture.source_size, path=picture.path)
+    return resampled(picture, factor)
 
 
 def _widths(params: ModeParams) -> tuple[float, ...]:

@@ -31,7 +31,6 @@ from dataclasses import dataclass
 
 import numpy as np
 from numpy.typing import NDArray
-from PIL import Image
 from scipy import ndimage
 from skimage import feature
 
@@ -42,7 +41,7 @@ from ..footprint import paint_segments, sweep_pixels
 from ..geometry import Placement, resample, smooth
 from ..mixing import choose_pots, mixture_map
 from ..palette import PAPER, hex_to_rgb, to_lab
-from ..picture import Picture, picture_from_array
+from ..picture import Picture, resampled
 from ..screen import Screen, screen_segments
 from ..trace import trace_skeleton
 from ..types import Stroke
@@ -162,12 +161,7 @@ def _working_copy(picture: Picture, params: ModeParams) -> Picture:
     factor = scale / PaintStyle.pixel
     if 0.8 <= factor <= 1.25:
         return picture
-    h, w = picture.shape
-    size = (max(8, int(round(w * factor))), max(8, int(round(h * factor))))
-    image = Image.fromarray((np.asarray(picture.rgb) * 255 + 0.5).astype(np.uint8), "RGB")
-    small = image.resize(size, Image.Resampling.LANCZOS)
-    copy = picture_from_array(np.asarray(small), max_side=max(size))
-    return dataclasses.replace(copy, source_size=picture.source_size, path=picture.path)
+    return resampled(picture, factor)
 
 
 def finest_width(params: ModeParams) -> float:
